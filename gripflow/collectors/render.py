@@ -1,0 +1,201 @@
+"""A fast renderer of the bottom-up view, drawing exactly the simulated geometry.
+
+The base camera sees, through the clear plate: a dim background (the gripper
+housing above), the enclosure walls' feet, the gripper's fingers and the rope
+(or the calibration cube) lying on the plate. Geometry is projected with the
+same :class:`~gripflow.datasets.CameraModel` the ground truth uses, densified so
+straight edges bend with the lens distortion. Per-episode appearance (lighting,
+background, colours, sensor noise) comes from a seeded generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from gripflow.datasets.camera import CameraModel
+from gripflow.datasets.card_specs import Card
+
+__all__ = ["Appearance", "Renderer", "sample_appearance"]
+
+_SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
+_NOISE_BANK = 4
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """One episode's randomised look (colours are BGR uint8 triples)."""
+
+    light: float
+    background_bgr: tuple[int, int, int]
+    rope_bgr: tuple[int, int, int]
+    tape_bgr: tuple[int, int, int]
+    finger_bgr: tuple[int, int, int]
+    cube_bgr: tuple[int, int, int]
+    wall_bgr: tuple[int, int, int]
+    noise_std: float
+
+
+def _bgr(rgb, gain: float, jitter=None) -> tuple[int, int, int]:
+    c = np.asarray(rgb[::-1], dtype=np.float64) * gain
+    if jitter is not None:
+        c = c + jitter
+    return tuple(int(v) for v in np.clip(np.round(c), 0, 255))
+
+
+def sample_appearance(card: Card, rng: np.random.Generator) -> Appearance:
+    """Draw an episode's appearance from the card's ranges."""
+    ap = card.appearance
+    light = float(rng.uniform(*ap.light))
+    bg = rng.uniform(ap.background_rgb_low, ap.background_rgb_high)
+    rope_rgb = card.rope.color_rgb if card.rope else (230, 230, 230)
+    tape_rgb = card.rope.tape_color_rgb if card.rope else (200, 30, 30)
+    cube_rgb = card.calibration.cube_color_rgb if card.calibration else (200, 30, 30)
+    jitter = rng.uniform(-ap.rope_color_jitter, ap.rope_color_jitter, 3)
+    return Appearance(light=light, background_bgr=_bgr(bg, light), rope_bgr=_bgr(rope_rgb, light, jitter),
+                      tape_bgr=_bgr(tape_rgb, light), finger_bgr=_bgr(card.gripper.color_rgb, light),
+                      cube_bgr=_bgr(cube_rgb, light), wall_bgr=_bgr(bg * 0.45, light),
+                      noise_std=float(rng.uniform(*ap.noise_std)))
+
+
+def _densify(points: np.ndarray, per_segment: int, closed: bool = False) -> np.ndarray:
+    """(M, D) polyline → ((M-1)·k + 1, D) with k points per segment (linear in world space)."""
+    pts = np.vstack([points, points[:1]]) if closed else points
+    t = np.linspace(0.0, 1.0, per_segment, endpoint=False)
+    seg = pts[:-1, None, :] + (pts[1:] - pts[:-1])[:, None, :] * t[None, :, None]
+    return np.vstack([seg.reshape(-1, pts.shape[1]), pts[-1:]])
+
+
+def _fixed(px: np.ndarray) -> np.ndarray:
+    return np.round(px * (1 << _SHIFT)).astype(np.int32)
+
+
+class Renderer:
+    """Draws frames for one episode.
+
+    Parameters
+    ----------
+    camera : CameraModel
+    card : Card
+    appearance : Appearance
+    rng : numpy.random.Generator
+        Seeds the background texture and the sensor-noise bank.
+    """
+
+    def __init__(self, camera: CameraModel, card: Card, appearance: Appearance, rng: np.random.Generator):
+        self.camera, self.card, self.look = camera, card, appearance
+        self.background = self._background(rng)
+        h, w = camera.height_px, camera.width_px
+        self._noise = []
+        for _ in range(_NOISE_BANK):
+            n = rng.normal(0.0, appearance.noise_std, (h, w, 3))
+            self._noise.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+
+    def _background(self, rng: np.random.Generator) -> np.ndarray:
+        cam, ws = self.camera, self.card.workspace
+        h, w = cam.height_px, cam.width_px
+        coarse = rng.normal(0.0, 9.0, (6, 8, 3))
+        texture = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
+        yy, xx = np.mgrid[0:h, 0:w]
+        r2 = ((xx - cam.cx_px) / w) ** 2 + ((yy - cam.cy_px) / h) ** 2
+        vignette = 1.0 - 0.5 * r2
+        img = (np.asarray(self.look.background_bgr, dtype=np.float64) + texture) * vignette[..., None]
+        img = np.clip(img, 0, 255).astype(np.uint8)
+        # everything outside the enclosure's inner faces is wall foot or frame
+        (x0, x1), (y0, y1) = ws.enclosure_x_m, ws.enclosure_y_m
+        inner = _densify(np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]]), 40, closed=True)
+        mask = np.full((h, w), 255, np.uint8)
+        cv2.fillPoly(mask, [_fixed(cam.project(inner))], 0, cv2.LINE_AA, _SHIFT)
+        wall = np.empty_like(img)
+        wall[:] = self.look.wall_bgr
+        alpha = (mask.astype(np.float32) / 255.0)[..., None]
+        return (img * (1 - alpha) + wall * alpha).astype(np.uint8)
+
+    # -- drawing ------------------------------------------------------------------------------
+    def new_frame(self) -> np.ndarray:
+        return self.background.copy()
+
+    def finish(self, img: np.ndarray, frame_index: int) -> np.ndarray:
+        """Add this frame's sensor noise (from the seeded bank)."""
+        pos, neg = self._noise[frame_index % _NOISE_BANK]
+        cv2.add(img, pos, dst=img)
+        cv2.subtract(img, neg, dst=img)
+        return img
+
+    def draw_rope(self, img: np.ndarray, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> None:
+        """Draw the rope as its chain of capsules, the first ``tape_length_m`` in tape colour.
+
+        Parameters
+        ----------
+        centreline_m : (M, 3) array
+            Joint positions from the taped tip to the other end.
+        """
+        pts = _densify(centreline_m, 3)
+        px = self.camera.project(pts)
+        width_px = np.zeros(len(pts))
+        for axis in (0, 1):  # the local image scale, averaged over both plate axes
+            side = np.zeros_like(pts)
+            side[:, axis] = radius_m
+            width_px += 0.5 * np.linalg.norm(self.camera.project(pts + side) - self.camera.project(pts - side), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        tape = int(np.searchsorted(arc, tape_length_m)) + 1
+        shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
+        tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
+        for lo, hi, colour, dark in ((0, tape, self.look.tape_bgr, tape_shade),
+                                     (tape - 1, len(px), self.look.rope_bgr, shade)):
+            self._thick_polyline(img, px[lo:hi], width_px[lo:hi], dark, 1.0, cv2.LINE_AA)
+            # the lit core lies inside the outline, so it needs no anti-aliasing
+            self._thick_polyline(img, px[lo:hi], width_px[lo:hi], colour, 0.55, cv2.LINE_8)
+
+    def _thick_polyline(self, img, px, width_px, colour, scale: float, line_type: int) -> None:
+        """Polyline whose thickness follows the local image scale (runs of equal thickness)."""
+        thick = np.maximum(1, np.round(width_px[:-1] * scale)).astype(int)
+        breaks = np.flatnonzero(np.diff(thick)) + 1
+        starts = np.concatenate([[0], breaks])
+        ends = np.concatenate([breaks, [len(thick)]])
+        fixed = _fixed(px)
+        for s, e in zip(starts, ends):
+            cv2.polylines(img, [fixed[s:e + 1]], False, colour, int(thick[s]), line_type, _SHIFT)
+
+    def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> list[np.ndarray]:
+        """The two fingers' footprints as (4, 3) world corner arrays."""
+        g = self.card.gripper
+        gap = opening * g.max_opening_m
+        c, s = np.cos(theta), np.sin(theta)
+        ax, ay = np.array([c, s]), np.array([-s, c])  # gripper x (along the fingers), y (closing axis)
+        out = []
+        for side in (-1.0, 1.0):
+            centre = np.array([x, y]) + ay * side * (gap / 2 + g.finger_width_m / 2)
+            hl, hw = g.finger_length_m / 2, g.finger_width_m / 2
+            corners = [centre + ax * a * hl + ay * b * hw for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+            out.append(np.column_stack([np.array(corners), np.full(4, z)]))
+        return out
+
+    def draw_fingers(self, img: np.ndarray, x: float, y: float, z: float, theta: float, opening: float) -> None:
+        """Draw the gripper's fingers (dimmer when lifted off the plate)."""
+        dim = 1.0 - 0.5 * min(1.0, z / max(self.card.gripper.lift_m, 1e-9))
+        colour = tuple(int(c * dim) for c in self.look.finger_bgr)
+        polys = [_fixed(self.camera.project(_densify(p, 4, closed=True))) for p in
+                 self.finger_polygons_m(x, y, z, theta, opening)]
+        cv2.fillPoly(img, polys, colour, cv2.LINE_AA, _SHIFT)
+
+    def cube_polygon_px(self, x: float, y: float, theta: float, size_m: float) -> np.ndarray:
+        """The cube's bottom face (on the plate) as a densified (K, 2) pixel polygon."""
+        c, s, h = np.cos(theta), np.sin(theta), size_m / 2
+        corners = [[x + c * a * h - s * b * h, y + s * a * h + c * b * h, 0.0] for a, b in
+                   ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        return self.camera.project(_densify(np.array(corners), 16, closed=True))
+
+    def draw_cube(self, img: np.ndarray, polygon_px: np.ndarray) -> None:
+        cv2.fillPoly(img, [_fixed(polygon_px)], self.look.cube_bgr, cv2.LINE_AA, _SHIFT)
+
+
+def polygon_centroid(poly: np.ndarray) -> np.ndarray:
+    """Area centroid of a closed (K, 2) polygon (last point may repeat the first)."""
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)

@@ -1,0 +1,201 @@
+"""The rope workcell: a CloudGripper cell grasping and pushing one rope."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+
+import numpy as np
+
+from gripflow.collectors import motion
+from gripflow.collectors.render import Renderer, sample_appearance
+from gripflow.collectors.rope_sim import RopeSim
+from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
+from gripflow.datasets.frames import GripperCommand, GripperState
+from gripflow.datasets.geometry import polyline_length, resample_polyline
+
+__all__ = ["RopeWorkcell", "check_rope"]
+
+
+def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_s: float, length_m: float) -> str:
+    """Why a rope state is unphysical, or ``""`` when it passes every check.
+
+    Checks: finite values; resting on the plate; the capsules inside the
+    enclosure walls (within ``sim.penetration_tolerance_m``); length within
+    ``sim.length_tolerance``; no point faster than ``sim.max_speed_m_s`` (an explosion).
+
+    Parameters
+    ----------
+    centre_m : (links + 1, 3) array
+        The rope's joint positions (capsule ends), metres.
+    prev_m : (links + 1, 3) array or None
+        The previous frame's, for the speed check.
+    """
+    sim, ws, r = card.sim, card.workspace, card.rope.radius_m
+    if not np.all(np.isfinite(centre_m)):
+        return "non-finite rope coordinates"
+    tol = sim.penetration_tolerance_m
+    z_err = float(np.abs(centre_m[:, 2] - r).max())
+    if z_err > tol:
+        return f"rope left the plate by {z_err * 1e3:.1f} mm"
+    seg = np.diff(centre_m[:, :2], axis=0)
+    direction = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
+    inset = min(r, 0.5 * length_m / max(len(seg), 1))
+    axis_pts = np.vstack([centre_m[:-1, :2] + inset * direction, centre_m[1:, :2] - inset * direction])
+    for axis, (lo, hi) in enumerate((ws.enclosure_x_m, ws.enclosure_y_m)):
+        depth = float(max(lo + r - axis_pts[:, axis].min(), axis_pts[:, axis].max() - (hi - r)))
+        if depth > tol:
+            return f"rope passed {depth * 1e3:.1f} mm into the enclosure wall ({'xy'[axis]} axis)"
+    rel = abs(polyline_length(centre_m) / length_m - 1.0)
+    if rel > sim.length_tolerance:
+        return f"rope length changed by {rel * 100:.2f}%"
+    if prev_m is not None:
+        speed = float(np.linalg.norm(centre_m - prev_m, axis=1).max() / frame_sim_s)
+        if speed > sim.max_speed_m_s:
+            return f"rope point moving at {speed:.2f} m/s (explosion)"
+    return ""
+
+
+class RopeWorkcell(Workcell):
+    """Simulates one rope episode of grasps and pushes and renders the base camera.
+
+    Truth written per frame (``/sim/...``): ``rope/nodes_m`` (N, 3) and
+    ``rope/nodes_px`` (N, 2) ground-truth nodes from the taped tip,
+    ``rope/centreline_m`` (links + 1, 3) the simulated chain, ``rope/grasped_node``
+    (index or -1), ``gripper/pose_px`` (u, v, image angle).
+    """
+
+    name = "rope"
+
+    def __init__(self, card, seed: int, episode_index: int):
+        super().__init__(card, seed, episode_index)
+        self.rng = episode_rng(seed, episode_index, 0)
+        look_rng = episode_rng(seed, episode_index, 1)
+        angles, start = motion.sample_rope_shape(card, self.rng)
+        self.sim = RopeSim(card, angles, start)
+        self.sim.step(card.sim.settle_steps)
+        self.renderer = Renderer(self.camera, card, sample_appearance(card, look_rng), look_rng)
+        b = motion.workspace_bounds(card)
+        self.pose = GripperState(float(b[0].mean()), float(b[1].mean()), card.gripper.lift_m, math.pi / 2, 1.0)
+        self.n_waypoints = int(self.rng.integers(card.episode.waypoints_min, card.episode.waypoints_max + 1))
+        self.grasped_node = -1
+        self._index = 0
+        self._prev = None
+        self._violation = ""
+
+    # -- the episode ---------------------------------------------------------------------------
+    def frames(self) -> Iterator[SimFrame]:
+        wp = 0
+        ep = self.card.episode
+        while wp < self.n_waypoints and not self._violation:
+            plan = self._push_plan() if self.rng.random() < ep.push_share else self._grasp_plan()
+            for target, mode, collide, action in plan:
+                if wp >= self.n_waypoints or self._violation:
+                    break
+                if action == "release":
+                    self.sim.release()
+                    self.grasped_node = -1
+                command = GripperCommand(target.x_m, target.y_m, target.z_m, target.theta_rad, target.opening, wp, mode)
+                yield from self._transition(target, command, collide)
+                if action == "grasp":
+                    self.sim.grasp(self._arc(self.grasped_node), (target.x_m, target.y_m), target.theta_rad)
+                wp += 1
+        if self.sim.grasp_cid is not None:
+            self.sim.release()
+
+    def _nodes_m(self) -> np.ndarray:
+        return resample_polyline(self.sim.centreline_m(), self.card.gt_nodes)
+
+    def _arc(self, node: int) -> float:
+        return self.card.rope.length_m * node / (self.card.gt_nodes - 1)
+
+    def _grasp_plan(self):
+        """Rotate, move to node i_g, close on it, follow random waypoints, release."""
+        ep, g = self.card.episode, self.card.gripper
+        nodes = self._nodes_m()
+        i_g = int(self.rng.integers(0, self.card.gt_nodes))
+        theta_g = motion.grasp_angle(motion.local_heading(nodes[:, :2], i_g))
+        x, y = float(nodes[i_g, 0]), float(nodes[i_g, 1])
+        closed = min(1.0, 2 * self.card.rope.radius_m / g.max_opening_m)
+        rotated = replace(self.pose, z_m=g.lift_m, theta_rad=theta_g, opening=1.0)
+        yield rotated, "rotate", False, None
+        above = replace(rotated, x_m=x, y_m=y)
+        yield above, "approach", False, None
+        self.grasped_node = i_g
+        pose = replace(above, z_m=0.0, opening=closed)
+        yield pose, "close", False, "grasp"
+        for _ in range(int(self.rng.integers(ep.grasp_waypoints_min, ep.grasp_waypoints_max + 1))):
+            pose = motion.random_step(self.rng, pose, self.card)
+            yield pose, "grasp", False, None
+        yield replace(pose, z_m=g.lift_m, opening=1.0), "release", False, "release"
+
+    def _push_plan(self):
+        """Lower the closed gripper beside the rope and push through it."""
+        ep, g = self.card.episode, self.card.gripper
+        nodes = self._nodes_m()
+        i = int(self.rng.integers(0, self.card.gt_nodes))
+        normal = motion.local_heading(nodes[:, :2], i) + math.pi / 2 * (1 if self.rng.random() < 0.5 else -1)
+        direction = np.array([math.cos(normal), math.sin(normal)])
+        standoff = self.card.rope.radius_m + g.finger_width_m + 0.006
+        start = nodes[i, :2] - direction * standoff
+        b = motion.workspace_bounds(self.card)
+        start = np.clip(start, b[:, 0], b[:, 1])
+        theta = motion.grasp_angle(normal + math.pi / 2)
+        above = replace(self.pose, x_m=float(start[0]), y_m=float(start[1]), z_m=g.lift_m, theta_rad=theta, opening=0.0)
+        yield above, "approach", False, None
+        pose = replace(above, z_m=0.0)
+        yield pose, "lower", True, None
+        for _ in range(int(self.rng.integers(1, 4))):
+            dist = self.rng.uniform(0.4, 1.0) * ep.step_max_m
+            heading = normal + self.rng.normal(0.0, 0.25)
+            x = float(np.clip(pose.x_m + dist * math.cos(heading), *b[0]))
+            y = float(np.clip(pose.y_m + dist * math.sin(heading), *b[1]))
+            pose = replace(pose, x_m=x, y_m=y)
+            yield pose, "push", True, None
+        yield replace(pose, z_m=g.lift_m, opening=1.0), "lift", False, None
+
+    def _transition(self, target: GripperState, command: GripperCommand, collide: bool) -> Iterator[SimFrame]:
+        steps = self.card.sim.steps_per_pose
+        for pose in motion.interpolate(self.pose, target, self.card.episode.poses_per_transition):
+            t0 = time.perf_counter()
+            prev = self.pose
+            self.sim.relax()
+            for s in range(1, steps + 1):
+                f = s / steps
+                self.sim.set_gripper(prev.x_m + (pose.x_m - prev.x_m) * f, prev.y_m + (pose.y_m - prev.y_m) * f,
+                                     prev.z_m + (pose.z_m - prev.z_m) * f,
+                                     prev.theta_rad + (pose.theta_rad - prev.theta_rad) * f, collide=collide)
+                self.sim.step(1)
+            self.pose = pose
+            centre = self.sim.centreline_m()
+            self._violation = check_rope(centre, self._prev, self.card, steps * self.card.sim.dt_s,
+                                         self.card.rope.length_m)
+            self._prev = centre
+            t1 = self._clock("physics", t0)
+            frame = self._render(centre, command)
+            self._clock("render", t1)
+            yield frame
+            self._index += 1
+            if self._violation:
+                return
+
+    def _render(self, centre: np.ndarray, command: GripperCommand) -> SimFrame:
+        cam, rope, pose = self.camera, self.card.rope, self.pose
+        img = self.renderer.new_frame()
+        self.renderer.draw_fingers(img, pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening)
+        self.renderer.draw_rope(img, centre, rope.radius_m, rope.tape_length_m)
+        self.renderer.finish(img, self._index)
+        nodes_m = resample_polyline(centre, self.card.gt_nodes)
+        nodes_px = cam.project(nodes_m)
+        g_px = cam.project([[pose.x_m, pose.y_m, 0.0],
+                            [pose.x_m + 0.01 * math.cos(pose.theta_rad), pose.y_m + 0.01 * math.sin(pose.theta_rad), 0.0]])
+        angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
+        sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
+               "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),
+               "gripper/pose_px": np.array([g_px[0, 0], g_px[0, 1], angle_px])}
+        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation)
+
+    def close(self) -> None:
+        self.sim.close()

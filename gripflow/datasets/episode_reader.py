@@ -1,0 +1,182 @@
+"""Reading episodes back: typed frames, seeking by time, clear errors for bad files."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+from gripflow.datasets import _protobuf as pb
+from gripflow.datasets.camera import CameraModel
+from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
+from gripflow.datasets.frames import (META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA, TOPIC_COMMAND,
+                                      TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF, EpisodeHeader,
+                                      EpisodeSummary, Frame, GripperCommand, GripperState, Image)
+from gripflow.errors import EpisodeError
+
+__all__ = ["EpisodeReader", "open_episode", "read_episode"]
+
+_SKIP = {TOPIC_CAMERA, TOPIC_TF, TOPIC_SIM_ANNOTATIONS}
+
+
+def decode_array(data: bytes) -> np.ndarray:
+    """Inverse of :func:`gripflow.datasets.episode_writer.encode_array`."""
+    d = json.loads(data)
+    return np.asarray(d["data"], dtype=np.dtype(d["dtype"])).reshape(d["shape"])
+
+
+class EpisodeReader:
+    """An open episode file. Use :func:`open_episode` to make one.
+
+    Attributes
+    ----------
+    path : Path
+    header : EpisodeHeader
+    summary : EpisodeSummary
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if self.path.name.endswith(PARTIAL_SUFFIX):
+            raise EpisodeError(self.path, "an unfinished partial episode (the recording was interrupted); "
+                                          "re-run `gripflow collect` on its directory to record it again")
+        try:
+            self._file = open(self.path, "rb")
+        except OSError as exc:
+            raise EpisodeError(self.path, f"cannot open episode ({exc.strerror})") from None
+        try:
+            self._reader = make_reader(self._file)
+            summary = self._reader.get_summary()
+            meta = {m.name: m.metadata for m in self._reader.iter_metadata()}
+        except (McapError, ValueError, EOFError, OSError, Exception) as exc:  # mcap raises several kinds
+            self._file.close()
+            raise EpisodeError(self.path, f"not a complete MCAP file ({type(exc).__name__}: {exc}); it may be torn "
+                                          "by a crash: re-run `gripflow collect` to record it again") from None
+        if summary is None:
+            self._file.close()
+            raise EpisodeError(self.path, "MCAP file has no summary section (torn or unfinished)")
+        if META_EPISODE not in meta:
+            self._file.close()
+            raise EpisodeError(self.path, f"not a gripflow episode: no {META_EPISODE!r} metadata record "
+                                          f"(found {sorted(meta) or 'none'})")
+        self.header = _parse_header(meta[META_EPISODE])
+        self.summary = _parse_summary(meta.get(META_SUMMARY, {}))
+        counts = summary.statistics.channel_message_counts if summary.statistics else {}
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        self._n_frames = sum(n for cid, n in counts.items() if topics.get(cid) == TOPIC_IMAGE)
+        self.topics = sorted(topics.values())
+        stats = summary.statistics
+        self.start_ns = stats.message_start_time if stats else 0
+        self.end_ns = stats.message_end_time if stats else 0
+
+    def __len__(self) -> int:
+        return self._n_frames
+
+    def frames(self, *, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Frame]:
+        """Frames with ``start_ns <= t_ns < end_ns`` in time order (the chunk index does the seeking)."""
+        pending: dict = {}
+        t_cur = None
+        try:
+            for schema, channel, message in self._reader.iter_messages(start_time=start_ns, end_time=end_ns,
+                                                                       log_time_order=True):
+                if channel.topic in _SKIP:
+                    continue
+                if t_cur is not None and message.log_time != t_cur:
+                    yield self._make_frame(t_cur, pending)
+                    pending = {}
+                t_cur = message.log_time
+                pending[channel.topic] = (schema, message)
+        except (McapError, EOFError) as exc:
+            raise EpisodeError(self.path, f"corrupt data while reading messages ({exc})") from None
+        if t_cur is not None:
+            yield self._make_frame(t_cur, pending)
+
+    def frame_at(self, t_ns: int) -> Frame:
+        """The last frame at or before ``t_ns``."""
+        period = 1_000_000_000 // max(self.header.fps, 1)
+        for frame in self.frames(start_ns=max(0, int(t_ns) - 2 * period), end_ns=int(t_ns) + 1):
+            last = frame
+        try:
+            return last
+        except NameError:
+            raise EpisodeError(self.path, f"no frame at or before t_ns={t_ns}") from None
+
+    def _make_frame(self, t_ns: int, msgs: dict) -> Frame:
+        if TOPIC_IMAGE not in msgs:
+            raise EpisodeError(self.path, f"frame at t_ns={t_ns} has no {TOPIC_IMAGE} message")
+        schema, msg = msgs.pop(TOPIC_IMAGE)
+        if schema is None or schema.name not in pb.CLASSES:
+            raise EpisodeError(self.path, f"{TOPIC_IMAGE} has schema {getattr(schema, 'name', None)!r}, "
+                                          "expected foxglove.CompressedImage")
+        img = pb.CLASSES[schema.name].FromString(msg.data)
+        gripper = command = None
+        sim = {}
+        index = msg.sequence
+        for topic, (_, m) in msgs.items():
+            if topic == TOPIC_GRIPPER:
+                gripper = GripperState(**json.loads(m.data))
+            elif topic == TOPIC_COMMAND:
+                command = GripperCommand(**json.loads(m.data))
+            elif topic.startswith(SIM_PREFIX):
+                sim[topic[len(SIM_PREFIX):]] = decode_array(m.data)
+        return Frame(index=index, t_ns=t_ns, image=Image(img.format, bytes(img.data)), gripper=gripper,
+                     command=command, sim=sim)
+
+    def __iter__(self) -> Iterator[Frame]:
+        return self.frames()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> "EpisodeReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def open_episode(path: str | Path) -> EpisodeReader:
+    """Open an episode file, checking that it is complete and a gripflow episode.
+
+    Raises
+    ------
+    EpisodeError
+        For a partial, torn, foreign or unreadable file, naming it.
+    """
+    return EpisodeReader(path)
+
+
+def read_episode(path: str | Path, *, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Frame]:
+    """Yield the frames of an episode file in time order.
+
+    Parameters
+    ----------
+    path : str or Path
+        A finished ``*.mcap`` episode.
+    start_ns, end_ns : int, optional
+        Only frames with ``start_ns <= t_ns < end_ns``.
+
+    Examples
+    --------
+    >>> for frame in read_episode("demo/rope-thin/episodes/episode_000000.mcap"):  # doctest: +SKIP
+    ...     nodes_px = frame.sim["rope/nodes_px"]
+    """
+    with open_episode(path) as reader:
+        yield from reader.frames(start_ns=start_ns, end_ns=end_ns)
+
+
+def _parse_header(m: dict) -> EpisodeHeader:
+    return EpisodeHeader(workcell=m["workcell"], card_name=m["card_name"], card=json.loads(m["card"]),
+                         seed=int(m["seed"]), episode_index=int(m["episode_index"]), fps=int(m["fps"]),
+                         camera=CameraModel.from_dict(json.loads(m["camera"])), versions=json.loads(m["versions"]))
+
+
+def _parse_summary(m: dict) -> EpisodeSummary:
+    if not m:
+        return EpisodeSummary(frames=0, status="unknown", reason="no summary record")
+    return EpisodeSummary(frames=int(m["frames"]), status=m["status"], reason=m["reason"],
+                          bad_frame=int(m["bad_frame"]), robot_time_s=float(m["robot_time_s"]))

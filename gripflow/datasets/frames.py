@@ -1,0 +1,142 @@
+"""Typed records of one episode: its header, its frames and the gripper's state.
+
+These are what :func:`gripflow.datasets.read_episode` yields and what
+:class:`gripflow.datasets.EpisodeWriter` takes. A real robot's recording uses
+the same records with no ``sim`` truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gripflow.datasets.camera import CameraModel
+
+__all__ = ["EpisodeHeader", "EpisodeSummary", "Frame", "GripperCommand", "GripperState", "Image"]
+
+#: Topic names of the episode format (see README, "Episode format").
+TOPIC_IMAGE = "/camera/base/image"
+TOPIC_CAMERA = "/camera/base/calibration"
+TOPIC_TF = "/tf"
+TOPIC_GRIPPER = "/gripper/state"
+TOPIC_COMMAND = "/gripper/command"
+TOPIC_SIM_ANNOTATIONS = "/sim/annotations"
+SIM_PREFIX = "/sim/"
+META_EPISODE = "gripflow.episode"
+META_SUMMARY = "gripflow.summary"
+FORMAT_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class GripperState:
+    """Where the gripper is: planar pose, height and opening.
+
+    Attributes
+    ----------
+    x_m, y_m : float
+        Position on the plate, metres.
+    z_m : float
+        Finger-tip height above the plate, metres (0 = touching).
+    theta_rad : float
+        Rotation about +z in ``[0, pi)``; the fingers close along the gripper's y-axis.
+    opening : float
+        0 closed, 1 fully open (CloudGripper's ``claw_norm``).
+    """
+
+    x_m: float
+    y_m: float
+    z_m: float
+    theta_rad: float
+    opening: float
+
+
+@dataclass(frozen=True)
+class GripperCommand:
+    """The commanded waypoint the gripper is moving to.
+
+    ``mode`` is what the motion is for: ``"approach"``, ``"rotate"``, ``"close"``,
+    ``"grasp"`` (moving while holding), ``"release"``, ``"push"``, ``"lift"``, ``"calibrate"``.
+    """
+
+    x_m: float
+    y_m: float
+    z_m: float
+    theta_rad: float
+    opening: float
+    waypoint_index: int
+    mode: str
+
+
+@dataclass(frozen=True)
+class Image:
+    """An encoded camera image (``format`` is ``"jpeg"`` or ``"png"``)."""
+
+    format: str
+    data: bytes
+
+    def decode(self) -> np.ndarray:
+        """The image as an (H, W, 3) uint8 BGR array."""
+        import cv2
+
+        img = cv2.imdecode(np.frombuffer(self.data, np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError(f"cannot decode {self.format} image of {len(self.data)} bytes")
+        return img
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One recorded frame.
+
+    Attributes
+    ----------
+    index : int
+        Frame number in the episode, from 0.
+    t_ns : int
+        Episode time, integer nanoseconds from the episode's start.
+    image : Image
+        The base camera's encoded image.
+    gripper : GripperState or None
+    command : GripperCommand or None
+    sim : mapping of str to ndarray
+        Simulator truth, by name without the ``/sim/`` prefix
+        (``"rope/nodes_m"`` (N, 3), ``"rope/nodes_px"`` (N, 2), ...). Empty for real recordings.
+    """
+
+    index: int
+    t_ns: int
+    image: Image
+    gripper: GripperState | None = None
+    command: GripperCommand | None = None
+    sim: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class EpisodeHeader:
+    """What is known when an episode starts; stored as the ``gripflow.episode`` metadata record."""
+
+    workcell: str
+    card_name: str
+    card: Mapping
+    seed: int
+    episode_index: int
+    fps: int
+    camera: CameraModel
+    versions: Mapping[str, str]
+
+
+@dataclass(frozen=True)
+class EpisodeSummary:
+    """What is known when an episode ends; stored as the ``gripflow.summary`` metadata record.
+
+    ``status`` is ``"ok"`` or ``"unphysical"`` (the simulation broke a validity
+    check at frame ``bad_frame``; ``reason`` says which).
+    """
+
+    frames: int
+    status: str = "ok"
+    reason: str = ""
+    bad_frame: int = -1
+    robot_time_s: float = 0.0
