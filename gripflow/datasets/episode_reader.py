@@ -81,7 +81,7 @@ class EpisodeReader:
         pending: dict = {}
         t_cur = None
         try:
-            for schema, channel, message in self._reader.iter_messages(start_time=start_ns, end_time=end_ns,
+            for schema, channel, message in self._reader.iter_messages(starting_at=start_ns, ending_before=end_ns,
                                                                        log_time_order=True):
                 if channel.topic in _SKIP:
                     continue

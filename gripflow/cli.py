@@ -1,0 +1,206 @@
+"""The ``gripflow`` command: a thin shell over the library that maps errors to exit codes.
+
+Heavy libraries (torch, rerun, ray, pybullet) are imported inside the commands
+that need them, never at start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from gripflow import __version__
+from gripflow.errors import GripflowError
+
+EXIT_USER = 2
+EXIT_INTERRUPTED = 130
+
+_DESCRIPTION = """\
+gripflow records, labels, loads and views robot interaction data.
+
+Collect simulated CloudGripper-style rope episodes to MCAP:
+
+  gripflow cards                                 list the shipped dataset cards
+  gripflow collect rope-thin --episodes 10 --out data/thin
+  gripflow collect calibration --episodes 1 --out data/calib
+  gripflow info data/thin                        summarise a collection or an episode
+"""
+
+
+def _positive(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gripflow", description=_DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"gripflow {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    c = sub.add_parser("collect", help="record simulated episodes of a card to MCAP",
+                       description="Record episodes of a dataset card into DIR (manifest.json, episodes/*.mcap). "
+                                   "Re-running the same command resumes: finished episodes are skipped and "
+                                   "partial files from a crash are removed. The same card, seed and episode "
+                                   "index always give the same data.")
+    c.add_argument("card", metavar="CARD", help="a shipped card name (see `gripflow cards`) or a path to a .toml card")
+    c.add_argument("--episodes", type=_positive, required=True, metavar="N", help="episodes the collection should hold")
+    c.add_argument("--out", required=True, metavar="DIR", help="collection directory (shared storage for Ray)")
+    c.add_argument("--seed", type=_positive, default=0, metavar="S", help="run seed (default 0)")
+    c.add_argument("--workers", type=_positive, default=1, metavar="K", help="episodes recorded in parallel (default 1)")
+    c.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local processes, or Ray tasks (one per episode, retried when a worker dies)")
+    c.add_argument("--address", metavar="ADDR", help="Ray cluster to join (e.g. 'auto'); default starts a local one")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing collection of another card or seed")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override a card value, e.g. --set episode.waypoints_max=20 (repeatable)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    k = sub.add_parser("cards", help="list the shipped cards, or show one resolved",
+                       description="Without NAME, list the shipped cards. With NAME (or a path), print the card "
+                                   "with every inherited value filled in.")
+    k.add_argument("name", nargs="?", metavar="NAME")
+
+    i = sub.add_parser("info", help="summarise a collection directory or an episode file")
+    i.add_argument("path", metavar="PATH")
+
+    d = sub.add_parser("demo", help="collect a small demo dataset of every card and print a summary")
+    d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
+    d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
+    d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
+    return parser
+
+
+def _progress_bar(label: str, quiet: bool):
+    """A progress callback for :func:`gripflow.collectors.run.collect` showing episodes, frames and pace."""
+    state = {"bar": None, "frames": 0, "robot_s": 0.0, "t0": time.perf_counter()}
+
+    def update(result, done, total):
+        if quiet:
+            return
+        from tqdm import tqdm
+
+        if state["bar"] is None:
+            state["bar"] = tqdm(total=total, desc=label, unit="ep", file=sys.stderr, dynamic_ncols=True)
+            return
+        state["frames"] += result.frames
+        state["robot_s"] += result.robot_time_s
+        wall = time.perf_counter() - state["t0"]
+        state["bar"].set_postfix(frames=state["frames"], pace=f"{state['robot_s'] / max(wall, 1e-9):.0f}x")
+        state["bar"].update(1)
+        if done == total:
+            state["bar"].close()
+
+    return update
+
+
+def _print_summary(summary) -> None:
+    print(f"{summary.out_dir}: {summary.episodes} episodes ({summary.recorded} recorded now, {summary.skipped} kept), "
+          f"{summary.frames} frames, {summary.robot_time_s / 3600:.2f} h robot time in {summary.wall_s:.1f} s "
+          f"(pace {summary.pace:.0f}x), {summary.unphysical} marked unphysical")
+
+
+def _cmd_collect(args) -> int:
+    from gripflow.collectors.run import collect
+    from gripflow.datasets.card import load_card
+
+    card = load_card(args.card, overrides=args.overrides)
+    summary = collect(card, args.out, episodes=args.episodes, seed=args.seed, workers=args.workers,
+                      backend=args.backend, address=args.address, overwrite=args.overwrite,
+                      progress=_progress_bar(card.name, args.quiet))
+    _print_summary(summary)
+    return 0
+
+
+def _cmd_cards(args) -> int:
+    import json
+
+    from gripflow.datasets.card import card_to_dict, known_cards, load_card
+
+    if args.name is None:
+        for name in known_cards():
+            card = load_card(name)
+            print(f"{name:16s} {card.kind:12s} {card.description}")
+        return 0
+    print(json.dumps(card_to_dict(load_card(args.name)), indent=2))
+    return 0
+
+
+def _cmd_info(args) -> int:
+    from gripflow.datasets.episode_reader import open_episode
+    from gripflow.datasets.manifest import load_manifest
+
+    path = Path(args.path)
+    if path.is_dir():
+        m = load_manifest(path)
+        if m is None:
+            raise GripflowError(f"{path}: no manifest.json; not a gripflow collection directory")
+        frames = sum(e.frames for e in m.episodes)
+        bad = [e for e in m.episodes if e.status != "ok"]
+        print(f"{path}: card {m.card_name} ({m.workcell}), seed {m.seed}, {len(m.episodes)} episodes, {frames} frames, "
+              f"{sum(e.robot_time_s for e in m.episodes) / 3600:.2f} h robot time, {len(bad)} unphysical")
+        for e in bad:
+            print(f"  episode {e.index}: {e.status}: {e.reason}")
+        return 0
+    with open_episode(path) as ep:
+        h, s = ep.header, ep.summary
+        print(f"{path}: {h.workcell} episode {h.episode_index} of card {h.card_name}, seed {h.seed}, {len(ep)} frames "
+              f"at {h.fps} fps, status {s.status}{': ' + s.reason if s.reason else ''}")
+        print("topics: " + ", ".join(ep.topics))
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from gripflow.collectors.run import collect
+    from gripflow.datasets.card import known_cards, load_card
+
+    out = Path(args.out)
+    rows = []
+    t0 = time.perf_counter()
+    for name in known_cards():
+        card = load_card(name)
+        n = 1 if card.kind == "calibration" else args.episodes
+        s = collect(card, out / name, episodes=n, workers=args.workers, progress=_progress_bar(name, False))
+        rows.append(s)
+    wall = time.perf_counter() - t0
+    print(f"\ngripflow demo: wrote {out}/")
+    print(f"{'card':16s} {'episodes':>8s} {'frames':>7s} {'robot h':>8s} {'wall s':>7s} {'pace':>7s}  unphysical")
+    for s in rows:
+        print(f"{s.card_name:16s} {s.episodes:8d} {s.frames:7d} {s.robot_time_s / 3600:8.2f} {s.wall_s:7.1f} "
+              f"{s.pace:6.0f}x  {s.unphysical}")
+    frames = sum(s.frames for s in rows)
+    robot = sum(s.robot_time_s for s in rows)
+    print(f"{'total':16s} {sum(s.episodes for s in rows):8d} {frames:7d} {robot / 3600:8.2f} {wall:7.1f} "
+          f"{robot / wall if wall else 0:6.0f}x")
+    print(f"\nLook at an episode: gripflow info {out}/rope-thin/episodes/episode_000000.mcap")
+    return 0
+
+
+_COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "info": _cmd_info, "demo": _cmd_demo}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 2 user or data error, 130 interrupted)."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USER
+    try:
+        return _COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        print("gripflow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except GripflowError as exc:
+        from gripflow.collectors.run import CollectInterrupted
+
+        print(f"gripflow: error: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED if isinstance(exc, CollectInterrupted) else EXIT_USER
+
+
+if __name__ == "__main__":
+    sys.exit(main())
