@@ -39,8 +39,9 @@ def interpolate(a: GripperState, b: GripperState, n: int) -> list[GripperState]:
     return out
 
 
-def sample_rope_shape(card: Card, rng: np.random.Generator, tries: int = 500) -> tuple[np.ndarray, np.ndarray]:
-    """A random smooth rope lying inside the enclosure.
+def sample_rope_shape(card: Card, rng: np.random.Generator, *, max_bend_rad: float,
+                      tries: int = 500) -> tuple[np.ndarray, np.ndarray]:
+    """A random smooth rope lying inside the enclosure, no joint bent more than ``max_bend_rad``.
 
     Returns
     -------
@@ -64,7 +65,7 @@ def sample_rope_shape(card: Card, rng: np.random.Generator, tries: int = 500) ->
         angles = rng.uniform(0, 2 * np.pi) + np.cumsum(curvature * seg)
         xy = np.vstack([[0.0, 0.0], np.cumsum(seg * np.column_stack([np.cos(angles), np.sin(angles)]), axis=0)])
         span = xy.max(0) - xy.min(0)
-        if np.all(span < hi - lo):
+        if np.all(span < hi - lo) and np.abs(np.diff(angles)).max() <= max_bend_rad:
             offset = lo - xy.min(0) + rng.uniform(0, 1, 2) * (hi - lo - span)
             return angles, offset
     raise RuntimeError(f"card {card.name!r}: no rope shape fits the enclosure; the rope is too long for it")

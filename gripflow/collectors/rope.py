@@ -11,12 +11,14 @@ import numpy as np
 
 from gripflow.collectors import motion
 from gripflow.collectors.render import Renderer, sample_appearance
-from gripflow.collectors.rope_sim import RopeSim
+from gripflow.collectors.rope_sim import BEND_LIMIT_RAD, RopeSim
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 
 __all__ = ["RopeWorkcell", "check_rope"]
+
+_PUSH_TRIES = 20
 
 
 def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_s: float, length_m: float) -> str:
@@ -73,7 +75,7 @@ class RopeWorkcell(Workcell):
         super().__init__(card, seed, episode_index)
         self.rng = episode_rng(seed, episode_index, 0)
         look_rng = episode_rng(seed, episode_index, 1)
-        angles, start = motion.sample_rope_shape(card, self.rng)
+        angles, start = motion.sample_rope_shape(card, self.rng, max_bend_rad=0.6 * BEND_LIMIT_RAD)
         self.sim = RopeSim(card, angles, start)
         self.sim.step(card.sim.settle_steps)
         self.renderer = Renderer(self.camera, card, sample_appearance(card, look_rng), look_rng)
@@ -131,17 +133,31 @@ class RopeWorkcell(Workcell):
             yield pose, "grasp", False, None
         yield replace(pose, z_m=g.lift_m, opening=1.0), "release", False, "release"
 
+    def _push_start(self, nodes: np.ndarray, bounds: np.ndarray):
+        """A node, push direction and clear start point beside the rope, or None when none is clear."""
+        g, r = self.card.gripper, self.card.rope.radius_m
+        clearance = r + 0.5 * np.hypot(g.finger_length_m, 2 * g.finger_width_m) + 0.003
+        centre = self.sim.centreline_m()[:, :2]
+        for _ in range(_PUSH_TRIES):
+            i = int(self.rng.integers(0, self.card.gt_nodes))
+            normal = motion.local_heading(nodes[:, :2], i) + math.pi / 2 * (1 if self.rng.random() < 0.5 else -1)
+            direction = np.array([math.cos(normal), math.sin(normal)])
+            start = np.clip(nodes[i, :2] - direction * (clearance + 0.004), bounds[:, 0], bounds[:, 1])
+            if np.linalg.norm(centre - start, axis=1).min() > clearance:
+                return normal, start
+        return None
+
     def _push_plan(self):
-        """Lower the closed gripper beside the rope and push through it."""
-        ep, g = self.card.episode, self.card.gripper
+        """Lower the closed gripper beside the rope and push through it (a grasp if no start is clear)."""
+        ep, g, r = self.card.episode, self.card.gripper, self.card.rope.radius_m
         nodes = self._nodes_m()
-        i = int(self.rng.integers(0, self.card.gt_nodes))
-        normal = motion.local_heading(nodes[:, :2], i) + math.pi / 2 * (1 if self.rng.random() < 0.5 else -1)
-        direction = np.array([math.cos(normal), math.sin(normal)])
-        standoff = self.card.rope.radius_m + g.finger_width_m + 0.006
-        start = nodes[i, :2] - direction * standoff
-        b = motion.workspace_bounds(self.card)
-        start = np.clip(start, b[:, 0], b[:, 1])
+        # pushes stay far enough from the walls that the rope in front is never crushed into one
+        b = motion.workspace_bounds(self.card) + np.array([1.0, -1.0]) * (2 * r + g.finger_width_m)
+        found = self._push_start(nodes, b)
+        if found is None:
+            yield from self._grasp_plan()
+            return
+        normal, start = found
         theta = motion.grasp_angle(normal + math.pi / 2)
         above = replace(self.pose, x_m=float(start[0]), y_m=float(start[1]), z_m=g.lift_m, theta_rad=theta, opening=0.0)
         yield above, "approach", False, None

@@ -19,11 +19,11 @@ import pybullet as p
 
 from gripflow.datasets.card_specs import Card
 
-__all__ = ["RopeSim"]
+__all__ = ["BEND_LIMIT_RAD", "RopeSim"]
 
 _ROOT_JOINTS = 2  # prismatic x, prismatic y; then one revolute joint per link
 _SOLID_GROUP, _ROPE_GROUP = 1, 2
-_BEND_LIMIT_RAD = 0.9  # sharpest bend one joint may take
+BEND_LIMIT_RAD = 0.9  # sharpest bend one joint may take
 _BEND_GAIN = 0.3
 _KINK_RAD = 0.12  # a bend this far from its neighbours' mean is a kink
 _GRASP_FORCE_N = 5.0
@@ -117,7 +117,7 @@ class RopeSim:
         p.setJointMotorControlArray(self.rope, joints, p.VELOCITY_CONTROL, targetVelocities=[0.0] * len(joints),
                                     forces=[0.0] * len(joints), physicsClientId=self.cid)
         for j in range(_ROOT_JOINTS + 1, _ROOT_JOINTS + self.n):
-            p.changeDynamics(self.rope, j, jointLowerLimit=-_BEND_LIMIT_RAD, jointUpperLimit=_BEND_LIMIT_RAD,
+            p.changeDynamics(self.rope, j, jointLowerLimit=-BEND_LIMIT_RAD, jointUpperLimit=BEND_LIMIT_RAD,
                              physicsClientId=self.cid)
         self.relax()
 
