@@ -22,6 +22,7 @@ __all__ = ["Appearance", "Renderer", "sample_appearance"]
 
 _SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
 _NOISE_BANK = 4
+_SCALE_STEP_M = 0.002
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,7 @@ class Renderer:
     def __init__(self, camera: CameraModel, card: Card, appearance: Appearance, rng: np.random.Generator):
         self.camera, self.card, self.look = camera, card, appearance
         self.background = self._background(rng)
+        self._scale_map()
         h, w = camera.height_px, camera.width_px
         self._noise = []
         for _ in range(_NOISE_BANK):
@@ -96,7 +98,7 @@ class Renderer:
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace
         h, w = cam.height_px, cam.width_px
-        coarse = rng.normal(0.0, 9.0, (6, 8, 3))
+        coarse = rng.normal(0.0, 8.0, (6, 8, 1)) + rng.normal(0.0, 2.5, (6, 8, 3))  # mostly brightness
         texture = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
         yy, xx = np.mgrid[0:h, 0:w]
         r2 = ((xx - cam.cx_px) / w) ** 2 + ((yy - cam.cy_px) / h) ** 2
@@ -112,6 +114,25 @@ class Renderer:
         wall[:] = self.look.wall_bgr
         alpha = (mask.astype(np.float32) / 255.0)[..., None]
         return (img * (1 - alpha) + wall * alpha).astype(np.uint8)
+
+    def _scale_map(self) -> None:
+        """Image scale (px per m) on a 2 mm grid over the enclosure at the rope's height, for rope widths."""
+        ws = self.card.workspace
+        z = self.card.rope.radius_m if self.card.rope else 0.0
+        self._grid_lo = np.array([ws.enclosure_x_m[0], ws.enclosure_y_m[0]]) - 0.01
+        hi = np.array([ws.enclosure_x_m[1], ws.enclosure_y_m[1]]) + 0.01
+        xs = np.arange(self._grid_lo[0], hi[0] + _SCALE_STEP_M, _SCALE_STEP_M)
+        ys = np.arange(self._grid_lo[1], hi[1] + _SCALE_STEP_M, _SCALE_STEP_M)
+        gx, gy = np.meshgrid(xs, ys)
+        pts = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)])
+        self._scale = self.camera.px_per_m(pts).reshape(gx.shape)
+
+    def px_per_m(self, xy_m: np.ndarray) -> np.ndarray:
+        """Image scale at plate points (N, 2), looked up in the precomputed map."""
+        idx = np.rint((xy_m - self._grid_lo) / _SCALE_STEP_M).astype(int)
+        iy = np.clip(idx[:, 1], 0, self._scale.shape[0] - 1)
+        ix = np.clip(idx[:, 0], 0, self._scale.shape[1] - 1)
+        return self._scale[iy, ix]
 
     # -- drawing ------------------------------------------------------------------------------
     def new_frame(self) -> np.ndarray:
@@ -134,11 +155,7 @@ class Renderer:
         """
         pts = _densify(centreline_m, 3)
         px = self.camera.project(pts)
-        width_px = np.zeros(len(pts))
-        for axis in (0, 1):  # the local image scale, averaged over both plate axes
-            side = np.zeros_like(pts)
-            side[:, axis] = radius_m
-            width_px += 0.5 * np.linalg.norm(self.camera.project(pts + side) - self.camera.project(pts - side), axis=1)
+        width_px = 2.0 * radius_m * self.px_per_m(pts[:, :2])
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         tape = int(np.searchsorted(arc, tape_length_m)) + 1
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
@@ -177,9 +194,9 @@ class Renderer:
         """Draw the gripper's fingers (dimmer when lifted off the plate)."""
         dim = 1.0 - 0.5 * min(1.0, z / max(self.card.gripper.lift_m, 1e-9))
         colour = tuple(int(c * dim) for c in self.look.finger_bgr)
-        polys = [_fixed(self.camera.project(_densify(p, 4, closed=True))) for p in
-                 self.finger_polygons_m(x, y, z, theta, opening)]
-        cv2.fillPoly(img, polys, colour, cv2.LINE_AA, _SHIFT)
+        outlines = [_densify(p, 4, closed=True) for p in self.finger_polygons_m(x, y, z, theta, opening)]
+        px = _fixed(self.camera.project(np.vstack(outlines)))  # one projection for both fingers
+        cv2.fillPoly(img, [px[: len(outlines[0])], px[len(outlines[0]):]], colour, cv2.LINE_AA, _SHIFT)
 
     def cube_polygon_px(self, x: float, y: float, theta: float, size_m: float) -> np.ndarray:
         """The cube's bottom face (on the plate) as a densified (K, 2) pixel polygon."""

@@ -19,6 +19,7 @@ from gripflow.datasets.geometry import polyline_length, resample_polyline
 __all__ = ["RopeWorkcell", "check_rope"]
 
 _PUSH_TRIES = 20
+_REST_M = 1e-4  # a rope that moved less than this (0.3 px) in a frame is at rest
 
 
 def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_s: float, length_m: float) -> str:
@@ -85,6 +86,7 @@ class RopeWorkcell(Workcell):
         self.grasped_node = -1
         self._index = 0
         self._prev = None
+        self._moving = True
         self._violation = ""
 
     # -- the episode ---------------------------------------------------------------------------
@@ -173,21 +175,27 @@ class RopeWorkcell(Workcell):
         yield replace(pose, z_m=g.lift_m, opening=1.0), "lift", False, None
 
     def _transition(self, target: GripperState, command: GripperCommand, collide: bool) -> Iterator[SimFrame]:
-        steps = self.card.sim.steps_per_pose
+        steps, dt = self.card.sim.steps_per_pose, self.card.sim.dt_s
         for pose in motion.interpolate(self.pose, target, self.card.episode.poses_per_transition):
             t0 = time.perf_counter()
             prev = self.pose
-            self.sim.relax()
-            for s in range(1, steps + 1):
-                f = s / steps
-                self.sim.set_gripper(prev.x_m + (pose.x_m - prev.x_m) * f, prev.y_m + (pose.y_m - prev.y_m) * f,
-                                     prev.z_m + (pose.z_m - prev.z_m) * f,
-                                     prev.theta_rad + (pose.theta_rad - prev.theta_rad) * f, collide=collide)
-                self.sim.step(1)
+            # A rope at rest that nothing touches stays exactly where it is: skip its physics.
+            if collide or self.sim.grasp_cid is not None or self._moving:
+                self.sim.relax()
+                for s in range(1, steps + 1):
+                    f = s / steps
+                    self.sim.set_gripper(prev.x_m + (pose.x_m - prev.x_m) * f, prev.y_m + (pose.y_m - prev.y_m) * f,
+                                         prev.z_m + (pose.z_m - prev.z_m) * f,
+                                         prev.theta_rad + (pose.theta_rad - prev.theta_rad) * f, collide=collide)
+                    self.sim.step(1)
+                centre = self.sim.centreline_m()
+            else:
+                self.sim.set_gripper(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, collide=False)
+                centre = self._prev
             self.pose = pose
-            centre = self.sim.centreline_m()
-            self._violation = check_rope(centre, self._prev, self.card, steps * self.card.sim.dt_s,
-                                         self.card.rope.length_m)
+            self._violation = check_rope(centre, self._prev, self.card, steps * dt, self.card.rope.length_m)
+            moved = np.abs(centre - self._prev).max() if self._prev is not None else np.inf
+            self._moving = bool(moved > _REST_M)
             self._prev = centre
             t1 = self._clock("physics", t0)
             frame = self._render(centre, command)

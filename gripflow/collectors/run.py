@@ -141,9 +141,12 @@ def _ray(card_data, seed, pending, out, workers, address) -> Iterator[EpisodeRes
         kwargs = {"address": address} if address else {"num_cpus": workers}
         ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR", **kwargs)
     task = ray.remote(num_cpus=1, max_retries=3)(record_one)  # retried when a worker process dies
-    refs = [task.remote(card_data, seed, i, str(out)) for i in pending]
+    queue = list(pending)
+    refs: list = []
     try:
-        while refs:
+        while queue or refs:
+            while queue and len(refs) < workers:  # at most `workers` episodes in flight
+                refs.append(task.remote(card_data, seed, queue.pop(0), str(out)))
             done, refs = ray.wait(refs, num_returns=1)
             try:
                 yield ray.get(done[0])
@@ -173,7 +176,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     seed : int
         Run seed; episode ``i`` depends only on (card, seed, i).
     workers : int
-        Parallel episodes (local processes, or Ray CPUs for a local cluster).
+        Episodes recorded at once (local processes, or Ray tasks in flight; a
+        local Ray cluster is started with this many CPUs).
     backend : {"local", "ray"}
     address : str, optional
         Ray cluster address (``"auto"`` joins a running one); default starts a local cluster.

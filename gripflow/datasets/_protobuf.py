@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -49,13 +50,19 @@ def gripper_transform(t_ns: int, g: GripperState) -> FrameTransform:
     return msg
 
 
+@functools.lru_cache(maxsize=16)
+def _order_colours(n: int) -> tuple[Color, ...]:
+    """Teal (first) to gold (last), as GraphDLO draws node order."""
+    t = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    return tuple(Color(r=0.95 * s, g=0.6 + 0.2 * s, b=0.6 - 0.5 * s, a=1.0) for s in t)
+
+
 def annotations_message(t_ns: int, polylines_px: dict[str, np.ndarray]) -> ImageAnnotations:
     """Each named (N, 2) pixel array becomes a line strip plus its points, teal to gold by order."""
     msg = ImageAnnotations()
     for pts in polylines_px.values():
         pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
-        t = np.linspace(0.0, 1.0, len(pts)) if len(pts) > 1 else np.zeros(len(pts))
-        colors = [Color(r=0.0 + 0.95 * s, g=0.6 + 0.2 * s, b=0.6 - 0.5 * s, a=1.0) for s in t]
+        colors = _order_colours(len(pts))
         points = [Point2(x=float(u), y=float(v)) for u, v in pts]
         for kind in (PointsAnnotation.LINE_STRIP, PointsAnnotation.POINTS):
             ann = msg.points.add()

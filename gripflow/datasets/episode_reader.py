@@ -23,10 +23,10 @@ __all__ = ["EpisodeReader", "open_episode", "read_episode"]
 _SKIP = {TOPIC_CAMERA, TOPIC_TF, TOPIC_SIM_ANNOTATIONS}
 
 
-def decode_array(data: bytes) -> np.ndarray:
-    """Inverse of :func:`gripflow.datasets.episode_writer.encode_array`."""
-    d = json.loads(data)
-    return np.asarray(d["data"], dtype=np.dtype(d["dtype"])).reshape(d["shape"])
+def decode_truth(group: str, data: bytes) -> dict[str, np.ndarray]:
+    """Inverse of :func:`gripflow.datasets.episode_writer.encode_truth`, names prefixed ``group/``."""
+    return {f"{group}/{name}": np.asarray(d["data"], dtype=np.dtype(d["dtype"])).reshape(d["shape"])
+            for name, d in json.loads(data).items()}
 
 
 class EpisodeReader:
@@ -122,7 +122,7 @@ class EpisodeReader:
             elif topic == TOPIC_COMMAND:
                 command = GripperCommand(**json.loads(m.data))
             elif topic.startswith(SIM_PREFIX):
-                sim[topic[len(SIM_PREFIX):]] = decode_array(m.data)
+                sim.update(decode_truth(topic[len(SIM_PREFIX):], m.data))
         return Frame(index=index, t_ns=t_ns, image=Image(img.format, bytes(img.data)), gripper=gripper,
                      command=command, sim=sim)
 

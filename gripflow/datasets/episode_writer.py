@@ -32,9 +32,11 @@ _JSON_SCHEMAS = {
     TOPIC_GRIPPER: ("gripflow.GripperState", ["x_m", "y_m", "z_m", "theta_rad", "opening"]),
     TOPIC_COMMAND: ("gripflow.GripperCommand", ["x_m", "y_m", "z_m", "theta_rad", "opening", "waypoint_index", "mode"]),
 }
-_ARRAY_SCHEMA = {"type": "object", "title": "gripflow.Array",
-                 "properties": {"dtype": {"type": "string"}, "shape": {"type": "array", "items": {"type": "integer"}},
-                                "data": {"type": "array"}}}
+_ARRAY = {"type": "object", "properties": {"dtype": {"type": "string"},
+                                          "shape": {"type": "array", "items": {"type": "integer"}},
+                                          "data": {"type": "array"}}}
+#: One ``/sim/<group>`` message holds that group's named arrays, e.g. ``/sim/rope`` → ``{"nodes_m": array, ...}``.
+_TRUTH_SCHEMA = json.dumps({"type": "object", "title": "gripflow.Truth", "additionalProperties": _ARRAY}).encode()
 
 
 def _json_schema(title: str, keys: list[str]) -> bytes:
@@ -42,10 +44,24 @@ def _json_schema(title: str, keys: list[str]) -> bytes:
     return json.dumps({"type": "object", "title": title, "properties": props}).encode()
 
 
-def encode_array(value) -> bytes:
-    """Exact JSON for a scalar or array: ``{"dtype", "shape", "data"}`` (floats round-trip exactly)."""
-    arr = np.asarray(value)
-    return json.dumps({"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.ravel().tolist()}).encode()
+def encode_truth(arrays: Mapping[str, object]) -> bytes:
+    """Exact JSON for named scalars or arrays: ``{name: {"dtype", "shape", "data"}}`` (floats round-trip exactly)."""
+    out = {}
+    for name, value in arrays.items():
+        arr = np.asarray(value)
+        out[name] = {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.ravel().tolist()}
+    return json.dumps(out).encode()
+
+
+def group_truth(sim: Mapping[str, object]) -> dict[str, dict[str, object]]:
+    """``{"rope/nodes_m": a, "rope/nodes_px": b}`` → ``{"rope": {"nodes_m": a, "nodes_px": b}}``."""
+    groups: dict[str, dict[str, object]] = {}
+    for key, value in sim.items():
+        group, sep, name = key.partition("/")
+        if not sep or not name:
+            raise ValueError(f"sim truth names are 'group/name', got {key!r}")
+        groups.setdefault(group, {})[name] = value
+    return groups
 
 
 class EpisodeWriter:
@@ -128,7 +144,8 @@ class EpisodeWriter:
         gripper, command : optional
             The gripper's state and the waypoint it is commanded to.
         sim : mapping of str to array_like, optional
-            Simulator truth, written to ``/sim/<name>`` with exact values.
+            Simulator truth named ``group/name``, written with exact values, one
+            ``/sim/<group>`` message per group.
         annotations_px : mapping of str to (N, 2) array, optional
             Truth point sets also written as ``foxglove.ImageAnnotations`` to overlay the image.
         """
@@ -141,8 +158,8 @@ class EpisodeWriter:
             self._record(TOPIC_GRIPPER, t_ns, gripper)
         if command is not None:
             self._record(TOPIC_COMMAND, t_ns, command)
-        for name, value in (sim or {}).items():
-            self._json(SIM_PREFIX + name, t_ns, "gripflow.Array", json.dumps(_ARRAY_SCHEMA).encode(), encode_array(value))
+        for group, arrays in group_truth(sim or {}).items():
+            self._json(SIM_PREFIX + group, t_ns, "gripflow.Truth", _TRUTH_SCHEMA, encode_truth(arrays))
         if annotations_px:
             self._proto(TOPIC_SIM_ANNOTATIONS, t_ns, pb.annotations_message(t_ns, dict(annotations_px)))
         self._frames += 1

@@ -87,7 +87,7 @@ def test_foxglove_protobuf_channels_open_without_gripflow(tmp_path):
         assert schemas["/tf"] == "foxglove.FrameTransform"
         assert schemas["/sim/annotations"] == "foxglove.ImageAnnotations"
         encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
-        assert encodings["/camera/base/image"] == "protobuf" and encodings["/sim/rope/nodes_m"] == "json"
+        assert encodings["/camera/base/image"] == "protobuf" and encodings["/sim/rope"] == "json"
         for _, _, m in reader.iter_messages(topics=["/camera/base/image"]):
             msg = CompressedImage.FromString(m.data)
             assert msg.format == "jpeg" and msg.frame_id == "base_camera"
