@@ -23,6 +23,7 @@ __all__ = ["Appearance", "Renderer", "sample_appearance"]
 _SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
 _NOISE_BANK = 4
 _SCALE_STEP_M = 0.002
+_CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 
 
 @dataclass(frozen=True)
@@ -153,11 +154,15 @@ class Renderer:
         centreline_m : (M, 3) array
             Joint positions from the taped tip to the other end.
         """
-        pts = _densify(centreline_m, 3)
+        pts = np.asarray(centreline_m, dtype=np.float64)  # a 1 cm link bends by well under 0.1 px in the lens
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        # split exactly where the tape ends
+        cut = int(np.searchsorted(arc, tape_length_m))
+        end = np.array([np.interp(tape_length_m, arc, pts[:, d]) for d in range(3)])
+        pts = np.vstack([pts[:cut], end, pts[cut:]])
+        tape = cut + 1
         px = self.camera.project(pts)
         width_px = 2.0 * radius_m * self.px_per_m(pts[:, :2])
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        tape = int(np.searchsorted(arc, tape_length_m)) + 1
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
         tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
         for lo, hi, colour, dark in ((0, tape, self.look.tape_bgr, tape_shade),
@@ -176,27 +181,24 @@ class Renderer:
         for s, e in zip(starts, ends):
             cv2.polylines(img, [fixed[s:e + 1]], False, colour, int(thick[s]), line_type, _SHIFT)
 
-    def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> list[np.ndarray]:
-        """The two fingers' footprints as (4, 3) world corner arrays."""
+    def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> np.ndarray:
+        """The two fingers' footprints as a (2, 4, 3) array of world corners."""
         g = self.card.gripper
-        gap = opening * g.max_opening_m
         c, s = np.cos(theta), np.sin(theta)
-        ax, ay = np.array([c, s]), np.array([-s, c])  # gripper x (along the fingers), y (closing axis)
-        out = []
-        for side in (-1.0, 1.0):
-            centre = np.array([x, y]) + ay * side * (gap / 2 + g.finger_width_m / 2)
-            hl, hw = g.finger_length_m / 2, g.finger_width_m / 2
-            corners = [centre + ax * a * hl + ay * b * hw for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-            out.append(np.column_stack([np.array(corners), np.full(4, z)]))
-        return out
+        along, across = np.array([c, s]), np.array([-s, c])  # gripper x (along the fingers), y (closing axis)
+        offset = opening * g.max_opening_m / 2 + g.finger_width_m / 2
+        centres = np.array([x, y]) + np.outer([-offset, offset], across)  # (2, 2)
+        corner = _CORNERS[:, :1] * (g.finger_length_m / 2) * along + _CORNERS[:, 1:] * (g.finger_width_m / 2) * across
+        xy = centres[:, None, :] + corner[None, :, :]
+        return np.concatenate([xy, np.full((2, 4, 1), z)], axis=2)
 
     def draw_fingers(self, img: np.ndarray, x: float, y: float, z: float, theta: float, opening: float) -> None:
         """Draw the gripper's fingers (dimmer when lifted off the plate)."""
         dim = 1.0 - 0.5 * min(1.0, z / max(self.card.gripper.lift_m, 1e-9))
         colour = tuple(int(c * dim) for c in self.look.finger_bgr)
-        outlines = [_densify(p, 4, closed=True) for p in self.finger_polygons_m(x, y, z, theta, opening)]
-        px = _fixed(self.camera.project(np.vstack(outlines)))  # one projection for both fingers
-        cv2.fillPoly(img, [px[: len(outlines[0])], px[len(outlines[0]):]], colour, cv2.LINE_AA, _SHIFT)
+        # one projection for both; a 12 mm edge bends far less than a pixel in the lens
+        px = _fixed(self.camera.project(self.finger_polygons_m(x, y, z, theta, opening)))
+        cv2.fillPoly(img, [px[0], px[1]], colour, cv2.LINE_AA, _SHIFT)
 
     def cube_polygon_px(self, x: float, y: float, theta: float, size_m: float) -> np.ndarray:
         """The cube's bottom face (on the plate) as a densified (K, 2) pixel polygon."""

@@ -1,0 +1,208 @@
+"""Pixel ↔ world lookup-table calibration from red-cube grid runs.
+
+World→pixel interpolates over the regular grid of commanded positions; pixel→world
+interpolates over the scattered cube centroids (piecewise linear on their
+Delaunay triangulation). Neither extrapolates: points outside the calibrated
+region give NaN, and every lookup says how many did. A homography fitted to the
+same points is kept beside the tables, to show what lens distortion costs it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gripflow.errors import GripflowError
+
+__all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "load_calibration"]
+
+MIN_POINTS = 12
+_LOO_SAMPLE = 150
+
+
+class CalibrationError(GripflowError):
+    """A calibration that cannot be built or read."""
+
+
+@dataclass(frozen=True)
+class Lookup:
+    """Looked-up points, (N, 2), NaN where outside the calibrated region, and how many were."""
+
+    values: np.ndarray
+    n_outside: int
+
+    def __array__(self, dtype=None, copy=None):
+        return self.values if dtype is None else self.values.astype(dtype)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A pixel ↔ world calibration of the base camera (plate plane, metres).
+
+    Attributes
+    ----------
+    grid_x_m : (nx,) ndarray
+    grid_y_m : (ny,) ndarray
+        The commanded grid's coordinates.
+    grid_px : (ny, nx, 2) ndarray
+        The cube centroid at each grid point, NaN where it was rejected.
+    residuals : dict
+        Leave-one-out errors (``loo_px_rms``, ``loo_px_max``, ``loo_mm_rms``,
+        ``loo_mm_max``), the homography's (``homography_mm_rms``), coverage.
+    homography : (3, 3) ndarray
+        Least-squares pixel → world homography of the same points.
+    rejected : list of (int, str)
+        Frame index and reason of every calibration frame left out.
+    """
+
+    grid_x_m: np.ndarray
+    grid_y_m: np.ndarray
+    grid_px: np.ndarray
+    homography: np.ndarray
+    residuals: dict = field(default_factory=dict)
+    rejected: tuple = ()
+    source: str = ""
+
+    @property
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The accepted pairs: pixel (M, 2) and world (M, 2)."""
+        gx, gy = np.meshgrid(self.grid_x_m, self.grid_y_m)
+        world = np.stack([gx, gy], axis=-1).reshape(-1, 2)
+        px = self.grid_px.reshape(-1, 2)
+        ok = np.all(np.isfinite(px), axis=1)
+        return px[ok], world[ok]
+
+    # -- lookups -----------------------------------------------------------------------------
+    def pixel_to_world(self, uv: np.ndarray) -> Lookup:
+        """World (x, y) in metres of pixels (N, 2) = (u, v); NaN outside the calibrated region."""
+        q = np.atleast_2d(np.asarray(uv, dtype=np.float64))
+        out = self._p2w()(q)
+        return Lookup(out, int(np.any(~np.isfinite(out), axis=1).sum()))
+
+    def world_to_pixel(self, xy: np.ndarray) -> Lookup:
+        """Pixels (u, v) of world points (N, 2) in metres; NaN outside the calibrated grid."""
+        q = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+        out = self._w2p()(q[:, ::-1])  # the table is indexed (y, x)
+        return Lookup(out, int(np.any(~np.isfinite(out), axis=1).sum()))
+
+    def homography_pixel_to_world(self, uv: np.ndarray) -> np.ndarray:
+        """The homography's answer, for comparison (it extrapolates everywhere)."""
+        q = np.atleast_2d(np.asarray(uv, dtype=np.float64))
+        h = np.column_stack([q, np.ones(len(q))]) @ self.homography.T
+        return h[:, :2] / h[:, 2:]
+
+    def _p2w(self):
+        cached = self.__dict__.get("_p2w_interp")
+        if cached is None:
+            from scipy.interpolate import LinearNDInterpolator
+
+            px, world = self.points
+            cached = LinearNDInterpolator(px, world, fill_value=np.nan)
+            object.__setattr__(self, "_p2w_interp", cached)
+        return cached
+
+    def _w2p(self):
+        cached = self.__dict__.get("_w2p_interp")
+        if cached is None:
+            from scipy.interpolate import RegularGridInterpolator
+
+            cached = RegularGridInterpolator((self.grid_y_m, self.grid_x_m), self.grid_px, bounds_error=False,
+                                             fill_value=np.nan)
+            object.__setattr__(self, "_w2p_interp", cached)
+        return cached
+
+    # -- files -------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write as JSON (exact floats; NaN as null)."""
+        d = {"format": "gripflow.calibration/1", "source": self.source, "grid_x_m": self.grid_x_m.tolist(),
+             "grid_y_m": self.grid_y_m.tolist(),
+             "grid_px": [[None if not np.isfinite(p).all() else p.tolist() for p in row] for row in self.grid_px],
+             "homography": self.homography.tolist(), "residuals": self.residuals,
+             "rejected": [list(r) for r in self.rejected]}
+        path = Path(path)
+        path.write_text(json.dumps(d, indent=1))
+        return path
+
+
+def load_calibration(path: str | Path) -> Calibration:
+    """Read a calibration file written by :meth:`Calibration.save`."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+        if d.get("format") != "gripflow.calibration/1":
+            raise ValueError(f"format is {d.get('format')!r}, expected 'gripflow.calibration/1'")
+        grid = np.array([[p if p is not None else [np.nan, np.nan] for p in row] for row in d["grid_px"]], dtype=float)
+        return Calibration(np.asarray(d["grid_x_m"]), np.asarray(d["grid_y_m"]), grid, np.asarray(d["homography"]),
+                           d["residuals"], tuple(tuple(r) for r in d["rejected"]), d.get("source", ""))
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read calibration ({exc.strerror})") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CalibrationError(f"{path}: not a gripflow calibration file ({exc}); make one with `gripflow calibrate`") from None
+
+
+def build_calibration(commanded_m: np.ndarray, centroids_px: np.ndarray, *, rejected=(), source: str = "") -> Calibration:
+    """Build the lookup tables from commanded grid positions and found centroids.
+
+    Parameters
+    ----------
+    commanded_m : (N, 2) array
+        Commanded cube positions, on a regular grid (any order).
+    centroids_px : (N, 2) array
+        The cube centroid found at each, NaN where the frame was rejected.
+    rejected : sequence of (int, str)
+        Recorded for the file: frame index and reason of each rejection.
+
+    Raises
+    ------
+    CalibrationError
+        When fewer than ``MIN_POINTS`` points were accepted.
+    """
+    cmd = np.asarray(commanded_m, dtype=np.float64)
+    px = np.asarray(centroids_px, dtype=np.float64)
+    ok = np.all(np.isfinite(px), axis=1)
+    if ok.sum() < MIN_POINTS:
+        raise CalibrationError(f"{source or 'calibration'}: only {int(ok.sum())} of {len(px)} calibration points "
+                               f"were accepted, at least {MIN_POINTS} are needed; record a denser or cleaner grid")
+    xs = np.unique(np.round(cmd[:, 0], 9))
+    ys = np.unique(np.round(cmd[:, 1], 9))
+    grid = np.full((len(ys), len(xs), 2), np.nan)
+    ix = np.searchsorted(xs, np.round(cmd[:, 0], 9))
+    iy = np.searchsorted(ys, np.round(cmd[:, 1], 9))
+    grid[iy, ix] = px
+    import cv2
+
+    hom, _ = cv2.findHomography(px[ok], cmd[ok], 0)
+    calib = Calibration(xs, ys, grid, hom, {}, tuple(rejected), source)
+    object.__setattr__(calib, "residuals", _residuals(calib, px[ok], cmd[ok], len(px)))
+    return calib
+
+
+def _residuals(calib: Calibration, px: np.ndarray, world: np.ndarray, n_frames: int) -> dict:
+    """Leave-one-out errors of both tables on a sample of points, the homography's fit, coverage."""
+    from scipy.interpolate import LinearNDInterpolator
+
+    rng = np.random.default_rng(0)
+    sample = rng.choice(len(px), size=min(_LOO_SAMPLE, len(px)), replace=False)
+    mm, pix = [], []
+    for i in sample:
+        keep = np.ones(len(px), bool)
+        keep[i] = False
+        w = LinearNDInterpolator(px[keep], world[keep])(px[i:i + 1])[0]
+        p = LinearNDInterpolator(world[keep], px[keep])(world[i:i + 1])[0]
+        if np.all(np.isfinite(w)):
+            mm.append(np.linalg.norm(w - world[i]) * 1e3)
+        if np.all(np.isfinite(p)):
+            pix.append(np.linalg.norm(p - px[i]))
+    hom_mm = np.linalg.norm(calib.homography_pixel_to_world(px) - world, axis=1) * 1e3
+    from scipy.spatial import ConvexHull
+
+    hull_px = ConvexHull(px).volume if len(px) >= 3 else 0.0
+    rms = lambda a: float(np.sqrt(np.mean(np.square(a)))) if len(a) else float("nan")  # noqa: E731
+    return {"points": int(len(px)), "frames": int(n_frames), "accepted_share": float(len(px) / max(n_frames, 1)),
+            "loo_points": int(len(mm)), "loo_mm_rms": rms(mm), "loo_mm_max": float(max(mm, default=np.nan)),
+            "loo_px_rms": rms(pix), "loo_px_max": float(max(pix, default=np.nan)),
+            "homography_mm_rms": rms(hom_mm), "homography_mm_max": float(hom_mm.max()),
+            "hull_area_px": float(hull_px)}
