@@ -25,6 +25,7 @@ Collect simulated CloudGripper-style rope episodes to MCAP:
   gripflow cards                                 list the shipped dataset cards
   gripflow collect rope-thin --episodes 10 --out data/thin
   gripflow collect calibration --episodes 1 --out data/calib
+  gripflow calibrate data/calib --out data/calib.json
   gripflow info data/thin                        summarise a collection or an episode
 """
 
@@ -64,6 +65,15 @@ def _parser() -> argparse.ArgumentParser:
                        description="Without NAME, list the shipped cards. With NAME (or a path), print the card "
                                    "with every inherited value filled in.")
     k.add_argument("name", nargs="?", metavar="NAME")
+
+    cal = sub.add_parser("calibrate", help="build a pixel-world calibration from a red-cube run",
+                         description="Find the red cube in every frame of the calibration episodes in CALIB_DIR "
+                                     "and write lookup tables both ways (world->pixel over the commanded grid, "
+                                     "pixel->world over the found centroids), with leave-one-out residuals, "
+                                     "coverage and a homography fitted to the same points for comparison.")
+    cal.add_argument("calib_dir", metavar="CALIB_DIR", help="a collection of the calibration card (or .mcap files)")
+    cal.add_argument("--out", required=True, metavar="CALIB_FILE", help="calibration file to write (JSON)")
+    cal.add_argument("--overwrite", action="store_true", help="replace an existing CALIB_FILE")
 
     i = sub.add_parser("info", help="summarise a collection directory or an episode file")
     i.add_argument("path", metavar="PATH")
@@ -130,6 +140,24 @@ def _cmd_cards(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    from gripflow.errors import OutputError
+    from gripflow.labelers.calibrate import calibrate_directory
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+    calib = calibrate_directory(args.calib_dir)
+    calib.save(out)
+    r = calib.residuals
+    print(f"{out}: {r['points']} of {r['frames']} grid points accepted ({len(calib.rejected)} frames rejected); "
+          f"leave-one-out pixel->world {r['loo_mm_rms']:.3f} mm RMS (max {r['loo_mm_max']:.3f}), "
+          f"world->pixel {r['loo_px_rms']:.3f} px RMS; homography {r['homography_mm_rms']:.3f} mm RMS")
+    for index, reason in calib.rejected[:10]:
+        print(f"  rejected {reason}")
+    return 0
+
+
 def _cmd_info(args) -> int:
     from gripflow.datasets.episode_reader import open_episode
     from gripflow.datasets.manifest import load_manifest
@@ -180,7 +208,8 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-_COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "info": _cmd_info, "demo": _cmd_demo}
+_COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "info": _cmd_info,
+             "demo": _cmd_demo}
 
 
 def main(argv: list[str] | None = None) -> int:

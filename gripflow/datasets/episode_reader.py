@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from gripflow.datasets import _protobuf as pb
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
-from gripflow.datasets.frames import (META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA, TOPIC_COMMAND,
+from gripflow.datasets.frames import (FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA, TOPIC_COMMAND,
                                       TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF, EpisodeHeader,
                                       EpisodeSummary, Frame, GripperCommand, GripperState, Image)
 from gripflow.errors import EpisodeError
@@ -63,6 +63,11 @@ class EpisodeReader:
             self._file.close()
             raise EpisodeError(self.path, f"not a gripflow episode: no {META_EPISODE!r} metadata record "
                                           f"(found {sorted(meta) or 'none'})")
+        version = meta[META_EPISODE].get("format_version")
+        if version != FORMAT_VERSION:
+            self._file.close()
+            raise EpisodeError(self.path, f"written in episode format version {version!r}; this gripflow reads "
+                                          f"version {FORMAT_VERSION!r}: record it again with this version")
         self.header = _parse_header(meta[META_EPISODE])
         self.summary = _parse_summary(meta.get(META_SUMMARY, {}))
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
@@ -117,12 +122,15 @@ class EpisodeReader:
         sim = {}
         index = msg.sequence
         for topic, (_, m) in msgs.items():
-            if topic == TOPIC_GRIPPER:
-                gripper = GripperState(**json.loads(m.data))
-            elif topic == TOPIC_COMMAND:
-                command = GripperCommand(**json.loads(m.data))
-            elif topic.startswith(SIM_PREFIX):
-                sim.update(decode_truth(topic[len(SIM_PREFIX):], m.data))
+            try:
+                if topic == TOPIC_GRIPPER:
+                    gripper = GripperState(**json.loads(m.data))
+                elif topic == TOPIC_COMMAND:
+                    command = GripperCommand(**json.loads(m.data))
+                elif topic.startswith(SIM_PREFIX):
+                    sim.update(decode_truth(topic[len(SIM_PREFIX):], m.data))
+            except (ValueError, TypeError, KeyError) as exc:
+                raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {topic} message ({exc})") from None
         return Frame(index=index, t_ns=t_ns, image=Image(img.format, bytes(img.data)), gripper=gripper,
                      command=command, sim=sim)
 

@@ -26,7 +26,7 @@ TOPIC_SIM_ANNOTATIONS = "/sim/annotations"
 SIM_PREFIX = "/sim/"
 META_EPISODE = "gripflow.episode"
 META_SUMMARY = "gripflow.summary"
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
 
 
 @dataclass(frozen=True)

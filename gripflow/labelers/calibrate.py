@@ -1,0 +1,65 @@
+"""Building a calibration from a recorded red-cube run (episode files in, a Calibration out)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gripflow.datasets.episode_reader import open_episode
+from gripflow.errors import EpisodeError
+from gripflow.labelers.calibration import Calibration, CalibrationError, build_calibration
+from gripflow.labelers.cube import CubeParams, find_cube
+
+__all__ = ["calibrate_directory", "episode_files"]
+
+
+def episode_files(path: str | Path) -> list[Path]:
+    """The finished episode files of a collection directory (or of a plain folder of ``*.mcap``)."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise EpisodeError(path, "no such file or directory")
+    files = sorted((path / "episodes").glob("*.mcap")) or sorted(path.glob("*.mcap"))
+    if not files:
+        raise EpisodeError(path, "holds no *.mcap episodes (looked in it and in its episodes/ folder)")
+    return files
+
+
+def calibrate_directory(path: str | Path, *, params: CubeParams = CubeParams(), progress=None) -> Calibration:
+    """Find the cube in every frame of every calibration episode under ``path`` and build the tables.
+
+    Several episodes of the same grid (say, under different lighting) are
+    averaged per grid point. Frames whose cube is missing, cut by the border
+    or ambiguous are left out with their reason.
+    """
+    sums: dict[tuple[float, float], list] = {}
+    rejected = []
+    frame_no = 0
+    for file in episode_files(path):
+        with open_episode(file) as ep:
+            if ep.header.workcell != "calibration":
+                raise CalibrationError(f"{file}: a {ep.header.workcell!r} episode, not a calibration run; "
+                                       "record one with `gripflow collect calibration`")
+            for frame in ep.frames():
+                if frame.command is None:
+                    raise CalibrationError(f"{file}: frame {frame.index} has no /gripper/command; "
+                                           "a calibration run needs the commanded cube positions")
+                key = (round(frame.command.x_m, 9), round(frame.command.y_m, 9))
+                try:
+                    found = find_cube(frame.image.decode(), params)
+                except ValueError as exc:
+                    found = None
+                    rejected.append((frame_no, f"{file.name} frame {frame.index}: unreadable image ({exc})"))
+                entry = sums.setdefault(key, [])
+                if found is not None and found.ok:
+                    entry.append(found.centroid_px)
+                elif found is not None:
+                    rejected.append((frame_no, f"{file.name} frame {frame.index}: {found.reason}"))
+                frame_no += 1
+                if progress is not None:
+                    progress(frame_no)
+    commanded = np.array(list(sums.keys()), dtype=np.float64)
+    centroids = np.array([np.mean(v, axis=0) if v else [np.nan, np.nan] for v in sums.values()], dtype=np.float64)
+    return build_calibration(commanded, centroids, rejected=rejected, source=str(path))
