@@ -7,7 +7,6 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from gripflow.collectors.motion import workspace_bounds
 from gripflow.collectors.render import Renderer, polygon_centroid, sample_appearance
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
@@ -25,8 +24,11 @@ def grid_points(card) -> tuple[np.ndarray, np.ndarray]:
     index : (nx * ny, 2) ndarray of int
         ``(ix, iy)`` grid indices of each point.
     """
-    cal = card.calibration
-    b = workspace_bounds(card)
+    cal, ws = card.calibration, card.workspace
+    # the whole enclosure floor the rope can lie on, less the cube's half size and a little clearance
+    inset = cal.cube_size_m / 2 + 0.003
+    b = np.array([[ws.enclosure_x_m[0] + inset, ws.enclosure_x_m[1] - inset],
+                  [ws.enclosure_y_m[0] + inset, ws.enclosure_y_m[1] - inset]])
     xs = np.linspace(b[0, 0], b[0, 1], cal.grid_nx)
     ys = np.linspace(b[1, 0], b[1, 1], cal.grid_ny)
     pts, idx = [], []

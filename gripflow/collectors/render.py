@@ -161,6 +161,13 @@ class Renderer:
         end = np.array([np.interp(tape_length_m, arc, pts[:, d]) for d in range(3)])
         pts = np.vstack([pts[:cut], end, pts[cut:]])
         tape = cut + 1
+        # OpenCV's thick lines have round caps reaching half the thickness past the end points; the
+        # capsules end exactly at the centreline's ends, so draw the ends pulled in by the radius
+        for i, j in ((0, 1), (-1, -2)):
+            d = pts[j] - pts[i]
+            n = np.linalg.norm(d)
+            if n > 0:
+                pts[i] = pts[i] + d / n * min(radius_m, 0.5 * n)
         px = self.camera.project(pts)
         width_px = 2.0 * radius_m * self.px_per_m(pts[:, :2])
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)

@@ -1,0 +1,256 @@
+"""A rope's skeleton as a graph, pruned and traversed through its crossings (pure functions).
+
+Follows the ideas of mBEST: endpoints and junctions from 3×3 neighbour counts,
+spurs pruned by a length scaled with the rope's width, junctions that lie
+close together merged into one crossing, and each crossing passed straight
+through by pairing its branches with the least bending.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Branch", "SkeletonGraph", "build_graph", "prune_spurs", "trace_path"]
+
+
+@dataclass
+class Branch:
+    """A chain of skeleton pixels (K, 2) as (row, col), between node ``a`` and node ``b`` (-1: none)."""
+
+    pixels: np.ndarray
+    a: int
+    b: int
+
+    @property
+    def length(self) -> float:
+        d = np.diff(self.pixels, axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+@dataclass
+class SkeletonGraph:
+    """Nodes are endpoints (degree 1) or junction clusters (degree >= 3); branches join them."""
+
+    node_rc: list[np.ndarray] = field(default_factory=list)  # (row, col) of each node
+    branches: list[Branch] = field(default_factory=list)
+
+    def degree(self, node: int) -> int:
+        return sum((br.a == node) + (br.b == node) for br in self.branches)
+
+    def incident(self, node: int) -> list[int]:
+        return [i for i, br in enumerate(self.branches) if node in (br.a, br.b)]
+
+
+# 4-neighbours first, so a walk steps along edges before it cuts a corner
+_OFFSETS = np.array([(-1, 0), (0, -1), (0, 1), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)])
+
+
+def _neighbour_table(skel: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
+    """Skeleton pixels (K, 2) as (row, col) and, for each, the indices of its 8-neighbours."""
+    rc = np.argwhere(skel)
+    index = np.full((skel.shape[0] + 2, skel.shape[1] + 2), -1, np.int64)
+    index[rc[:, 0] + 1, rc[:, 1] + 1] = np.arange(len(rc))
+    table = index[rc[:, None, 0] + 1 + _OFFSETS[None, :, 0], rc[:, None, 1] + 1 + _OFFSETS[None, :, 1]]
+    return rc, [[j for j in row if j >= 0] for row in table.tolist()]
+
+
+def build_graph(skel: np.ndarray) -> SkeletonGraph:
+    """The graph of a one-pixel-wide skeleton (bool (H, W))."""
+    rc, nbrs = _neighbour_table(np.asarray(skel, dtype=bool))
+    degree = [len(n) for n in nbrs]
+    node_of = [-1] * len(rc)
+    g = SkeletonGraph()
+    # junction pixels (>= 3 neighbours) that touch form one node
+    for start in range(len(rc)):
+        if degree[start] >= 3 and node_of[start] < 0:
+            node, stack, members = len(g.node_rc), [start], []
+            node_of[start] = node
+            while stack:
+                p = stack.pop()
+                members.append(p)
+                for q in nbrs[p]:
+                    if degree[q] >= 3 and node_of[q] < 0:
+                        node_of[q] = node
+                        stack.append(q)
+            g.node_rc.append(rc[members].mean(axis=0))
+    for p in range(len(rc)):
+        if degree[p] <= 1 and node_of[p] < 0:
+            node_of[p] = len(g.node_rc)
+            g.node_rc.append(rc[p].astype(float))
+    visited = [False] * len(rc)
+
+    def walk(start_node: int, first: int, prev: int) -> Branch:
+        path = [prev, first]
+        p = first
+        while node_of[p] < 0:
+            visited[p] = True
+            nxt = [q for q in nbrs[p] if q != path[-2] and (not visited[q] or node_of[q] >= 0)
+                   and q not in path[-3:]]
+            if not nxt:
+                return Branch(rc[path].astype(float), start_node, -1)
+            p = nxt[0]
+            path.append(p)
+        return Branch(rc[path].astype(float), start_node, node_of[p])
+
+    for p in range(len(rc)):
+        node = node_of[p]
+        if node < 0:
+            continue
+        for q in nbrs[p]:
+            if node_of[q] == node or visited[q]:
+                continue
+            if node_of[q] >= 0:  # two nodes side by side: a zero-length branch
+                if node < node_of[q]:
+                    g.branches.append(Branch(rc[[p, q]].astype(float), node, node_of[q]))
+                continue
+            g.branches.append(walk(node, q, p))
+    if not g.node_rc and len(rc):  # no end and no junction: a closed loop
+        node_of[0] = 0
+        g.node_rc.append(rc[0].astype(float))
+        g.branches.append(walk(0, nbrs[0][0], 0) if nbrs[0] else Branch(rc[:1].astype(float), 0, 0))
+    return g
+
+
+def _merge_degree_two(g: SkeletonGraph) -> None:
+    """Join the two branches at every node left with degree 2."""
+    changed = True
+    while changed:
+        changed = False
+        for node in range(len(g.node_rc)):
+            inc = g.incident(node)
+            if len(inc) != 2 or inc[0] == inc[1]:
+                continue
+            b1, b2 = g.branches[inc[0]], g.branches[inc[1]]
+            p1 = b1.pixels if b1.b == node else b1.pixels[::-1]
+            p2 = b2.pixels if b2.a == node else b2.pixels[::-1]
+            end1 = b1.a if b1.b == node else b1.b
+            end2 = b2.b if b2.a == node else b2.a
+            merged = Branch(np.vstack([p1, p2[1:]]), end1, end2)
+            for i in sorted(inc, reverse=True):
+                g.branches.pop(i)
+            g.branches.append(merged)
+            changed = True
+            break
+
+
+def prune_spurs(g: SkeletonGraph, min_length_px: float) -> SkeletonGraph:
+    """Remove branches from an endpoint to a junction shorter than ``min_length_px``, repeatedly."""
+    while True:
+        spurs = [i for i, br in enumerate(g.branches) if br.length < min_length_px and
+                 ((g.degree(br.a) == 1 and br.b >= 0 and g.degree(br.b) >= 3) or
+                  (br.b >= 0 and g.degree(br.b) == 1 and g.degree(br.a) >= 3))]
+        if not spurs:
+            break
+        shortest = min(spurs, key=lambda i: g.branches[i].length)
+        g.branches.pop(shortest)
+        _merge_degree_two(g)
+    return g
+
+
+def _merge_close_junctions(g: SkeletonGraph, max_gap_px: float) -> None:
+    """A crossing often skeletonises to two Y-junctions joined by a short branch: make it one node."""
+    while True:
+        short = [i for i, br in enumerate(g.branches) if br.b >= 0 and br.a != br.b and br.length < max_gap_px
+                 and g.degree(br.a) >= 3 and g.degree(br.b) >= 3]
+        if not short:
+            return
+        i = min(short, key=lambda k: g.branches[k].length)
+        br = g.branches.pop(i)
+        keep, gone = br.a, br.b
+        g.node_rc[keep] = (g.node_rc[keep] + g.node_rc[gone]) / 2
+        for other in g.branches:
+            if other.a == gone:
+                other.a = keep
+            if other.b == gone:
+                other.b = keep
+
+
+def _port_direction(br: Branch, end: int, reach: int) -> np.ndarray:
+    """Unit direction of a branch leaving its end ``end`` (0: start, 1: finish), ``reach`` pixels out."""
+    pts = br.pixels if end == 0 else br.pixels[::-1]
+    k = min(reach, len(pts) - 1)
+    d = pts[k] - pts[0]
+    n = np.hypot(*d)
+    return d / n if n > 0 else d
+
+
+_PAIRINGS = (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2)))
+_MAX_COMBINATIONS = 729  # 3 ** 6 crossings
+_MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one crossing
+
+
+def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[np.ndarray], set[int], int]:
+    """Follow branches from end node ``start``; at a crossing leave by the port paired with the arrival."""
+    node, port, used, path = start, None, set(), []
+    inc = g.incident(start)
+    if not inc:
+        return path, used, start
+    br_i = inc[0]
+    end = 0 if g.branches[br_i].a == start else 1
+    while True:
+        if br_i in used:
+            return path, used, -1
+        used.add(br_i)
+        br = g.branches[br_i]
+        pts = br.pixels if end == 0 else br.pixels[::-1]
+        path.append(pts if not path else pts[1:])
+        node = br.b if end == 0 else br.a
+        arrival = (br_i, 1 - end)
+        if node < 0 or node not in partner:
+            return path, used, node
+        br_i, end = partner[node][arrival]
+
+
+def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+    """The rope's centreline through the graph as ordered (row, col) pixels, and a reason when it fails.
+
+    Junctions closer than ``_MERGE_WIDTHS`` rope widths merge into one crossing. At every
+    crossing the four branch ends are paired; of all pairings whose walk uses
+    every branch once and runs end to end, the one that bends least is taken.
+    """
+    _merge_close_junctions(g, max_gap_px=_MERGE_WIDTHS * width_px)
+    _merge_degree_two(g)
+    ends = [n for n in range(len(g.node_rc)) if g.degree(n) == 1]
+    for n in range(len(g.node_rc)):
+        d = g.degree(n)
+        if d >= 3 and d != 4:
+            return np.empty((0, 2)), f"unresolvable crossing (a junction of {d} branches)"
+    if len(ends) != 2:
+        if not ends:
+            return np.empty((0, 2)), "no free rope end (the skeleton is a closed loop)"
+        return np.empty((0, 2)), f"{len(ends)} rope ends in the skeleton, expected 2"
+    if start_rc is not None:
+        ends.sort(key=lambda n: float(np.hypot(*(g.node_rc[n] - start_rc))))
+    else:
+        ends.sort(key=lambda n: tuple(g.node_rc[n]))
+    reach = max(3, int(round(2 * width_px)))
+    crossings = [n for n in range(len(g.node_rc)) if g.degree(n) == 4]
+    if 3 ** len(crossings) > _MAX_COMBINATIONS:
+        return np.empty((0, 2)), f"unresolvable crossing ({len(crossings)} crossings in one rope)"
+    ports = {}
+    for n in crossings:
+        ps = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
+             [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
+        ports[n] = ps
+    best, best_cost = None, np.inf
+    for choice in itertools.product(range(3), repeat=len(crossings)):
+        partner, cost = {}, 0.0
+        for n, k in zip(crossings, choice):
+            ps, table = ports[n], {}
+            for i, j in _PAIRINGS[k]:
+                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach)
+                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach)
+                cost += 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
+                table[ps[i]], table[ps[j]] = ps[j], ps[i]
+            partner[n] = table
+        if cost >= best_cost:
+            continue
+        path, used, last = _walk(g, ends[0], partner)
+        if last == ends[1] and len(used) == len(g.branches):
+            best, best_cost = path, cost
+    if best is None:
+        return np.empty((0, 2)), "unresolvable crossing (no pairing runs the rope end to end)"
+    return np.vstack(best), ""

@@ -1,0 +1,114 @@
+"""Rope labelling on masks and images it has never seen: synthetic shapes with known centrelines."""
+
+import cv2
+import numpy as np
+import pytest
+
+from gripflow.datasets.geometry import polyline_length, resample_polyline
+from gripflow.labelers.rope import RopeParams, find_tip, label_frame, mask_to_nodes, segment
+
+
+def _draw(centre: np.ndarray, width: int, shape=(480, 640)) -> np.ndarray:
+    """An anti-aliased rope mask whose capsule ends lie exactly on the centreline's ends."""
+    img = np.zeros(shape, np.uint8)
+    pts = centre.astype(float).copy()
+    for i, j in ((0, 1), (-1, -2)):
+        d = pts[j] - pts[i]
+        pts[i] += d / np.linalg.norm(d) * width / 2
+    cv2.polylines(img, [np.round(pts * 16).astype(np.int32)], False, 255, width, cv2.LINE_AA, 4)
+    return img >= 128
+
+
+def _wave(n=30):
+    t = np.linspace(0, 1, n)
+    return np.column_stack([120 + 380 * t, 240 + 80 * np.sin(5 * t)])
+
+
+@pytest.mark.parametrize("width", [6, 12, 20])
+def test_nodes_on_a_curved_rope_are_sub_pixel(width):
+    centre = _wave()
+    res = mask_to_nodes(_draw(centre, width), 16, tip_px=(100, 240))
+    assert res.ok, res.reason
+    err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 16), axis=1)
+    assert err.mean() < 1.0 and err.max() < 3.5
+    assert res.length_px == pytest.approx(polyline_length(centre), rel=0.01)
+    assert res.width_px == pytest.approx(width, rel=0.25)
+
+
+def test_tip_orders_the_nodes():
+    centre = _wave()
+    mask = _draw(centre, 10)
+    fwd = mask_to_nodes(mask, 8, tip_px=tuple(centre[0]))
+    back = mask_to_nodes(mask, 8, tip_px=tuple(centre[-1]))
+    np.testing.assert_allclose(fwd.nodes_px, back.nodes_px[::-1], atol=1e-6)
+    assert np.linalg.norm(fwd.nodes_px[0] - centre[0]) < 2.0
+
+
+def test_a_self_crossing_is_passed_straight_through():
+    # a loop: right along the bottom, up, back left across its own start, and on
+    t = np.linspace(0, 2 * np.pi * 0.8, 60)
+    loop = np.column_stack([320 + 90 * np.sin(t), 300 - 90 * (1 - np.cos(t))])
+    centre = np.vstack([np.column_stack([np.linspace(100, 320, 20), np.full(20, 300)])[:-1], loop,
+                        loop[-1] + np.outer(np.linspace(0.05, 1, 15), [-200, 60])])
+    mask = _draw(centre, 12)
+    res = mask_to_nodes(mask, 24, tip_px=(100, 300))
+    assert res.ok, res.reason
+    err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 24), axis=1)
+    assert err.mean() < 2.0, err.round(1)
+
+
+def test_bad_masks_are_flagged_not_guessed():
+    assert mask_to_nodes(np.zeros((50, 50), bool), 8).reason == "empty mask"
+    ring = np.zeros((200, 200), np.uint8)
+    cv2.circle(ring, (100, 100), 60, 255, 10)
+    res = mask_to_nodes(ring > 0, 8)
+    assert not res.ok and "closed loop" in res.reason and np.isnan(res.nodes_px).all()
+    star = np.zeros((200, 200), np.uint8)
+    for a in (0, 60, 120):
+        d = 70 * np.array([np.cos(np.radians(a)), np.sin(np.radians(a))])
+        cv2.line(star, tuple((100 - d).astype(int)), tuple((100 + d).astype(int)), 255, 8)
+    assert not mask_to_nodes(star > 0, 8).ok
+    with pytest.raises(ValueError, match="n_nodes"):
+        mask_to_nodes(ring > 0, 1)
+
+
+def _photo(centre, width=12, tape=True, bg=50):
+    img = np.full((480, 640, 3), bg, np.uint8)
+    pts = np.round(centre * 16).astype(np.int32)
+    cv2.polylines(img, [pts], False, (150, 190, 215), width, cv2.LINE_AA, 4)
+    if tape:
+        cv2.polylines(img, [pts[:3]], False, (36, 32, 205), width, cv2.LINE_AA, 4)
+    return img
+
+
+def test_label_frame_flags_a_hidden_tip_but_keeps_the_order():
+    params = RopeParams(min_ropeness=200, n_nodes=10)
+    centre = _wave()
+    first = label_frame(_photo(centre), params)
+    assert first.ok and np.linalg.norm(first.nodes_px[0] - centre[0]) < 8
+    hidden = label_frame(_photo(centre + [2, 1], tape=False), params, prev=first)
+    assert not hidden.ok and "no visible tip" in hidden.reason
+    assert np.linalg.norm(hidden.nodes_px - first.nodes_px, axis=1).mean() < 5  # not flipped
+
+
+def test_label_frame_flags_border_length_and_components():
+    params = RopeParams(min_ropeness=200, n_nodes=10, length_band_px=(600, 700))
+    centre = _wave()
+    lab = label_frame(_photo(centre), params)
+    assert not lab.ok and "outside [600, 700]" in lab.reason
+    img = _photo(centre)
+    cv2.line(img, (30, 30), (250, 100), (150, 190, 215), 12)
+    assert "2 large components" in label_frame(img, RopeParams(min_ropeness=200, n_nodes=10)).reason
+    edge = _photo(np.column_stack([np.linspace(0, 300, 20), np.full(20, 200)]))
+    assert "border" in label_frame(edge, RopeParams(min_ropeness=200, n_nodes=10)).reason
+
+
+def test_segment_and_tip_on_an_image():
+    params = RopeParams(min_ropeness=200, n_nodes=10)
+    centre = _wave()
+    img = _photo(centre)
+    mask = segment(img, params)
+    assert mask[240, 120] and not mask[50, 50]
+    tip = find_tip(img, mask, params)
+    assert tip is not None and np.linalg.norm(np.array(tip) - centre[1]) < 15
+    assert find_tip(_photo(centre, tape=False), mask, params) is None
