@@ -75,11 +75,12 @@ def test_rendered_rope_is_where_the_truth_says(episode):
         tape_bgr = np.array(card.rope.tape_color_rgb[::-1])
         uv = np.round(f.sim["rope/nodes_px"]).astype(int)
         colours = img[uv[:, 1], uv[:, 0]]
-        # the tip node is on red tape, the far end on rope colour (allowing lighting and noise)
-        assert colours[0, 2] > colours[0, 1] + 60, "node 0 should lie on the red tape"
-        far = colours[-3:]
+        # the end nodes sit on the rope's very ends (anti-aliased edges): look one node in.
+        # node 1 (16 mm from the tip) is on the 20 mm red tape, the far end on rope colour
+        assert colours[1, 2] > colours[1, 1] + 60, "node 1 should lie on the red tape"
+        far = colours[-4:-1]
         assert np.all(np.abs(far - far.mean(0)) < 40) and far.mean() > img.mean()
-        assert np.linalg.norm(far.mean(0) - rope_bgr) < 120 and np.linalg.norm(colours[0] - tape_bgr) < 120
+        assert np.linalg.norm(far.mean(0) - rope_bgr) < 120 and np.linalg.norm(colours[1] - tape_bgr) < 120
 
 
 def test_same_seed_same_frames_other_seed_other_frames(small_rope_card):
