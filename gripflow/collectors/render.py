@@ -172,11 +172,18 @@ class Renderer:
         width_px = 2.0 * radius_m * self.px_per_m(pts[:, :2])
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
         tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
-        for lo, hi, colour, dark in ((0, tape, self.look.tape_bgr, tape_shade),
-                                     (tape - 1, len(px), self.look.rope_bgr, shade)):
-            self._thick_polyline(img, px[lo:hi], width_px[lo:hi], dark, 1.0, cv2.LINE_AA)
+        # the whole rope, then the tape over its first stretch; the tape's last point is pulled back by
+        # its radius so that its round cap ends exactly where the tape does
+        tape_px = px[:tape].copy()
+        d = tape_px[-2] - tape_px[-1]
+        n = float(np.hypot(*d))
+        if n > 0:
+            tape_px[-1] += d / n * min(0.5 * width_px[tape - 1], 0.5 * n)
+        for pts_px, w_px, colour, dark in ((px, width_px, self.look.rope_bgr, shade),
+                                           (tape_px, width_px[:tape], self.look.tape_bgr, tape_shade)):
+            self._thick_polyline(img, pts_px, w_px, dark, 1.0, cv2.LINE_AA)
             # the lit core lies inside the outline, so it needs no anti-aliasing
-            self._thick_polyline(img, px[lo:hi], width_px[lo:hi], colour, 0.55, cv2.LINE_8)
+            self._thick_polyline(img, pts_px, w_px, colour, 0.55, cv2.LINE_8)
 
     def _thick_polyline(self, img, px, width_px, colour, scale: float, line_type: int) -> None:
         """Polyline whose thickness follows the local image scale (runs of equal thickness)."""
