@@ -1,0 +1,321 @@
+"""Writing LeRobot v3.0 datasets with pyarrow and PyAV (no dependency on ``lerobot``).
+
+Layout (``meta/info.json`` names every path)::
+
+    meta/info.json  meta/stats.json  meta/tasks.parquet
+    meta/episodes/chunk-000/file-000.parquet      one row per episode
+    data/chunk-000/file-000.parquet               one row per frame, all episodes
+    videos/<key>/chunk-000/file-000.mp4           one stream per camera, episodes back to back
+
+Numeric features are flat vectors (``shape (n,)``) as LeRobot features usually
+are; cameras are AV1 (libsvtav1, yuv420p) video as LeRobot's own writer makes.
+Files are written under ``<root>.partial`` and renamed when finished, so an
+interrupted export never looks like a dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from gripflow.errors import OutputError
+
+__all__ = ["CODEBASE_VERSION", "Feature", "LeRobotWriter", "feature_stats"]
+
+CODEBASE_VERSION = "v3.0"
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
+_DEFAULT_FEATURES = {"timestamp": ("float32", (1,)), "frame_index": ("int64", (1,)), "episode_index": ("int64", (1,)),
+                     "index": ("int64", (1,)), "task_index": ("int64", (1,))}
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One LeRobot feature: ``dtype`` ("float32", "int64", "bool", "video"), ``shape``, element ``names``."""
+
+    dtype: str
+    shape: tuple[int, ...]
+    names: tuple[str, ...] | None = None
+
+    def to_json(self, info: dict | None = None) -> dict:
+        d = {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names) if self.names else None}
+        if info:
+            d["info"] = info
+        return d
+
+
+def feature_stats(values: np.ndarray) -> dict[str, list]:
+    """LeRobot statistics of (T, ...) values over the first axis: min, max, mean, std, count, q01…q99."""
+    v = np.asarray(values, dtype=np.float64)
+    out = {"min": v.min(0), "max": v.max(0), "mean": v.mean(0), "std": v.std(0), "count": np.array([len(v)])}
+    for q in QUANTILES:
+        out[f"q{int(round(q * 100)):02d}"] = np.quantile(v, q, axis=0)
+    return {k: np.asarray(x).tolist() for k, x in out.items()}
+
+
+def _merge_stats(parts: list[dict], weights: list[int]) -> dict:
+    """Pool per-episode stats: exact min/max/mean/std, count-weighted quantiles (as LeRobot aggregates)."""
+    w = np.asarray(weights, dtype=np.float64)[:, None]
+    get = lambda k: np.asarray([p[k] for p in parts], dtype=np.float64).reshape(len(parts), -1)  # noqa: E731
+    mean = (get("mean") * w).sum(0) / w.sum()
+    var = ((get("std") ** 2 + (get("mean") - mean) ** 2) * w).sum(0) / w.sum()
+    shape = np.asarray(parts[0]["mean"]).shape
+    out = {"min": get("min").min(0), "max": get("max").max(0), "mean": mean, "std": np.sqrt(var),
+           "count": np.array([int(w.sum())])}
+    for q in QUANTILES:
+        key = f"q{int(round(q * 100)):02d}"
+        out[key] = (get(key) * w).sum(0) / w.sum()
+    return {k: (np.asarray(x).reshape(shape).tolist() if k != "count" else np.asarray(x).tolist())
+            for k, x in out.items()}
+
+
+class _VideoStream:
+    """One camera's mp4: frames of every episode appended in order."""
+
+    def __init__(self, path: Path, fps: int, width: int, height: int, codec: str):
+        import av
+
+        os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its banner to stderr unless told not to
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.container = av.open(str(path), mode="w")
+        options = {"g": "2", "crf": "30", "preset": "12"} if codec == "libsvtav1" else {"g": "2", "crf": "23"}
+        self.stream = self.container.add_stream(codec, rate=fps, options=options)
+        self.stream.width, self.stream.height, self.stream.pix_fmt = width, height, "yuv420p"
+        self.stream.time_base = Fraction(1, fps)
+        self.frames = 0
+        self.codec, self.width, self.height, self.fps = codec, width, height, fps
+
+    def add(self, rgb: np.ndarray) -> None:
+        import av
+
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+        frame.pts = self.frames
+        for packet in self.stream.encode(frame):
+            self.container.mux(packet)
+        self.frames += 1
+
+    def close(self) -> None:
+        for packet in self.stream.encode():
+            self.container.mux(packet)
+        self.container.close()
+
+    def info(self) -> dict:
+        return {"video.height": self.height, "video.width": self.width,
+                "video.codec": "av1" if self.codec == "libsvtav1" else self.codec, "video.pix_fmt": "yuv420p",
+                "video.is_depth_map": False, "video.fps": self.fps, "video.channels": 3, "has_audio": False}
+
+
+class LeRobotWriter:
+    """Write a LeRobot v3.0 dataset, one episode at a time; use as a context manager.
+
+    Parameters
+    ----------
+    root : str or Path
+        The dataset directory to create (must not exist).
+    fps : int
+    features : mapping of str to Feature
+        Numeric features and cameras (dtype "video", shape (H, W, 3)); the
+        standard index features are added.
+    robot_type : str
+    extra_info : mapping, optional
+        Provenance written to ``meta/gripflow.json`` (LeRobot warns about unknown keys in info.json).
+    """
+
+    def __init__(self, root: str | Path, *, fps: int, features: Mapping[str, Feature], robot_type: str = "",
+                 extra_info: Mapping | None = None, codec: str = "libsvtav1"):
+        self.root = Path(root)
+        self.work = self.root.with_name(self.root.name + ".partial")
+        if self.work.exists():
+            shutil.rmtree(self.work)
+        try:
+            (self.work / "meta").mkdir(parents=True)
+        except OSError as exc:
+            raise OutputError(f"{self.work}: cannot create the dataset ({exc.strerror})") from None
+        self.fps, self.features, self.robot_type = int(fps), dict(features), robot_type
+        self.extra_info = dict(extra_info or {})
+        self.codec = codec
+        self.video_keys = [k for k, f in self.features.items() if f.dtype == "video"]
+        self.numeric_keys = [k for k, f in self.features.items() if f.dtype != "video"]
+        self._columns: dict[str, list[np.ndarray]] = {k: [] for k in self.numeric_keys + list(_DEFAULT_FEATURES)}
+        self._videos: dict[str, _VideoStream] = {}
+        self._episodes: list[dict] = []
+        self._tasks: dict[str, int] = {}
+        self._frames = 0
+
+    def add_episode(self, data: Mapping[str, np.ndarray], videos: Mapping[str, Iterable[np.ndarray]], *,
+                    task: str) -> int:
+        """Append one episode.
+
+        Parameters
+        ----------
+        data : mapping of str to (T, n) arrays
+            Every numeric feature, one row per frame.
+        videos : mapping of str to iterables of (H, W, 3) uint8 RGB frames
+            Every camera, T frames each.
+        task : str
+            The episode's task description.
+
+        Returns
+        -------
+        int
+            The episode's index.
+        """
+        missing = [k for k in self.numeric_keys if k not in data] + [k for k in self.video_keys if k not in videos]
+        if missing:
+            raise ValueError(f"episode is missing features: {', '.join(missing)}")
+        lengths = {k: len(data[k]) for k in self.numeric_keys}
+        n = next(iter(lengths.values())) if lengths else 0
+        if any(v != n for v in lengths.values()):
+            raise ValueError(f"features have different lengths: {lengths}")
+        index = len(self._episodes)
+        task_index = self._tasks.setdefault(task, len(self._tasks))
+        row = {"episode_index": index, "tasks": [task], "length": n, "data/chunk_index": 0, "data/file_index": 0,
+               "dataset_from_index": self._frames, "dataset_to_index": self._frames + n,
+               "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0}
+        for key in self.video_keys:
+            shape = self.features[key].shape
+            stream = self._videos.get(key)
+            if stream is None:
+                stream = self._videos[key] = _VideoStream(self.work / VIDEO_PATH.format(video_key=key, chunk_index=0,
+                                                                                       file_index=0),
+                                                          self.fps, shape[1], shape[0], self.codec)
+            start = stream.frames
+            sample = []
+            for k, rgb in enumerate(videos[key]):
+                stream.add(rgb)
+                if k % max(1, n // 20) == 0:
+                    sample.append(np.asarray(rgb, dtype=np.float64).reshape(-1, 3)[::97] / 255.0)
+            if stream.frames - start != n:
+                raise ValueError(f"{key}: {stream.frames - start} video frames for an episode of {n}")
+            row.update({f"videos/{key}/chunk_index": 0, f"videos/{key}/file_index": 0,
+                        f"videos/{key}/from_timestamp": start / self.fps,
+                        f"videos/{key}/to_timestamp": (start + n) / self.fps})
+            pix = np.vstack(sample)
+            row["_stats_" + key] = {k: np.asarray(v).reshape(3, 1, 1).tolist() if k != "count" else v
+                                    for k, v in feature_stats(pix).items()}
+        standard = {"timestamp": np.arange(n, dtype=np.float32) / self.fps, "frame_index": np.arange(n),
+                    "episode_index": np.full(n, index), "index": np.arange(self._frames, self._frames + n),
+                    "task_index": np.full(n, task_index)}
+        for key, values in {**{k: data[k] for k in self.numeric_keys}, **standard}.items():
+            arr = np.asarray(values)
+            self._columns[key].append(arr.reshape(n, -1))
+            row["_stats_" + key] = feature_stats(arr.reshape(n, -1))
+        self._episodes.append(row)
+        self._frames += n
+        return index
+
+    # -- finishing ----------------------------------------------------------------------------
+    def finish(self) -> Path:
+        """Write data, episodes, tasks, stats and info, then rename the dataset into place."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        for stream in self._videos.values():
+            stream.close()
+        dtypes = {**{k: self.features[k].dtype for k in self.numeric_keys}, **{k: d for k, (d, _) in _DEFAULT_FEATURES.items()}}
+        shapes = {**{k: self.features[k].shape for k in self.numeric_keys}, **{k: s for k, (_, s) in _DEFAULT_FEATURES.items()}}
+        arrays, names = [], []
+        for key, parts in self._columns.items():
+            values = np.concatenate(parts) if parts else np.zeros((0, 1))
+            arrays.append(_arrow_column(values, dtypes[key], shapes[key]))
+            names.append(key)
+        data_path = self.work / DATA_PATH.format(chunk_index=0, file_index=0)
+        data_path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.Table.from_arrays(arrays, names=names), data_path)
+        self._write_episodes()
+        self._write_tasks()
+        stats = {}
+        for key in list(self._columns) + self.video_keys:
+            parts = [ep["_stats_" + key] for ep in self._episodes]
+            stats[key] = _merge_stats(parts, [ep["length"] for ep in self._episodes]) if parts else {}
+            if key in self.video_keys:
+                stats[key] = {k: np.asarray(v).reshape(3, 1, 1).tolist() if k != "count" else v
+                              for k, v in stats[key].items()}
+        (self.work / "meta" / "stats.json").write_text(json.dumps(stats, indent=1))
+        (self.work / "meta" / "info.json").write_text(json.dumps(self._info(), indent=2))
+        if self.extra_info:
+            (self.work / "meta" / "gripflow.json").write_text(json.dumps(self.extra_info, indent=2))
+        if self.root.exists():
+            shutil.rmtree(self.root)
+        os.replace(self.work, self.root)
+        return self.root
+
+    def _info(self) -> dict:
+        features = {}
+        for key in self.numeric_keys:
+            features[key] = self.features[key].to_json()
+        for key in self.video_keys:
+            f = self.features[key]
+            features[key] = f.to_json(self._videos[key].info() if key in self._videos else None)
+            if features[key]["names"] is None:
+                features[key]["names"] = ["height", "width", "channels"]
+        for key, (dtype, shape) in _DEFAULT_FEATURES.items():
+            features[key] = {"dtype": dtype, "shape": list(shape), "names": None}
+        n_ep = len(self._episodes)
+        info = {"codebase_version": CODEBASE_VERSION, "robot_type": self.robot_type, "total_episodes": n_ep,
+                "total_frames": self._frames, "total_tasks": len(self._tasks), "chunks_size": 1000,
+                "data_files_size_in_mb": 100, "video_files_size_in_mb": 200, "fps": self.fps,
+                "splits": {"train": f"0:{n_ep}"}, "data_path": DATA_PATH,
+                "video_path": VIDEO_PATH if self.video_keys else None, "features": features}
+        return info
+
+    def _write_episodes(self) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        rows = []
+        for ep in self._episodes:
+            row = {k: v for k, v in ep.items() if not k.startswith("_stats_")}
+            for key in [k[len("_stats_"):] for k in ep if k.startswith("_stats_")]:
+                for stat, value in ep["_stats_" + key].items():
+                    row[f"stats/{key}/{stat}"] = np.asarray(value, dtype=np.float64).ravel().tolist() \
+                        if stat != "count" else [int(np.asarray(value).ravel()[0])]
+            rows.append(row)
+        path = self.work / EPISODES_PATH
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.Table.from_pylist(rows), path)
+
+    def _write_tasks(self) -> None:
+        import pandas as pd
+
+        frame = pd.DataFrame({"task_index": list(self._tasks.values())}, index=pd.Index(list(self._tasks), name="task"))
+        frame.to_parquet(self.work / "meta" / "tasks.parquet")
+
+    def abort(self) -> None:
+        """Remove the unfinished dataset."""
+        for stream in self._videos.values():
+            try:
+                stream.container.close()
+            except Exception:  # noqa: BLE001 (closing a broken encoder must not hide the real error)
+                pass
+        shutil.rmtree(self.work, ignore_errors=True)
+
+    def __enter__(self) -> "LeRobotWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.finish()
+        else:
+            self.abort()
+
+
+def _arrow_column(values: np.ndarray, dtype: str, shape: tuple[int, ...]):
+    import pyarrow as pa
+
+    pa_type = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}[dtype]
+    np_type = {"float32": np.float32, "float64": np.float64, "int64": np.int64, "bool": np.bool_}[dtype]
+    flat = np.ascontiguousarray(values, dtype=np_type)
+    if tuple(shape) == (1,):
+        return pa.array(flat.reshape(-1), type=pa_type)
+    width = int(np.prod(shape))
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1), type=pa_type), width)
