@@ -10,12 +10,9 @@ resumes to exactly the dataset an uninterrupted one gives.
 from __future__ import annotations
 
 import errno
-import multiprocessing
-import os
 import shutil
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -27,10 +24,9 @@ from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
 from gripflow.datasets.manifest import (EPISODES_DIR, MANIFEST_NAME, EpisodeEntry, Manifest, episode_filename,
                                         load_manifest, write_manifest)
 from gripflow.errors import CollectError, EpisodeError, GripflowError, OutputError
+from gripflow.parallel import BACKENDS, run_tasks
 
 __all__ = ["BACKENDS", "CollectInterrupted", "CollectSummary", "collect", "record_one"]
-
-BACKENDS = ("local", "ray")
 
 
 class CollectInterrupted(GripflowError):
@@ -118,48 +114,6 @@ def _finished(out: Path, manifest: Manifest, index: int) -> EpisodeEntry | None:
         return None
 
 
-def _local(card_data, seed, pending, out, workers) -> Iterator[EpisodeResult]:
-    if workers == 1:
-        for i in pending:
-            yield record_one(card_data, seed, i, str(out))
-        return
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-    try:
-        futures = [pool.submit(record_one, card_data, seed, i, str(out)) for i in pending]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _ray(card_data, seed, pending, out, workers, address) -> Iterator[EpisodeResult]:
-    import ray
-
-    started = not ray.is_initialized()
-    if started:
-        kwargs = {"address": address} if address else {"num_cpus": workers}
-        ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR", **kwargs)
-    task = ray.remote(num_cpus=1, max_retries=3)(record_one)  # retried when a worker process dies
-    queue = list(pending)
-    refs: list = []
-    try:
-        while queue or refs:
-            while queue and len(refs) < workers:  # at most `workers` episodes in flight
-                refs.append(task.remote(card_data, seed, queue.pop(0), str(out)))
-            done, refs = ray.wait(refs, num_returns=1)
-            try:
-                yield ray.get(done[0])
-            except ray.exceptions.RayTaskError as exc:
-                cause = exc.as_instanceof_cause()
-                raise cause if isinstance(cause, GripflowError) else CollectError(f"episode task failed: {exc}")
-    finally:
-        for ref in refs:
-            ray.cancel(ref, force=True)
-        if started:
-            ray.shutdown()
-
-
 def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, workers: int = 1,
             backend: str = "local", address: str | None = None, overwrite: bool = False,
             progress: Callable[[EpisodeResult, int, int], None] | None = None) -> CollectSummary:
@@ -216,8 +170,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     t0 = time.perf_counter()
     frames = unphysical = 0
     robot_s = 0.0
-    runner = (_local(card_data, seed, pending, out, workers) if backend == "local"
-              else _ray(card_data, seed, pending, out, workers, address))
+    runner = run_tasks(record_one, [(card_data, seed, i, str(out)) for i in pending], workers=workers,
+                       backend=backend, address=address)
     try:
         for done, result in enumerate(runner, start=1):
             entries[result.episode_index] = EpisodeEntry(result.episode_index, seed,

@@ -1,0 +1,130 @@
+"""Labelling whole episodes: every frame's rope nodes, quality, gripper state and action, as arrays.
+
+The result of one episode, :class:`EpisodeLabels`, is a set of flat float32
+arrays named as the LeRobot features they become, cached on disk as ``.npz``
+so that an interrupted labelling run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gripflow.datasets.card import card_from_dict
+from gripflow.datasets.episode_reader import open_episode
+from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
+
+__all__ = ["EpisodeLabels", "Normaliser", "label_episode"]
+
+GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
+CLOSED_OPENING = 0.5
+
+
+@dataclass(frozen=True)
+class Normaliser:
+    """Maps plate coordinates (m) and angles to GraphDLO's [0, 1] ranges over the enclosure."""
+
+    x_m: tuple[float, float]
+    y_m: tuple[float, float]
+
+    @classmethod
+    def from_card(cls, card) -> "Normaliser":
+        return cls(tuple(card.workspace.enclosure_x_m), tuple(card.workspace.enclosure_y_m))
+
+    def xy(self, xy_m: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy_m, dtype=np.float64)
+        return np.stack([(xy[..., 0] - self.x_m[0]) / (self.x_m[1] - self.x_m[0]),
+                         (xy[..., 1] - self.y_m[0]) / (self.y_m[1] - self.y_m[0])], axis=-1)
+
+    @staticmethod
+    def theta(theta_rad: float) -> float:
+        return float(theta_rad % math.pi) / math.pi
+
+
+@dataclass(frozen=True)
+class EpisodeLabels:
+    """One episode's labels: ``arrays`` maps feature names to (T, n) arrays; ``reasons`` per frame."""
+
+    source: str
+    card_name: str
+    fps: int
+    arrays: dict
+    reasons: list
+
+    @property
+    def frames(self) -> int:
+        return len(self.reasons)
+
+    def save(self, path: str | Path) -> None:
+        np.savez(path, __source=np.array(self.source), __card=np.array(self.card_name), __fps=np.array(self.fps),
+                 __reasons=np.array(self.reasons, dtype=object), **self.arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "EpisodeLabels":
+        d = np.load(path, allow_pickle=True)
+        arrays = {k: d[k] for k in d.files if not k.startswith("__")}
+        return cls(str(d["__source"]), str(d["__card"]), int(d["__fps"]), arrays, list(d["__reasons"]))
+
+
+def _grasp_node(state, nodes_m: np.ndarray, held: int) -> int:
+    """The node the closed gripper holds (kept while it stays closed), or -1."""
+    if state is None or state.opening > CLOSED_OPENING or state.z_m > 1e-3 or not np.all(np.isfinite(nodes_m)):
+        return -1
+    if held >= 0:
+        return held
+    d = np.linalg.norm(nodes_m - [state.x_m, state.y_m], axis=1)
+    i = int(np.argmin(d))
+    return i if d[i] <= GRASP_RADIUS_M else -1
+
+
+def label_episode(path: str | Path, calibration, *, params: RopeParams | None = None) -> EpisodeLabels:
+    """Label every frame of one episode file.
+
+    A frame whose image cannot be decoded is flagged ("unreadable image") and the
+    episode goes on. Simulator truth, when the file has it, is carried along as
+    ``sim.*`` features for evaluation, never used for the labels.
+    """
+    with open_episode(path) as ep:
+        card = card_from_dict(ep.header.card)
+        params = params or RopeParams.from_card(card)
+        norm = Normaliser.from_card(card)
+        n = params.n_nodes
+        cols = {k: [] for k in ("observation.state", "observation.rope.nodes", "observation.rope.nodes_px",
+                                "observation.rope.grasp_node", "action", "label.ok", "label.length_px")}
+        sim_nodes, sim_px, reasons = [], [], []
+        prev: RopeLabel | None = None
+        held = -1
+        for frame in ep.frames():
+            try:
+                image = frame.image.decode()
+                label = label_frame(image, params, prev=prev, calibration=calibration)
+            except ValueError as exc:
+                label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, f"unreadable image ({exc})", None, 0)
+            prev = label if label.ok or prev is None else prev
+            world = np.asarray(calibration.pixel_to_world(label.nodes_px)) if np.isfinite(label.nodes_px).all() \
+                else np.full((n, 2), np.nan)
+            g = frame.gripper
+            held = _grasp_node(g, world, held)
+            state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
+            c = frame.command
+            action = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
+            cols["observation.state"].append(state)
+            cols["observation.rope.nodes"].append(norm.xy(world).ravel())
+            cols["observation.rope.nodes_px"].append(label.nodes_px.ravel())
+            cols["observation.rope.grasp_node"].append([held])
+            cols["action"].append(action)
+            cols["label.ok"].append([label.ok])
+            cols["label.length_px"].append([label.length_px])
+            reasons.append(label.reason)
+            if "rope/nodes_m" in frame.sim:
+                sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
+                sim_px.append(frame.sim["rope/nodes_px"].ravel())
+        dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_}
+        arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}
+        if sim_nodes and len(sim_nodes) == len(reasons):
+            arrays["sim.rope.nodes"] = np.asarray(sim_nodes, np.float32)
+            arrays["sim.rope.nodes_px"] = np.asarray(sim_px, np.float32)
+        return EpisodeLabels(str(path), card.name, ep.header.fps, arrays, reasons)

@@ -1,0 +1,84 @@
+"""Running independent tasks on local processes or a Ray cluster (shared by collection and labelling).
+
+Tasks are module-level functions with plain, picklable arguments. Results come
+back as they finish; at most ``workers`` tasks run at once. On Ray a task is
+retried when its worker process dies.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from gripflow.errors import CollectError, GripflowError
+
+__all__ = ["BACKENDS", "run_tasks"]
+
+BACKENDS = ("local", "ray")
+
+
+def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend: str = "local",
+              address: str | None = None) -> Iterator:
+    """Yield ``fn(*args)`` for every ``args`` in ``calls``, in completion order.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (it is pickled by reference).
+    calls : sequence of tuple
+    workers : int
+        Tasks at once: local processes (1 runs in this process), or Ray tasks in
+        flight (a local Ray cluster is started with this many CPUs).
+    backend : {"local", "ray"}
+    address : str, optional
+        Ray cluster address (``"auto"`` joins a running one).
+    """
+    if backend not in BACKENDS:
+        raise CollectError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise CollectError(f"--workers must be at least 1, got {workers}")
+    if backend == "ray":
+        yield from _ray(fn, calls, workers, address)
+    elif workers == 1:
+        for args in calls:
+            yield fn(*args)
+    else:
+        yield from _local(fn, calls, workers)
+
+
+def _local(fn, calls, workers) -> Iterator:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = [pool.submit(fn, *args) for args in calls]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ray(fn, calls, workers, address) -> Iterator:
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        kwargs = {"address": address} if address else {"num_cpus": workers}
+        ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR", **kwargs)
+    task = ray.remote(num_cpus=1, max_retries=3)(fn)  # retried when a worker process dies
+    queue = list(calls)
+    refs: list = []
+    try:
+        while queue or refs:
+            while queue and len(refs) < workers:
+                refs.append(task.remote(*queue.pop(0)))
+            done, refs = ray.wait(refs, num_returns=1)
+            try:
+                yield ray.get(done[0])
+            except ray.exceptions.RayTaskError as exc:
+                cause = exc.as_instanceof_cause()
+                raise cause if isinstance(cause, GripflowError) else CollectError(f"task failed: {exc}") from None
+    finally:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
