@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# LeRobot 0.6.1 needs Python >= 3.12 and torch < 2.12: it lives in its own venv, used only by the compatibility tests
+LEROBOT_VENV  := .venv-lerobot
+LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
+PYTHON312     ?= PYENV_VERSION=3.12.1 python3.12
 
 .PHONY: demo test venv bench clean
 
@@ -14,16 +18,22 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
+$(LEROBOT_STAMP):
+	$(PYTHON312) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install -q --upgrade pip
+	$(LEROBOT_VENV)/bin/pip install -q 'lerobot[dataset]==0.6.1'
+	touch $(LEROBOT_STAMP)
+
 venv: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/gripflow demo --out demo
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q tests
+test: $(STAMP) $(LEROBOT_STAMP)
+	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q tests
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/collect.py --json .bench/collect.json
 
 clean:
-	rm -rf $(VENV) demo .bench .pytest_cache
+	rm -rf $(VENV) $(LEROBOT_VENV) demo .bench .pytest_cache

@@ -26,6 +26,7 @@ Collect simulated CloudGripper-style rope episodes to MCAP:
   gripflow collect rope-thin --episodes 10 --out data/thin
   gripflow collect calibration --episodes 1 --out data/calib
   gripflow calibrate data/calib --out data/calib.json
+  gripflow label data/thin --calibration data/calib.json --out data/thin-lerobot
   gripflow info data/thin                        summarise a collection or an episode
 """
 
@@ -74,6 +75,21 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("calib_dir", metavar="CALIB_DIR", help="a collection of the calibration card (or .mcap files)")
     cal.add_argument("--out", required=True, metavar="CALIB_FILE", help="calibration file to write (JSON)")
     cal.add_argument("--overwrite", action="store_true", help="replace an existing CALIB_FILE")
+
+    lab = sub.add_parser("label", help="label raw episodes and write a LeRobot v3.0 dataset",
+                         description="Segment the rope in every base image, find its red-taped tip, place ordered "
+                                     "nodes along it, map them to the world through the calibration and flag "
+                                     "doubtful frames with a reason; write the result as a LeRobot v3.0 dataset "
+                                     "(video, state, nodes, grasped node, action, quality). Interrupted runs "
+                                     "resume; a torn or foreign episode is reported by name and the rest go on.")
+    lab.add_argument("raw_dir", metavar="RAW_DIR", help="a collection directory (or a folder of .mcap episodes)")
+    lab.add_argument("--calibration", required=True, metavar="CALIB_FILE", help="from `gripflow calibrate`")
+    lab.add_argument("--out", required=True, metavar="DATASET", help="dataset directory to create")
+    lab.add_argument("--workers", type=_positive, default=1, metavar="K", help="episodes labelled in parallel")
+    lab.add_argument("--backend", choices=("local", "ray"), default="local")
+    lab.add_argument("--address", metavar="ADDR", help="Ray cluster to join")
+    lab.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
+    lab.add_argument("--quiet", action="store_true", help="no progress bar")
 
     i = sub.add_parser("info", help="summarise a collection directory or an episode file")
     i.add_argument("path", metavar="PATH")
@@ -158,6 +174,34 @@ def _cmd_calibrate(args) -> int:
     return 0
 
 
+def _cmd_label(args) -> int:
+    from gripflow.labelers.run import label_directory
+
+    bar = {}
+
+    def progress(done, total):
+        if args.quiet:
+            return
+        from tqdm import tqdm
+
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=total, desc="label", unit="ep", file=sys.stderr, dynamic_ncols=True)
+        bar["bar"].update(1)
+        if done == total:
+            bar["bar"].close()
+
+    s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
+                        address=args.address, overwrite=args.overwrite, progress=progress)
+    print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
+    for reason, share in s.reasons.items():
+        print(f"  {share:6.1%}  {reason}")
+    for card, d in s.length_px.items():
+        print(f"  rope length {card}: {d['mean']:.1f} +- {d['std']:.1f} px (5-95%: {d['p05']:.0f}-{d['p95']:.0f})")
+    for path, error in s.failed.items():
+        print(f"  not labelled: {error}", file=sys.stderr)
+    return EXIT_USER if s.failed else 0
+
+
 def _cmd_info(args) -> int:
     from gripflow.datasets.episode_reader import open_episode
     from gripflow.datasets.manifest import load_manifest
@@ -208,8 +252,8 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-_COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "info": _cmd_info,
-             "demo": _cmd_demo}
+_COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "label": _cmd_label,
+             "info": _cmd_info, "demo": _cmd_demo}
 
 
 def main(argv: list[str] | None = None) -> int:
