@@ -94,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="summarise a collection directory or an episode file")
     i.add_argument("path", metavar="PATH")
 
-    d = sub.add_parser("demo", help="collect a small demo dataset of every card and print a summary")
+    d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
     d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
@@ -229,6 +229,8 @@ def _cmd_info(args) -> int:
 def _cmd_demo(args) -> int:
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
+    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.run import label_directory
 
     out = Path(args.out)
     rows = []
@@ -248,6 +250,18 @@ def _cmd_demo(args) -> int:
     robot = sum(s.robot_time_s for s in rows)
     print(f"{'total':16s} {sum(s.episodes for s in rows):8d} {frames:7d} {robot / 3600:8.2f} {wall:7.1f} "
           f"{robot / wall if wall else 0:6.0f}x")
+    calib = calibrate_directory(out / "calibration")
+    calib_file = calib.save(out / "calibration.json")
+    r = calib.residuals
+    print(f"\ncalibration: {calib_file} ({r['loo_mm_rms']:.3f} mm leave-one-out RMS, "
+          f"homography {r['homography_mm_rms']:.3f} mm)")
+    for name in known_cards():
+        if name == "calibration":
+            continue
+        s = label_directory(out / name, calib_file, out / f"{name}-lerobot", workers=args.workers, overwrite=True)
+        lengths = s.length_px.get(name, {})
+        print(f"labelled:    {s.out} (LeRobot v3.0): {s.frames} frames, {s.flagged_share:.0%} flagged, "
+              f"rope length {lengths.get('mean', float('nan')):.0f} +- {lengths.get('std', float('nan')):.0f} px")
     print(f"\nLook at an episode: gripflow info {out}/rope-thin/episodes/episode_000000.mcap")
     return 0
 

@@ -164,3 +164,31 @@ def test_an_interrupted_run_resumes_from_its_cache(raw, tmp_path):
     assert out.exists() and seen == [1, 2]
     assert not (tmp_path / "ds.labels").exists()
     assert stamp  # the first episode was labelled once, before the interruption
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_parallel_labelling_gives_the_same_dataset(dataset, raw, tmp_path, backend):
+    out, _ = dataset
+    if backend == "ray":
+        ray = pytest.importorskip("ray")
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        label_directory(raw / "raw", raw / "calib.json", tmp_path / "ds", workers=2, backend=backend)
+    finally:
+        if backend == "ray":
+            ray.shutdown()
+    a = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    b = pq.read_table(tmp_path / "ds" / "data" / "chunk-000" / "file-000.parquet")
+    assert a.equals(b)
+
+
+def test_cli_calibrate_and_label(raw, tmp_path):
+    from gripflow.cli import main
+
+    calib = tmp_path / "c.json"
+    assert main(["calibrate", str(raw / "calib"), "--out", str(calib)]) == 0
+    assert main(["calibrate", str(raw / "calib"), "--out", str(calib)]) == 2  # exists
+    assert main(["label", str(raw / "raw"), "--calibration", str(calib), "--out", str(tmp_path / "ds"),
+                 "--quiet"]) == 0
+    assert main(["label", str(raw / "raw"), "--calibration", str(tmp_path / "nope.json"),
+                 "--out", str(tmp_path / "ds2")]) == 2

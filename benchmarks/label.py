@@ -1,0 +1,182 @@
+"""Labelling accuracy, quality flags, speed and calibration against simulator truth (issue: labelling).
+
+Baseline, measured in the same run on the same masks: plain ``skimage.skeletonize``,
+the skeleton's longest path, nodes sampled uniformly along its pixels.
+
+    python benchmarks/label.py [--episodes 1] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gripflow.collectors.run import collect  # noqa: E402
+from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
+from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
+from gripflow.labelers.rope import RopeParams, find_tip, label_frame, segment  # noqa: E402
+
+ROPES = ("rope-thin", "rope-standard", "rope-thick")
+BAD_PX = 3.0  # a label whose mean node error exceeds this is a bad label
+
+
+def baseline_nodes(mask: np.ndarray, n: int, tip) -> np.ndarray | None:
+    """skimage.skeletonize, longest path through the skeleton's pixels, uniform sampling by pixel index."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+    from skimage.morphology import skeletonize
+
+    sk = skeletonize(mask)
+    rc = np.argwhere(sk)
+    if len(rc) < n:
+        return None
+    index = -np.ones(sk.shape, int)
+    index[rc[:, 0], rc[:, 1]] = np.arange(len(rc))
+    rows, cols = [], []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr or dc:
+                r, c = rc[:, 0] + dr, rc[:, 1] + dc
+                ok = (r >= 0) & (c >= 0) & (r < sk.shape[0]) & (c < sk.shape[1])
+                j = np.full(len(rc), -1)
+                j[ok] = index[r[ok], c[ok]]
+                keep = j >= 0
+                rows += np.flatnonzero(keep).tolist()
+                cols += j[keep].tolist()
+    g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(rc), len(rc))).tocsr()
+    order, _ = breadth_first_order(g, 0, directed=False)
+    far = order[-1]
+    order, pred = breadth_first_order(g, far, directed=False)
+    end = order[-1]
+    path = [end]
+    while path[-1] != far and pred[path[-1]] >= 0:
+        path.append(pred[path[-1]])
+    uv = rc[path][:, ::-1].astype(float)
+    if tip is not None and np.linalg.norm(uv[-1] - tip) < np.linalg.norm(uv[0] - tip):
+        uv = uv[::-1]
+    return uv[np.linspace(0, len(uv) - 1, n).round().astype(int)]
+
+
+def self_crossing(px: np.ndarray) -> bool:
+    """Whether a polyline crosses itself (segments that are not neighbours intersect)."""
+    a, b = px[:-1], px[1:]
+    for i in range(len(a)):
+        for j in range(i + 2, len(a)):
+            d1, d2 = b[i] - a[i], b[j] - a[j]
+            den = d1[0] * d2[1] - d1[1] * d2[0]
+            if abs(den) < 1e-12:
+                continue
+            w = a[j] - a[i]
+            t = (w[0] * d2[1] - w[1] * d2[0]) / den
+            u = (w[0] * d1[1] - w[1] * d1[0]) / den
+            if 0 <= t <= 1 and 0 <= u <= 1:
+                return True
+    return False
+
+
+def evaluate(root: Path, episodes: int) -> dict:
+    cal_card = load_card("calibration")
+    collect(cal_card, root / "calib", episodes=1, seed=11)
+    calib = calibrate_directory(root / "calib")
+    rows = []
+    label_s = 0.0
+    for name in ROPES:
+        card = load_card(name)
+        collect(card, root / name, episodes=episodes, seed=0)
+        params = RopeParams.from_card(card)
+        for path in sorted((root / name / "episodes").glob("*.mcap")):
+            prev = None
+            for frame in read_episode(path):
+                img = frame.image.decode()
+                t0 = time.perf_counter()
+                lab = label_frame(img, params, prev=prev, calibration=calib)
+                label_s += time.perf_counter() - t0
+                prev = lab if lab.ok or prev is None else prev
+                gt_px, gt_m = frame.sim["rope/nodes_px"], frame.sim["rope/nodes_m"][:, :2]
+                mask = segment(img, params)
+                tip = find_tip(img, mask, params)
+                base = baseline_nodes(mask, len(gt_px), None if tip is None else np.array(tip))
+                err = np.linalg.norm(lab.nodes_px - gt_px, axis=1).mean() if np.isfinite(lab.nodes_px).all() else np.inf
+                flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
+                world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None
+                err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
+                rows.append({"card": name, "ok": lab.ok, "err": err, "err_mm": err_mm, "flipped": flip < err,
+                             "tip": tip is not None, "crossing": self_crossing(gt_px),
+                             "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
+    return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera)}
+
+
+def calibration_error(calib, cam) -> tuple[float, float]:
+    """Pixel→world RMS error (mm) on dense held-out points, for the tables and the homography."""
+    px, world = calib.points
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(world.min(0) + 0.001, world.max(0) - 0.001, (5000, 2))
+    uv = cam.project(xy)
+    lut = np.asarray(calib.pixel_to_world(uv))
+    ok = np.isfinite(lut).all(axis=1)
+    rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
+    return (rms(np.linalg.norm(lut[ok] - xy[ok], axis=1) * 1e3),
+            rms(np.linalg.norm(calib.homography_pixel_to_world(uv) - xy, axis=1) * 1e3))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=1, help="episodes per rope card")
+    parser.add_argument("--json", metavar="PATH")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="gripflow-label-bench-") as tmp:
+        res = evaluate(Path(tmp), args.episodes)
+    rows = res["rows"]
+    ok = [r for r in rows if r["ok"]]
+    err = np.array([r["err"] for r in ok])
+    err_mm = np.array([r["err_mm"] for r in ok])
+    cross = np.array([r["err"] for r in ok if r["crossing"]])
+    tipped = [r for r in rows if r["tip"] and np.isfinite(r["err"])]
+    bad = np.array([not np.isfinite(r["err"]) or r["err"] > BAD_PX or r["flipped"] for r in rows])
+    flagged = np.array([not r["ok"] for r in rows])
+    precision = float((bad & flagged).sum() / max(flagged.sum(), 1))
+    recall = float((bad & flagged).sum() / max(bad.sum(), 1))
+    base = np.array([r["base"] for r in ok])
+    calib_mm, hom_mm = calibration_error(res["calib"], res["camera"])
+    summary = {
+        "frames": len(rows), "unflagged_share": len(ok) / len(rows),
+        "node_error_px_mean": float(err.mean()), "node_error_px_p95": float(np.percentile(err, 95)),
+        "node_error_px_max": float(err.max()), "node_error_mm_mean": float(err_mm.mean()),
+        "node_error_mm_p95": float(np.percentile(err_mm, 95)), "node_error_mm_max": float(err_mm.max()),
+        "crossing_frames": int(sum(r["crossing"] for r in rows)),
+        "crossing_node_error_px_mean": float(cross.mean()) if len(cross) else float("nan"),
+        "order_correct_share": float(np.mean([not r["flipped"] for r in tipped])) if tipped else float("nan"),
+        "qa_precision": precision, "qa_recall": recall,
+        "frames_per_s_per_core": len(rows) / res["label_s"],
+        "baseline_node_error_px_mean": float(np.mean(base[np.isfinite(base)])),
+        "calib_rms_mm": calib_mm, "homography_rms_mm": hom_mm,
+        "flag_share_by_card": {c: float(np.mean([not r["ok"] for r in rows if r["card"] == c])) for c in ROPES},
+    }
+    print(f"{len(rows)} frames, {len(ok)} unflagged ({summary['unflagged_share']:.0%})")
+    print(f"node error px  mean {summary['node_error_px_mean']:.2f}  p95 {summary['node_error_px_p95']:.2f}  "
+          f"max {summary['node_error_px_max']:.2f}   (target mean <= 1.0)")
+    print(f"node error mm  mean {summary['node_error_mm_mean']:.2f}  p95 {summary['node_error_mm_p95']:.2f}")
+    print(f"baseline (skeletonize + longest path + uniform) mean {summary['baseline_node_error_px_mean']:.2f} px "
+          f"-> ratio {summary['node_error_px_mean'] / summary['baseline_node_error_px_mean']:.2f}")
+    print(f"crossing frames {summary['crossing_frames']}: unflagged mean {summary['crossing_node_error_px_mean']:.2f} px "
+          f"(target <= 2.0)")
+    print(f"order correct {summary['order_correct_share']:.1%} of frames with a visible tip (target 100%)")
+    print(f"QA precision {precision:.2f} recall {recall:.2f} (targets >= 0.95)")
+    print(f"{summary['frames_per_s_per_core']:.0f} frames/s per core (target >= 300)")
+    print(f"calibration {calib_mm:.3f} mm RMS vs homography {hom_mm:.3f} mm (target <= 0.3)")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
