@@ -179,7 +179,10 @@ def test_parallel_labelling_gives_the_same_dataset(dataset, raw, tmp_path, backe
             ray.shutdown()
     a = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
     b = pq.read_table(tmp_path / "ds" / "data" / "chunk-000" / "file-000.parquet")
-    assert a.equals(b)
+    assert a.column_names == b.column_names
+    for name in a.column_names:  # NaN marks nodes of frames that could not be labelled
+        np.testing.assert_array_equal(np.asarray(a[name].to_pylist(), float), np.asarray(b[name].to_pylist(), float),
+                                      err_msg=name)
 
 
 def test_cli_calibrate_and_label(raw, tmp_path):
