@@ -99,7 +99,7 @@ def evaluate(root: Path, episodes: int) -> dict:
                 t0 = time.perf_counter()
                 lab = label_frame(img, params, prev=prev, calibration=calib)
                 label_s += time.perf_counter() - t0
-                prev = lab if lab.ok or prev is None else prev
+                prev = lab
                 gt_px, gt_m = frame.sim["rope/nodes_px"], frame.sim["rope/nodes_m"][:, :2]
                 mask = segment(img, params)
                 tip = find_tip(img, mask, params)

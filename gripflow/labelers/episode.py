@@ -103,7 +103,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
                 label = label_frame(image, params, prev=prev, calibration=calibration)
             except ValueError as exc:
                 label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, f"unreadable image ({exc})", None, 0)
-            prev = label if label.ok or prev is None else prev
+            prev = label
             world = np.asarray(calibration.pixel_to_world(label.nodes_px)) if np.isfinite(label.nodes_px).all() \
                 else np.full((n, 2), np.nan)
             g = frame.gripper

@@ -37,6 +37,9 @@ class RopeParams:
     tape_min_value: int = 60
     min_tape_area_px: int = 12
     length_band_px: tuple[float, float] = (0.0, math.inf)
+    length_m: float | None = None  # the rope's length as the calibration measures it (see from_card)
+    world_length_band: tuple[float, float] = (0.95, 1.02)  # measured / expected length in the world
+    max_jump_px: float = 25.0  # mean node displacement from the previous frame that is not a real motion
     border_px: int = 2
     refiner: object = None  # optional callable(image_bgr, mask) -> mask, e.g. a SAM 2-like segmenter
 
@@ -61,7 +64,11 @@ class RopeParams:
         pts = np.array([[x, y, rope.radius_m] for x in xs for y in ys])
         scale = cam.px_per_m(pts)
         band = (0.93 * rope.length_m * scale.min(), 1.05 * rope.length_m * scale.max())
-        return cls(min_ropeness=(rope_min + bg_mean) / 2, n_nodes=card.gt_nodes, length_band_px=band)
+        # the calibration maps pixels onto the plate (z = 0); the rope's axis lies one radius above it,
+        # so it measures shorter by the parallax factor h / (h + r)
+        height = abs(card.camera.position_m[2])
+        return cls(min_ropeness=(rope_min + bg_mean) / 2, n_nodes=card.gt_nodes, length_band_px=band,
+                   length_m=rope.length_m * height / (height + rope.radius_m))
 
 
 @dataclass(frozen=True)
@@ -277,6 +284,9 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
                 calibration=None) -> RopeLabel:
     """The whole chain for one frame, keeping node order consistent with ``prev``.
 
+    ``prev`` is the previous frame's label, flagged or not: its nodes keep the
+    order when the tip is hidden, and a jump from a good previous label is flagged.
+
     With a ``calibration`` the nodes are spaced evenly along the rope in the
     world (as the physical nodes are) rather than in the distorted image.
 
@@ -284,7 +294,9 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     order that best matches the previous frame's nodes is kept, so the order
     never flips between frames. Flags (``ok`` False, all reasons joined): no
     visible tip, several large components, touching the image border, an
-    unresolvable crossing, a length outside ``params.length_band_px``.
+    unresolvable crossing, a length outside ``params.length_band_px`` (and, with a
+    calibration, a world length outside ``params.world_length_band`` of the rope's),
+    nodes that jump more than ``params.max_jump_px`` from the previous good frame.
     """
     mask, areas = _segment(image_bgr, params)
     reasons = []
@@ -309,6 +321,17 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             if flip < keep:
                 nodes = RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason,
                                   nodes.width_px, nodes.path_px[::-1].copy())
+    if nodes.ok and calibration is not None and params.length_m:
+        world = np.asarray(calibration.pixel_to_world(nodes.nodes_px))
+        if np.all(np.isfinite(world)):
+            ratio = polyline_length(world) / params.length_m
+            lo_w, hi_w = params.world_length_band
+            if not lo_w <= ratio <= hi_w:
+                reasons.append(f"world length {ratio:.2f} of the rope's, outside [{lo_w:.2f}, {hi_w:.2f}]")
+    if nodes.ok and prev is not None and prev.ok:  # prev is the previous frame's label
+        jump = float(np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).mean())
+        if jump > params.max_jump_px:
+            reasons.append(f"nodes jumped {jump:.0f} px from the previous frame")
     b = params.border_px
     if mask.any() and (mask[:b].any() or mask[-b:].any() or mask[:, :b].any() or mask[:, -b:].any()):
         reasons.append("rope touches the image border")
