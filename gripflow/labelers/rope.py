@@ -29,6 +29,7 @@ class RopeParams:
     """
 
     min_ropeness: float
+    max_warm: float = 255.0  # R - B clips here: the red tape then scores like the rope, and its edges fall alike
     n_nodes: int = 16
     min_area_px: int = 300
     open_px: int = 3
@@ -67,7 +68,9 @@ class RopeParams:
         # the calibration maps pixels onto the plate (z = 0); the rope's axis lies one radius above it,
         # so it measures shorter by the parallax factor h / (h + r)
         height = abs(card.camera.position_m[2])
-        return cls(min_ropeness=(rope_min + bg_mean) / 2, n_nodes=card.gt_nodes, length_band_px=band,
+        r, _, b = rope.color_rgb
+        warm = max(r - b, 0) * ap.light[1] + ap.rope_color_jitter * 2
+        return cls(min_ropeness=(rope_min + bg_mean) / 2, max_warm=warm, n_nodes=card.gt_nodes, length_band_px=band,
                    length_m=rope.length_m * height / (height + rope.radius_m))
 
 
@@ -109,13 +112,17 @@ class RopeLabel:
     mask_area_px: int
 
 
-def _rope_pixels(image_bgr: np.ndarray, threshold: float) -> np.ndarray:
-    """``max(B, G, R) + 3 (R - B) >= threshold`` as an (H, W) bool mask (OpenCV's SIMD kernels)."""
+def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
+    """``max(B, G, R) + 3 min(R - B, max_warm) >= min_ropeness`` as an (H, W) bool mask (OpenCV SIMD kernels).
+
+    Clipping the warmth keeps the anti-aliased edge of the far redder tape from
+    passing at a lower coverage than the rope's own edge.
+    """
     b, g, r = cv2.split(image_bgr)
     brightest = cv2.max(cv2.max(b, g), r)
-    warm = cv2.subtract(r, b, dtype=cv2.CV_16S)
+    warm = cv2.min(cv2.subtract(r, b, dtype=cv2.CV_16S), np.full(r.shape, int(params.max_warm), np.int16))
     score = cv2.scaleAdd(warm, 3.0, brightest.astype(np.int16))
-    return score >= threshold
+    return score >= params.min_ropeness
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
@@ -128,7 +135,7 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     """The rope mask and the areas of every large candidate component (for the quality flags)."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw = _rope_pixels(image_bgr, params.min_ropeness).astype(np.uint8)
+    raw = _rope_pixels(image_bgr, params).astype(np.uint8)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
