@@ -38,6 +38,14 @@ def _positive(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
+def _run_options(p: argparse.ArgumentParser, verb: str) -> None:
+    """--workers, --backend and --address, shared by the commands that run one task per episode."""
+    p.add_argument("--workers", type=_positive, default=1, metavar="K", help=f"episodes {verb} in parallel (default 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local processes, or Ray tasks (one per episode, retried when a worker dies)")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (e.g. 'auto'); default starts a local one")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gripflow", description=_DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -53,10 +61,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--episodes", type=_positive, required=True, metavar="N", help="episodes the collection should hold")
     c.add_argument("--out", required=True, metavar="DIR", help="collection directory (shared storage for Ray)")
     c.add_argument("--seed", type=_positive, default=0, metavar="S", help="run seed (default 0)")
-    c.add_argument("--workers", type=_positive, default=1, metavar="K", help="episodes recorded in parallel (default 1)")
-    c.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local processes, or Ray tasks (one per episode, retried when a worker dies)")
-    c.add_argument("--address", metavar="ADDR", help="Ray cluster to join (e.g. 'auto'); default starts a local one")
+    _run_options(c, "recorded")
     c.add_argument("--overwrite", action="store_true", help="replace an existing collection of another card or seed")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a card value, e.g. --set episode.waypoints_max=20 (repeatable)")
@@ -85,9 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     lab.add_argument("raw_dir", metavar="RAW_DIR", help="a collection directory (or a folder of .mcap episodes)")
     lab.add_argument("--calibration", required=True, metavar="CALIB_FILE", help="from `gripflow calibrate`")
     lab.add_argument("--out", required=True, metavar="DATASET", help="dataset directory to create")
-    lab.add_argument("--workers", type=_positive, default=1, metavar="K", help="episodes labelled in parallel")
-    lab.add_argument("--backend", choices=("local", "ray"), default="local")
-    lab.add_argument("--address", metavar="ADDR", help="Ray cluster to join")
+    _run_options(lab, "labelled")
     lab.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
     lab.add_argument("--quiet", action="store_true", help="no progress bar")
 

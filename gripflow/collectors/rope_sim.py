@@ -13,9 +13,25 @@ lowered, and a grasp is a fixed constraint between the gripper and one link.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-import pybullet as p
+
+
+def _quiet_import():
+    """Import pybullet without its "build time" banner, which it prints to stderr from C."""
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+    try:
+        import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return pybullet
+
+
+p = _quiet_import()
 
 from gripflow.datasets.card_specs import Card
 
