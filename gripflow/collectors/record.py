@@ -37,9 +37,9 @@ class EpisodeResult:
 
 def versions() -> dict[str, str]:
     """Versions of gripflow and the libraries that shape the data."""
-    import numpy
-    import pybullet  # noqa: F401  (its version is only in the wheel metadata)
     from importlib.metadata import version
+
+    import numpy
 
     import gripflow
 
