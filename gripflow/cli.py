@@ -87,9 +87,13 @@ def _parser() -> argparse.ArgumentParser:
                                      "doubtful frames with a reason; write the result as a LeRobot v3.0 dataset "
                                      "(video, state, nodes, grasped node, action, quality). Interrupted runs "
                                      "resume; a torn or foreign episode is reported by name and the rest go on.")
-    lab.add_argument("raw_dir", metavar="RAW_DIR", help="a collection directory (or a folder of .mcap episodes)")
+    lab.add_argument("raw_dir", metavar="RAW_DIR",
+                     help="a collection directory, a folder of .mcap episodes, or a folder of images (needs --card)")
     lab.add_argument("--calibration", required=True, metavar="CALIB_FILE", help="from `gripflow calibrate`")
     lab.add_argument("--out", required=True, metavar="DATASET", help="dataset directory to create")
+    lab.add_argument("--card", metavar="CARD", help="for a plain folder of images: the card of its camera and rope")
+    lab.add_argument("--states", metavar="CSV", help="for a folder of images: gripper states, one row per image "
+                                                     "(x_m, y_m, theta_rad, opening[, z_m, t_s])")
     _run_options(lab, "labelled")
     lab.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
     lab.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -193,8 +197,14 @@ def _cmd_label(args) -> int:
         if done == total:
             bar["bar"].close()
 
+    card = None
+    if args.card:
+        from gripflow.datasets.card import load_card
+
+        card = load_card(args.card)
     s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
-                        address=args.address, overwrite=args.overwrite, progress=progress)
+                        address=args.address, overwrite=args.overwrite, progress=progress, card=card,
+                        states_csv=args.states)
     print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
     for reason, share in s.reasons.items():
         print(f"  {share:6.1%}  {reason}")

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from gripflow.datasets.episode_reader import open_episode
+from gripflow.datasets.image_folder import find_images, images_to_episode
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
 from gripflow.errors import EpisodeError, OutputError
 from gripflow.labelers.calibrate import episode_files
@@ -89,22 +90,25 @@ def _frames_rgb(path: str, shape: tuple[int, int]):
 
 def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str | Path, *, workers: int = 1,
                     backend: str = "local", address: str | None = None, overwrite: bool = False,
-                    progress=None) -> LabelSummary:
+                    progress=None, card=None, states_csv: str | Path | None = None) -> LabelSummary:
     """Label every episode under ``raw_dir`` and write a LeRobot v3.0 dataset to ``out``.
 
-    Labels are cached per episode in ``<out>.labels/`` until the dataset is
-    written, so an interrupted run resumes. A torn or foreign episode file is
-    reported in the summary, by name, and the others go on.
+    ``raw_dir`` is a collection (or a folder of ``.mcap`` episodes), or a plain
+    folder of images, which then needs the ``card`` that describes its camera and
+    rope (and takes an optional ``states_csv`` of gripper states). Labels are
+    cached per episode in ``<out>.labels/`` until the dataset is written, so an
+    interrupted run resumes. A torn or foreign episode file is reported in the
+    summary, by name, and the others go on.
     """
     out = Path(out)
     if out.exists() and not overwrite:
         raise OutputError(f"{out}: exists; pass --overwrite to replace it")
     calib = load_calibration(calibration_file)  # fail early on a bad calibration file
-    files = episode_files(raw_dir)
     cache = out.with_name(out.name + ".labels")
     if overwrite and cache.exists():
         shutil.rmtree(cache)
     cache.mkdir(parents=True, exist_ok=True)
+    files = _sources(Path(raw_dir), cache, card, states_csv)
     calls = [(str(f), str(calibration_file), str(cache / f"{i:06d}_{f.stem}.npz")) for i, f in enumerate(files)]
     failed = {}
     for done, (path, error) in enumerate(run_tasks(_label_task, calls, workers=workers, backend=backend,
@@ -135,6 +139,20 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
                           task=f"manipulate the rope ({lab.card_name})")
     shutil.rmtree(cache, ignore_errors=True)
     return summary
+
+
+def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
+    """The episode files to label; a folder of images becomes one episode in the cache first."""
+    if raw_dir.is_dir() and not list(raw_dir.glob("*.mcap")) and not (raw_dir / "episodes").is_dir() \
+            and find_images(raw_dir):
+        if card is None:
+            raise OutputError(f"{raw_dir}: a folder of images needs --card, the card of its camera and rope")
+        target = cache / "source" / "episode_000000.mcap"
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            images_to_episode(raw_dir, card, target, states_csv=states_csv, versions={"gripflow": _version()})
+        return [target]
+    return episode_files(raw_dir)
 
 
 def _summarise(out: Path, labelled, failed) -> LabelSummary:

@@ -195,3 +195,43 @@ def test_cli_calibrate_and_label(raw, tmp_path):
                  "--quiet"]) == 0
     assert main(["label", str(raw / "raw"), "--calibration", str(tmp_path / "nope.json"),
                  "--out", str(tmp_path / "ds2")]) == 2
+
+
+def test_a_plain_folder_of_images_with_a_state_csv(dataset, raw, tmp_path):
+    src = sorted((raw / "raw" / "episodes").glob("*.mcap"))[0]
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    rows = ["x_m,y_m,theta_rad,opening"]
+    for frame in open_episode(src):
+        (folder / f"img_{frame.index:04d}.jpg").write_bytes(frame.image.data)
+        g = frame.gripper
+        rows.append(f"{g.x_m!r},{g.y_m!r},{g.theta_rad!r},{g.opening!r}")
+    (tmp_path / "states.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(OutputError, match="needs --card"):
+        label_directory(folder, raw / "calib.json", tmp_path / "ds")
+    card = load_card("rope-thin")
+    summary = label_directory(folder, raw / "calib.json", tmp_path / "ds", card=card, states_csv=tmp_path / "states.csv")
+    assert summary.episodes == 1 and summary.frames == len(rows) - 1
+    info = json.loads((tmp_path / "ds" / "meta" / "info.json").read_text())
+    assert "sim.rope.nodes" not in info["features"]
+    t = pq.read_table(tmp_path / "ds" / "data" / "chunk-000" / "file-000.parquet")
+    ours = pq.read_table(dataset[0] / "data" / "chunk-000" / "file-000.parquet")
+    n = summary.frames
+    np.testing.assert_array_equal(np.asarray(t["observation.state"].to_pylist()),
+                                  np.asarray(ours["observation.state"].to_pylist())[:n])
+    np.testing.assert_array_equal(np.asarray(t["observation.rope.nodes_px"].to_pylist(), float),
+                                  np.asarray(ours["observation.rope.nodes_px"].to_pylist(), float)[:n])
+
+
+def test_a_state_csv_that_does_not_fit_names_itself(raw, tmp_path):
+    from gripflow.errors import EpisodeError
+
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    src = sorted((raw / "raw" / "episodes").glob("*.mcap"))[0]
+    for frame in list(open_episode(src))[:3]:
+        (folder / f"img_{frame.index:04d}.jpg").write_bytes(frame.image.data)
+    (tmp_path / "s.csv").write_text("x_m,y_m\n0.1,0.1\n")
+    with pytest.raises(EpisodeError, match="s.csv"):
+        label_directory(folder, raw / "calib.json", tmp_path / "ds", card=load_card("rope-thin"),
+                        states_csv=tmp_path / "s.csv")
