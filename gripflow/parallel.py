@@ -8,6 +8,7 @@ retried when its worker process dies.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -16,6 +17,10 @@ from gripflow.errors import CollectError, GripflowError
 __all__ = ["BACKENDS", "run_tasks"]
 
 BACKENDS = ("local", "ray")
+
+#: Every worker is one task on one core: BLAS thread pools inside workers only oversubscribe the
+#: machine, and OpenBLAS's busy-waiting threads can then spin for minutes (seen in scipy's Qhull).
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend: str = "local",
@@ -48,6 +53,8 @@ def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend
 
 
 def _local(fn, calls, workers) -> Iterator:
+    for key, value in WORKER_ENV.items():  # spawned workers inherit the environment at start
+        os.environ.setdefault(key, value)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
     try:
         futures = [pool.submit(fn, *args) for args in calls]
@@ -64,7 +71,8 @@ def _ray(fn, calls, workers, address) -> Iterator:
     if started:
         kwargs = {"address": address} if address else {"num_cpus": workers}
         ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR", **kwargs)
-    task = ray.remote(num_cpus=1, max_retries=3)(fn)  # retried when a worker process dies
+    # retried when a worker process dies
+    task = ray.remote(num_cpus=1, max_retries=3, runtime_env={"env_vars": WORKER_ENV})(fn)
     queue = list(calls)
     refs: list = []
     try:

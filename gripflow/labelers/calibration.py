@@ -79,14 +79,12 @@ class Calibration:
     def pixel_to_world(self, uv: np.ndarray) -> Lookup:
         """World (x, y) in metres of pixels (N, 2) = (u, v); NaN outside the calibrated region."""
         q = np.atleast_2d(np.asarray(uv, dtype=np.float64))
-        out = self._p2w()(q)
-        return Lookup(out, int(np.any(~np.isfinite(out), axis=1).sum()))
+        return Lookup(*_query(self._p2w(), q))
 
     def world_to_pixel(self, xy: np.ndarray) -> Lookup:
         """Pixels (u, v) of world points (N, 2) in metres; NaN outside the calibrated grid."""
         q = np.atleast_2d(np.asarray(xy, dtype=np.float64))
-        out = self._w2p()(q[:, ::-1])  # the table is indexed (y, x)
-        return Lookup(out, int(np.any(~np.isfinite(out), axis=1).sum()))
+        return Lookup(*_query(self._w2p(), q[:, ::-1]))  # the table is indexed (y, x)
 
     def homography_pixel_to_world(self, uv: np.ndarray) -> np.ndarray:
         """The homography's answer, for comparison (it extrapolates everywhere)."""
@@ -97,10 +95,8 @@ class Calibration:
     def _p2w(self):
         cached = self.__dict__.get("_p2w_interp")
         if cached is None:
-            from scipy.interpolate import LinearNDInterpolator
-
             px, world = self.points
-            cached = LinearNDInterpolator(px, world, fill_value=np.nan)
+            cached = _linear(px, world)
             object.__setattr__(self, "_p2w_interp", cached)
         return cached
 
@@ -125,6 +121,28 @@ class Calibration:
         path = Path(path)
         path.write_text(json.dumps(d, indent=1))
         return path
+
+
+def _linear(points: np.ndarray, values: np.ndarray):
+    """Piecewise-linear interpolation on a joggled Delaunay triangulation.
+
+    Grid-like points are co-circular everywhere; on such a degenerate
+    triangulation Qhull's point location can walk in circles forever. Joggling
+    ("QJ", input moved by ~1e-11 of its range) removes the degeneracy.
+    """
+    from scipy.interpolate import LinearNDInterpolator
+    from scipy.spatial import Delaunay
+
+    return LinearNDInterpolator(Delaunay(points, qhull_options="QJ"), values, fill_value=np.nan)
+
+
+def _query(interp, q: np.ndarray) -> tuple[np.ndarray, int]:
+    """Interpolate at the finite rows of ``q`` only: Qhull's point location can spin forever on NaN."""
+    out = np.full((len(q), 2), np.nan)
+    finite = np.all(np.isfinite(q), axis=1)
+    if finite.any():
+        out[finite] = interp(q[finite])
+    return out, int(np.any(~np.isfinite(out), axis=1).sum())
 
 
 def load_calibration(path: str | Path) -> Calibration:
@@ -182,16 +200,14 @@ def build_calibration(commanded_m: np.ndarray, centroids_px: np.ndarray, *, reje
 
 def _residuals(calib: Calibration, px: np.ndarray, world: np.ndarray, n_frames: int) -> dict:
     """Leave-one-out errors of both tables on a sample of points, the homography's fit, coverage."""
-    from scipy.interpolate import LinearNDInterpolator
-
     rng = np.random.default_rng(0)
     sample = rng.choice(len(px), size=min(_LOO_SAMPLE, len(px)), replace=False)
     mm, pix = [], []
     for i in sample:
         keep = np.ones(len(px), bool)
         keep[i] = False
-        w = LinearNDInterpolator(px[keep], world[keep])(px[i:i + 1])[0]
-        p = LinearNDInterpolator(world[keep], px[keep])(world[i:i + 1])[0]
+        w = _linear(px[keep], world[keep])(px[i:i + 1])[0]
+        p = _linear(world[keep], px[keep])(world[i:i + 1])[0]
         if np.all(np.isfinite(w)):
             mm.append(np.linalg.norm(w - world[i]) * 1e3)
         if np.all(np.isfinite(p)):

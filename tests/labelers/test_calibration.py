@@ -78,3 +78,10 @@ def test_a_rope_run_is_not_a_calibration(tmp_path, small_rope_card):
     collect(small_rope_card, tmp_path, episodes=1)
     with pytest.raises(CalibrationError, match="not a calibration run"):
         calibrate_directory(tmp_path)
+
+
+def test_non_finite_queries_are_nan_not_a_hang(calib_run):
+    _, _, calib = calib_run
+    got = calib.pixel_to_world([[np.nan, 10.0], [320.0, 240.0], [np.inf, np.inf]])
+    assert got.n_outside == 2 and np.isfinite(got.values[1]).all()
+    assert calib.world_to_pixel([[np.nan, 0.08]]).n_outside == 1
