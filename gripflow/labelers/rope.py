@@ -262,7 +262,23 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     reach = max(3, int(round(width)))
     uv = _extend_end(_extend_end(uv[::-1], crop, reach)[::-1], crop, reach)
     uv = uv + [c0, r0]
+    if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
+        uv = uv[::-1].copy()
     return RopeNodes(resample_polyline(uv, n_nodes), polyline_length(uv), True, "", width, uv)
+
+
+def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
+    """Whether the tape lies on the path's last stretch rather than its first.
+
+    The nearest *end* can be the wrong one when the rope's far end lies close to
+    the tape; the tape's centroid lies on the rope one or two widths in from its
+    end, so compare it with the path a couple of widths in from each end.
+    """
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    stretch = min(3.0 * width, arc[-1] / 4)
+    head = path[arc <= stretch]
+    tail = path[arc >= arc[-1] - stretch]
+    return float(np.linalg.norm(tail - tip, axis=1).min()) < float(np.linalg.norm(head - tip, axis=1).min())
 
 
 def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndarray | None:
