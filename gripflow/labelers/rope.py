@@ -139,11 +139,20 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
-    labels, areas = _components(raw, params.min_area_px)
-    large = [a for a in areas if a >= params.min_area_px]
+    # Find the components on a 4x smaller copy (cheap), then label only the largest one's box at full size.
+    small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
+    n, labels_s, stats, _ = cv2.connectedComponentsWithStats((small > 0).astype(np.uint8), connectivity=8)
+    areas = stats[1:, cv2.CC_STAT_AREA] * 16
+    large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
         return np.zeros(raw.shape, bool), []
-    mask = labels == (int(np.argmax(areas)) + 1)
+    x, y, w, h = (int(v) * 4 for v in stats[1 + int(np.argmax(areas)), :4])
+    pad = 8
+    y0, y1, x0, x1 = max(y - pad, 0), min(y + h + pad, raw.shape[0]), max(x - pad, 0), min(x + w + pad, raw.shape[1])
+    labels, roi_areas = _components(raw[y0:y1, x0:x1], params.min_area_px)
+    mask = np.zeros(raw.shape, bool)
+    if roi_areas:
+        mask[y0:y1, x0:x1] = labels == (int(np.argmax(roi_areas)) + 1)
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
     return mask, large
