@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 import shutil
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -54,16 +55,33 @@ class Feature:
 
 
 def feature_stats(values: np.ndarray) -> dict[str, list]:
-    """LeRobot statistics of (T, ...) values over the first axis: min, max, mean, std, count, q01…q99."""
+    """LeRobot statistics of (T, ...) values over the first axis: min, max, mean, std, count, q01…q99.
+
+    NaN (the nodes of a frame that could not be labelled) is left out, so the
+    statistics stay usable for normalisation; a column of NaN only gives 0.
+    """
     v = np.asarray(values, dtype=np.float64)
-    out = {"min": v.min(0), "max": v.max(0), "mean": v.mean(0), "std": v.std(0), "count": np.array([len(v)])}
-    for q in QUANTILES:
-        out[f"q{int(round(q * 100)):02d}"] = np.quantile(v, q, axis=0)
+    finite = np.isfinite(v)
+    if finite.all():
+        out = {"min": v.min(0), "max": v.max(0), "mean": v.mean(0), "std": v.std(0)}
+        quant = {q: np.quantile(v, q, axis=0) for q in QUANTILES}
+    else:
+        w = np.where(finite, v, np.nan)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = {"min": np.nanmin(w, 0), "max": np.nanmax(w, 0), "mean": np.nanmean(w, 0), "std": np.nanstd(w, 0)}
+            quant = {q: np.nanquantile(w, q, axis=0) for q in QUANTILES}
+        out = {k: np.nan_to_num(x) for k, x in out.items()}
+        quant = {q: np.nan_to_num(x) for q, x in quant.items()}
+    out["count"] = np.array([len(v)])
+    for q, x in quant.items():
+        out[f"q{int(round(q * 100)):02d}"] = x
     return {k: np.asarray(x).tolist() for k, x in out.items()}
 
 
 def _merge_stats(parts: list[dict], weights: list[int]) -> dict:
-    """Pool per-episode stats: exact min/max/mean/std, count-weighted quantiles (as LeRobot aggregates)."""
+    """Pool per-episode stats of NaN-free values: exact min/max/mean/std, count-weighted quantiles
+    (as LeRobot aggregates)."""
     w = np.asarray(weights, dtype=np.float64)[:, None]
     get = lambda k: np.asarray([p[k] for p in parts], dtype=np.float64).reshape(len(parts), -1)  # noqa: E731
     mean = (get("mean") * w).sum(0) / w.sum()
@@ -233,13 +251,12 @@ class LeRobotWriter:
         pq.write_table(pa.Table.from_arrays(arrays, names=names), data_path)
         self._write_episodes()
         self._write_tasks()
-        stats = {}
-        for key in list(self._columns) + self.video_keys:
+        # numeric features from all their values (exact, NaN left out); cameras pooled from the episodes' samples
+        stats = {key: feature_stats(np.concatenate(parts)) if parts else {} for key, parts in self._columns.items()}
+        for key in self.video_keys:
             parts = [ep["_stats_" + key] for ep in self._episodes]
-            stats[key] = _merge_stats(parts, [ep["length"] for ep in self._episodes]) if parts else {}
-            if key in self.video_keys:
-                stats[key] = {k: np.asarray(v).reshape(3, 1, 1).tolist() if k != "count" else v
-                              for k, v in stats[key].items()}
+            pooled = _merge_stats(parts, [ep["length"] for ep in self._episodes]) if parts else {}
+            stats[key] = {k: np.asarray(v).reshape(3, 1, 1).tolist() if k != "count" else v for k, v in pooled.items()}
         (self.work / "meta" / "stats.json").write_text(json.dumps(stats, indent=1))
         (self.work / "meta" / "info.json").write_text(json.dumps(self._info(), indent=2))
         if self.extra_info:

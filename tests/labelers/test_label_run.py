@@ -235,3 +235,13 @@ def test_a_state_csv_that_does_not_fit_names_itself(raw, tmp_path):
     with pytest.raises(EpisodeError, match="s.csv"):
         label_directory(folder, raw / "calib.json", tmp_path / "ds", card=load_card("rope-thin"),
                         states_csv=tmp_path / "s.csv")
+
+
+def test_stats_ignore_frames_without_nodes(dataset):
+    out, _ = dataset
+    text = (out / "meta" / "stats.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    stats = json.loads(text)["observation.rope.nodes"]
+    t = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    nodes = np.asarray(t["observation.rope.nodes"].to_pylist(), float)
+    np.testing.assert_allclose(stats["mean"], np.nanmean(nodes, axis=0), rtol=1e-6)
