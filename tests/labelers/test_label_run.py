@@ -245,3 +245,13 @@ def test_stats_ignore_frames_without_nodes(dataset):
     t = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
     nodes = np.asarray(t["observation.rope.nodes"].to_pylist(), float)
     np.testing.assert_allclose(stats["mean"], np.nanmean(nodes, axis=0), rtol=1e-6)
+
+
+def test_graphdlo_loader_reads_the_export(dataset):
+    from gripflow.loaders import GraphDLODataset
+
+    out, _ = dataset
+    ds = GraphDLODataset(out, horizon=3, split="all")
+    batch = ds.__getitems__(list(range(min(len(ds), 16))))
+    assert batch["nodes"].shape[1:] == (16, 2) and batch["actions"].shape[1:] == (4, 3)
+    assert float(batch["nodes"].min()) > -0.05 and float(batch["nodes"].max()) < 1.05

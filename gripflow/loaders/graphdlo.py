@@ -1,0 +1,144 @@
+"""``GraphDLODataset``: GraphDLO's inputs and targets from any LeRobot v3.0 dataset with rope nodes.
+
+A sample at frame t of an episode, all float32 and normalised as stored:
+
+- ``nodes`` (N, 2): X^t
+- ``grasp`` (N,): one-hot of the grasped node g^t (all zero when nothing is held)
+- ``actions`` (T+1, 3): a^{t:t+T}
+- ``target`` (T, N, 2): X^{t+1:t+T+1}
+
+Windows never cross an episode's end; with ``require_ok`` a window touching a
+flagged frame is left out. Splits are by episode, deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gripflow.loaders.columns import DatasetError, read_columns, read_info
+
+__all__ = ["GraphDLODataset", "GraphDLOFeatures", "collate_batches"]
+
+
+@dataclass(frozen=True)
+class GraphDLOFeatures:
+    """Which dataset features hold the model's inputs (defaults: gripflow's names).
+
+    Set ``ok`` or ``grasp_node`` to None for datasets without them.
+    """
+
+    nodes: str = "observation.rope.nodes"
+    action: str = "action"
+    grasp_node: str | None = "observation.rope.grasp_node"
+    ok: str | None = "label.ok"
+
+
+def collate_batches(batch):
+    """``collate_fn`` for a DataLoader over :meth:`GraphDLODataset.__getitems__`: batches are already whole."""
+    return batch
+
+
+class GraphDLODataset:
+    """Windows of rope states, grasps and actions for rope-dynamics models.
+
+    Parameters
+    ----------
+    root : str or Path
+        A LeRobot v3.0 dataset.
+    horizon : int
+        T, the steps predicted.
+    split : {"train", "val", "all"}
+    episodes : sequence of int, optional
+        Use exactly these episodes (overrides ``split``).
+    require_ok : bool
+        Leave out windows that touch a flagged frame.
+    features : GraphDLOFeatures
+    val_share : float
+        Share of episodes held out for "val" (at least one when there are two or more).
+    seed : int
+        Seeds the episode split.
+    """
+
+    def __init__(self, root: str | Path, *, horizon: int = 10, split: str = "train", episodes=None,
+                 require_ok: bool = True, features: GraphDLOFeatures = GraphDLOFeatures(), val_share: float = 0.2,
+                 seed: int = 0):
+        import torch  # noqa: F401  (fail here, not in a worker, when torch is missing)
+
+        if horizon < 1:
+            raise ValueError(f"horizon must be at least 1, got {horizon}")
+        if split not in ("train", "val", "all"):
+            raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
+        self.root, self.horizon, self.features = Path(root), int(horizon), features
+        info = read_info(root)
+        wanted = [features.nodes, features.action] + [f for f in (features.grasp_node, features.ok) if f]
+        missing = [f for f in wanted if f not in info["features"]]
+        if missing:
+            raise DatasetError(f"{root}: missing features {', '.join(missing)}; it has "
+                               f"{', '.join(sorted(info['features']))} (set GraphDLOFeatures to its names)")
+        cols = read_columns(root, wanted + ["episode_index"])
+        self.nodes = cols[features.nodes].astype(np.float32, copy=False).reshape(len(cols["episode_index"]), -1, 2)
+        self.actions = cols[features.action][:, :3].astype(np.float32, copy=False)
+        self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
+        ok = cols[features.ok].ravel().astype(bool) if features.ok and require_ok else np.ones(len(self.nodes), bool)
+        ok &= np.isfinite(self.nodes).all(axis=(1, 2))
+        episode = cols["episode_index"].ravel()
+        self.episodes = self._select(np.unique(episode), split, episodes, val_share, seed)
+        self.starts = self._windows(episode, ok)
+        if len(self.starts) == 0:
+            longest = int(np.bincount(episode).max()) if len(episode) else 0
+            raise DatasetError(f"{root}: no window of horizon {horizon} fits (longest episode: {longest} frames, "
+                               f"{int(ok.sum())} usable frames); choose a shorter horizon")
+
+    @staticmethod
+    def _select(all_eps: np.ndarray, split: str, episodes, val_share: float, seed: int) -> np.ndarray:
+        if episodes is not None:
+            chosen = np.asarray(sorted(episodes), dtype=np.int64)
+            unknown = sorted(set(chosen.tolist()) - set(all_eps.tolist()))
+            if unknown:
+                raise DatasetError(f"episodes {unknown} are not in the dataset (it has {len(all_eps)})")
+            return chosen
+        if split == "all" or len(all_eps) < 2:
+            return all_eps
+        order = np.random.default_rng(seed).permutation(all_eps)
+        n_val = max(1, int(round(val_share * len(all_eps))))
+        return np.sort(order[:n_val] if split == "val" else order[n_val:])
+
+    def _windows(self, episode: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """Start frames t whose window [t, t+T] lies inside one chosen episode and is all usable."""
+        T = self.horizon
+        n = len(episode)
+        if n <= T:
+            return np.zeros(0, np.int64)
+        t = np.arange(n - T)
+        same = episode[t] == episode[t + T]  # episodes are contiguous, so equal ends mean one episode
+        bad = np.concatenate([[0], np.cumsum(~ok)])
+        clean = bad[t + T + 1] - bad[t] == 0
+        chosen = np.isin(episode[t], self.episodes)
+        return t[same & clean & chosen].astype(np.int64)
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def __getitems__(self, indices) -> dict:
+        """A whole batch at once: dict of tensors with a leading batch axis."""
+        import torch
+
+        t = self.starts[np.asarray(indices, dtype=np.int64)]
+        T, n_nodes = self.horizon, self.nodes.shape[1]
+        steps = t[:, None] + np.arange(1, T + 1)
+        grasp = np.zeros((len(t), n_nodes), np.float32)
+        if self.grasp_index is not None:
+            g = self.grasp_index[t]
+            held = g >= 0
+            grasp[np.flatnonzero(held), g[held]] = 1.0
+        return {"nodes": torch.from_numpy(self.nodes[t]), "grasp": torch.from_numpy(grasp),
+                "actions": torch.from_numpy(self.actions[t[:, None] + np.arange(T + 1)]),
+                "target": torch.from_numpy(self.nodes[steps])}
+
+    def __getitem__(self, index: int) -> dict:
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"window {index} out of range for {len(self)} windows")
+        return {k: v[0] for k, v in self.__getitems__([index % len(self)]).items()}

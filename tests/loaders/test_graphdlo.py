@@ -1,0 +1,108 @@
+"""GraphDLODataset over LeRobot v3.0 datasets written with known values."""
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from gripflow.datasets.lerobot import Feature, LeRobotWriter
+from gripflow.loaders import GraphDLODataset, GraphDLOFeatures, collate_batches
+from gripflow.loaders.columns import DatasetError
+
+N = 4
+LENGTHS = (30, 12, 25, 8)
+
+
+def _write(root, *, names=("observation.rope.nodes", "action", "observation.rope.grasp_node", "label.ok"),
+           bad=()):
+    nodes_key, action_key, grasp_key, ok_key = names
+    feats = {nodes_key: Feature("float32", (2 * N,)), action_key: Feature("float32", (3,)),
+             grasp_key: Feature("int64", (1,)), ok_key: Feature("bool", (1,))}
+    start = 0
+    with LeRobotWriter(root, fps=2, features=feats) as w:
+        for length in LENGTHS:
+            g = np.arange(start, start + length)
+            nodes = (g[:, None] * 100 + np.arange(2 * N)[None, :]).astype(np.float32)  # frame-coded values
+            ok = np.ones((length, 1), bool)
+            for b in bad:
+                if start <= b < start + length:
+                    ok[b - start] = False
+            w.add_episode({nodes_key: nodes, action_key: np.repeat(g[:, None], 3, axis=1).astype(np.float32),
+                           grasp_key: (g % (N + 1) - 1)[:, None], ok_key: ok}, {}, task="t")
+            start += length
+    return root
+
+
+def test_windows_stay_inside_episodes(tmp_path):
+    ds = GraphDLODataset(_write(tmp_path / "d"), horizon=5, split="all")
+    assert len(ds) == sum(max(0, n - 5) for n in LENGTHS)
+    ends = np.cumsum(LENGTHS)
+    for t in ds.starts:
+        e = np.searchsorted(ends, t, side="right")
+        assert t + 5 < ends[e]
+
+
+def test_sample_is_graphdlo_shaped_and_exact(tmp_path):
+    ds = GraphDLODataset(_write(tmp_path / "d"), horizon=3, split="all")
+    s = ds[7]
+    t = int(ds.starts[7])
+    assert s["nodes"].shape == (N, 2) and s["target"].shape == (3, N, 2) and s["actions"].shape == (4, 3)
+    assert s["nodes"].dtype == torch.float32
+    np.testing.assert_array_equal(s["nodes"].numpy().ravel(), t * 100 + np.arange(2 * N))
+    np.testing.assert_array_equal(s["target"][0].numpy().ravel(), (t + 1) * 100 + np.arange(2 * N))
+    np.testing.assert_array_equal(s["actions"][:, 0].numpy(), np.arange(t, t + 4))
+    held = t % (N + 1) - 1
+    expected = np.zeros(N, np.float32)
+    if held >= 0:
+        expected[held] = 1
+    np.testing.assert_array_equal(s["grasp"].numpy(), expected)
+
+
+def test_flagged_frames_are_left_out(tmp_path):
+    ds = GraphDLODataset(_write(tmp_path / "d", bad=(10,)), horizon=4, split="all")
+    assert not any(t <= 10 <= t + 4 for t in ds.starts)
+    every = GraphDLODataset(tmp_path / "d", horizon=4, split="all", require_ok=False)
+    assert len(every) == len(ds) + 5
+
+
+def test_split_is_by_episode_and_deterministic(tmp_path):
+    root = _write(tmp_path / "d")
+    train = GraphDLODataset(root, horizon=2, split="train", seed=1)
+    val = GraphDLODataset(root, horizon=2, split="val", seed=1)
+    assert set(train.episodes) & set(val.episodes) == set()
+    assert sorted(set(train.episodes) | set(val.episodes)) == [0, 1, 2, 3]
+    assert list(GraphDLODataset(root, horizon=2, split="val", seed=1).episodes) == list(val.episodes)
+    only = GraphDLODataset(root, horizon=2, episodes=[2])
+    assert len(only) == LENGTHS[2] - 2
+
+
+def test_other_feature_names(tmp_path):
+    root = _write(tmp_path / "d", names=("obs.rope", "act", "obs.grasp", "ok"))
+    with pytest.raises(DatasetError, match="missing features observation.rope.nodes, action") as info:
+        GraphDLODataset(root)
+    assert "obs.rope" in str(info.value)
+    ds = GraphDLODataset(root, horizon=2, split="all", features=GraphDLOFeatures("obs.rope", "act", "obs.grasp", "ok"))
+    assert len(ds) > 0
+
+
+def test_bad_input(tmp_path):
+    root = _write(tmp_path / "d")
+    with pytest.raises(DatasetError, match="no window of horizon 40 fits .longest episode: 30"):
+        GraphDLODataset(root, horizon=40, split="all")
+    data = next((root / "data").glob("chunk-*/file-*.parquet"))
+    data.write_bytes(data.read_bytes()[:200])
+    with pytest.raises(DatasetError, match="corrupted parquet") as info:
+        GraphDLODataset(root)
+    assert str(data) in str(info.value)
+
+
+def test_dataloader_with_two_persistent_workers_serves_whole_batches(tmp_path):
+    ds = GraphDLODataset(_write(tmp_path / "d"), horizon=3, split="all")
+    loader = DataLoader(ds, batch_size=8, shuffle=True, num_workers=2, persistent_workers=True,
+                        collate_fn=collate_batches, generator=torch.Generator().manual_seed(0))
+    seen = 0
+    for _ in range(2):
+        for batch in loader:
+            assert batch["target"].shape[1:] == (3, N, 2)
+            seen += len(batch["nodes"])
+    assert seen == 2 * len(ds)
