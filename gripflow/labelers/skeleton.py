@@ -184,7 +184,7 @@ _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one cross
 
 def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[np.ndarray], set[int], int]:
     """Follow branches from end node ``start``; at a crossing leave by the port paired with the arrival."""
-    node, port, used, path = start, None, set(), []
+    node, used, path = start, set(), []
     inc = g.incident(start)
     if not inc:
         return path, used, start

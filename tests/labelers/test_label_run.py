@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from gripflow.collectors.run import collect
-from gripflow.datasets import EpisodeHeader, EpisodeWriter, GripperState, load_card, open_episode
+from gripflow.datasets import EpisodeWriter, load_card, open_episode
 from gripflow.errors import OutputError
 from gripflow.labelers.calibrate import calibrate_directory
 from gripflow.labelers.run import label_directory
@@ -110,7 +110,7 @@ def test_real_lerobot_serves_what_gripflow_wrote(dataset, raw, tmp_path):
 
 
 def test_rerun_lerobot_reader_streams_every_episode(dataset):
-    rr = pytest.importorskip("rerun")
+    pytest.importorskip("rerun")
     out, _ = dataset
     from rerun.experimental import LeRobotReader
 
