@@ -11,7 +11,6 @@ the same episodes in the same run.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -19,6 +18,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _summary import write_summary  # noqa: E402
 
 from gripflow.collectors.run import collect, record_one  # noqa: E402
 from gripflow.datasets import card_to_dict, load_card  # noqa: E402
@@ -87,9 +89,7 @@ def main(argv=None) -> int:
                "time_split_by_card": {k: v["time_split"] for k, v in cards.items()},
                "scaling_efficiency_local": local["efficiency"], "scaling_efficiency_ray": rayres["efficiency"],
                "scaling_wall_s": {"local": local, "ray": rayres}, "cpu_count": os.cpu_count()}
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2))
+    write_summary(args.json, summary)
     return 0
 
 

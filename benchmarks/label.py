@@ -9,7 +9,6 @@ the skeleton's longest path, nodes sampled uniformly along its pixels.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -18,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _summary import write_summary  # noqa: E402
 
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
@@ -172,9 +174,7 @@ def main(argv=None) -> int:
     print(f"QA precision {precision:.2f} recall {recall:.2f} (targets >= 0.95)")
     print(f"{summary['frames_per_s_per_core']:.0f} frames/s per core (target >= 300)")
     print(f"calibration {calib_mm:.3f} mm RMS vs homography {hom_mm:.3f} mm (target <= 0.3)")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2))
+    write_summary(args.json, summary)
     return 0
 
 

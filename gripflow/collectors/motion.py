@@ -93,4 +93,4 @@ def random_step(rng: np.random.Generator, pose: GripperState, card: Card, *, rot
 
 def grasp_angle(theta_local: float) -> float:
     """``theta_g = mod(theta_local, pi)``: the gripper's x-axis along the rope."""
-    return float(math.fmod(theta_local, math.pi) + (math.pi if theta_local < 0 else 0.0)) % math.pi
+    return float(theta_local % math.pi)  # Python's % already lands in [0, pi) for negative angles
