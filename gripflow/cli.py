@@ -101,6 +101,39 @@ def _parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="summarise a collection directory or an episode file")
     i.add_argument("path", metavar="PATH")
 
+    tr = sub.add_parser("train", help="train a reference model on a LeRobot dataset",
+                        description="Train GraphDLO (rope dynamics: K-hop message passing on the node chain, then a "
+                                    "two-hidden-layer MLP) on the train split of DATASET, on the CPU, within a "
+                                    "time budget. RUN gets model.pt (state dict) and config.json (model config, "
+                                    "dataset fingerprint, split, loss history), rewritten after every epoch.")
+    tr.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
+    tr.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset with rope nodes (from `gripflow label`)")
+    tr.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
+    tr.add_argument("--horizon", type=_positive, default=10, metavar="T", help="steps predicted (default 10)")
+    tr.add_argument("--minutes", type=float, default=3.0, metavar="M", help="wall-time budget (default 3)")
+    tr.add_argument("--epochs", type=_positive, default=1000, metavar="E", help="at most this many passes")
+    tr.add_argument("--batch-size", type=_positive, default=256, metavar="B", help="windows per step (default 256)")
+    tr.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
+    tr.add_argument("--hidden", type=_positive, default=512, metavar="H", help="hidden layer width (default 512)")
+    tr.add_argument("--k-hops", type=_positive, default=3, metavar="K", help="message-passing hops (default 3)")
+    tr.add_argument("--alpha", type=float, default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
+    tr.add_argument("--val-share", type=float, default=0.2, metavar="S", help="episodes held out (default 0.2)")
+    tr.add_argument("--seed", type=_positive, default=0, metavar="S", help="split and initialisation seed")
+    tr.add_argument("--overwrite", action="store_true", help="replace an existing run")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    ev = sub.add_parser("eval", help="per-horizon error of a trained model beside baselines",
+                        description="Print the mean node error at every horizon k = 1..T on the held-out episodes "
+                                    "(the run's validation split when DATASET is the one it trained on, every "
+                                    "episode otherwise) in normalised units, mm and px, beside the static rope and "
+                                    "the rigid follow (the rope moves rigidly with the gripper while grasped) on "
+                                    "the same windows.")
+    ev.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
+    ev.add_argument("run", metavar="RUN", help="a run directory from `gripflow train`")
+    ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset")
+    ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
+    ev.add_argument("--json", metavar="PATH", help="also write the table as JSON")
+
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
@@ -239,6 +272,54 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _cmd_train(args) -> int:
+    from gripflow.models.graphdlo import GraphDLOConfig
+    from gripflow.models.train import TrainSettings, train_graphdlo
+
+    bar = {}
+
+    def progress(epoch, steps, loss, elapsed_s, budget_s):
+        if args.quiet:
+            return
+        from tqdm import tqdm
+
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=round(budget_s), desc="train graphdlo", unit="s", file=sys.stderr,
+                              dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
+        b = bar["bar"]
+        b.set_postfix(epoch=epoch, steps=steps, loss=f"{loss:.3g}")
+        b.update(min(elapsed_s, budget_s) - b.n)
+
+    try:
+        config = GraphDLOConfig(horizon=args.horizon, hidden=args.hidden, k_hops=args.k_hops, alpha=args.alpha)
+    except ValueError as exc:
+        raise GripflowError(f"train graphdlo: {exc}") from None
+    settings = TrainSettings(minutes=args.minutes, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                             seed=args.seed, val_share=args.val_share)
+    r = train_graphdlo(args.dataset, args.out, config, settings, overwrite=args.overwrite, progress=progress)
+    if "bar" in bar:
+        bar["bar"].close()
+    print(f"{r.run_dir}: {r.epochs} epochs, {r.steps} steps in {r.train_minutes:.1f} min on {r.train_windows} "
+          f"windows; loss {r.final_loss:.3g}, held-out loss {r.val_loss:.3g} ({r.val_windows} windows)")
+    print(f"Evaluate: gripflow eval graphdlo {r.run_dir} {args.dataset}")
+    return 0
+
+
+def _cmd_eval(args) -> int:
+    import json
+
+    from gripflow.models.evaluate import evaluate_graphdlo
+
+    r = evaluate_graphdlo(args.run, args.dataset, split=args.split)
+    print(f"{args.run} on {args.dataset} ({r.split}: {len(r.episodes)} episodes, {r.windows} windows): "
+          f"mean node error per horizon")
+    print(r.table())
+    print(f"model / best baseline: h1 {r.ratio(1):.3f}, h{r.horizon} {r.ratio(r.horizon):.3f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(r.to_dict(), indent=2) + "\n")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
@@ -280,7 +361,8 @@ def _cmd_demo(args) -> int:
 
 
 _COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "label": _cmd_label,
-             "info": _cmd_info, "demo": _cmd_demo}
+             "info": _cmd_info, "train": _cmd_train,
+             "eval": _cmd_eval, "demo": _cmd_demo}
 
 
 def main(argv: list[str] | None = None) -> int:

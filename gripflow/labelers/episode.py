@@ -80,6 +80,20 @@ def _grasp_node(state, nodes_m: np.ndarray, held: int) -> int:
     return i if d[i] <= GRASP_RADIUS_M else -1
 
 
+def _next_poses(states: list, waypoints: list) -> list:
+    """``action`` at frame t: the commanded next pose (x, y, theta), i.e. the gripper pose of frame t+1.
+
+    The robot moves through its intermediate poses one per frame, so the next
+    frame's pose is what was commanded; where it is unknown (the last frame, a
+    missing state) the current waypoint stands in.
+    """
+    out = []
+    for t in range(len(states)):
+        nxt = states[t + 1][:3] if t + 1 < len(states) else [np.nan] * 3
+        out.append(list(nxt) if np.all(np.isfinite(nxt)) else list(waypoints[t]))
+    return out
+
+
 def label_episode(path: str | Path, calibration, *, params: RopeParams | None = None) -> EpisodeLabels:
     """Label every frame of one episode file.
 
@@ -93,7 +107,8 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         norm = Normaliser.from_card(card)
         n = params.n_nodes
         cols = {k: [] for k in ("observation.state", "observation.rope.nodes", "observation.rope.nodes_px",
-                                "observation.rope.grasp_node", "action", "label.ok", "label.length_px")}
+                                "observation.rope.grasp_node", "action", "command.waypoint", "label.ok",
+                                "label.length_px")}
         sim_nodes, sim_px, reasons = [], [], []
         prev: RopeLabel | None = None
         held = -1
@@ -110,18 +125,19 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             held = _grasp_node(g, world, held)
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
             c = frame.command
-            action = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
+            waypoint = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
             cols["observation.state"].append(state)
             cols["observation.rope.nodes"].append(norm.xy(world).ravel())
             cols["observation.rope.nodes_px"].append(label.nodes_px.ravel())
             cols["observation.rope.grasp_node"].append([held])
-            cols["action"].append(action)
+            cols["command.waypoint"].append(waypoint)
             cols["label.ok"].append([label.ok])
             cols["label.length_px"].append([label.length_px])
             reasons.append(label.reason)
             if "rope/nodes_m" in frame.sim:
                 sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
                 sim_px.append(frame.sim["rope/nodes_px"].ravel())
+        cols["action"] = _next_poses(cols["observation.state"], cols["command.waypoint"])
         dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_}
         arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}
         if sim_nodes and len(sim_nodes) == len(reasons):

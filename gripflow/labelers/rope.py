@@ -29,6 +29,7 @@ class RopeParams:
     """
 
     min_ropeness: float
+    rope_ropeness: float | None = None  # the darkest rope's score; with it the threshold adapts to a warm background
     max_warm: float = 255.0  # R - B clips here: the red tape then scores like the rope, and its edges fall alike
     n_nodes: int = 16
     min_area_px: int = 300
@@ -70,7 +71,7 @@ class RopeParams:
         height = abs(card.camera.position_m[2])
         r, _, b = rope.color_rgb
         warm = max(r - b, 0) * ap.light[1] + ap.rope_color_jitter * 2
-        return cls(min_ropeness=(rope_min + bg_mean) / 2, max_warm=warm, n_nodes=card.gt_nodes, length_band_px=band,
+        return cls(min_ropeness=(rope_min + bg_mean) / 2, rope_ropeness=rope_min, max_warm=warm, n_nodes=card.gt_nodes, length_band_px=band,
                    length_m=rope.length_m * height / (height + rope.radius_m))
 
 
@@ -113,7 +114,11 @@ class RopeLabel:
 
 
 def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
-    """``max(B, G, R) + 3 min(R - B, max_warm) >= min_ropeness`` as an (H, W) bool mask (OpenCV SIMD kernels).
+    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) bool mask (OpenCV SIMD kernels).
+
+    The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
+    bright background), it moves halfway between the median (the background) and
+    the top of the image's scores (the rope).
 
     Clipping the warmth keeps the anti-aliased edge of the far redder tape from
     passing at a lower coverage than the rope's own edge.
@@ -122,7 +127,14 @@ def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     brightest = cv2.max(cv2.max(b, g), r)
     warm = cv2.min(cv2.subtract(r, b, dtype=cv2.CV_16S), np.full(r.shape, int(params.max_warm), np.int16))
     score = cv2.scaleAdd(warm, 3.0, brightest.astype(np.int16))
-    return score >= params.min_ropeness
+    threshold = params.min_ropeness
+    if params.rope_ropeness is not None:
+        # The background fills most of the view (the rope a few per cent): when a tenth of it already
+        # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
+        p50, p90, p99 = np.percentile(score[::4, ::4], (50, 90, 99.5))
+        if p90 >= threshold:
+            threshold = (p50 + max(params.rope_ropeness, p99)) / 2
+    return score >= threshold
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:

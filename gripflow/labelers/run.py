@@ -19,12 +19,19 @@ from gripflow.datasets.lerobot import Feature, LeRobotWriter
 from gripflow.errors import EpisodeError, OutputError
 from gripflow.labelers.calibrate import episode_files
 from gripflow.labelers.calibration import load_calibration
-from gripflow.labelers.episode import EpisodeLabels, label_episode
+from gripflow.datasets.card import card_from_dict
+from gripflow.labelers.episode import EpisodeLabels, Normaliser, label_episode
 from gripflow.parallel import run_tasks
 
 __all__ = ["LabelSummary", "label_directory"]
 
 VIDEO_KEY = "observation.images.base"
+CALIBRATION_COPY = "meta/calibration.json"  # the calibration that made the dataset, copied in
+
+
+def _header(path):
+    with open_episode(path) as ep:
+        return ep.header
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,7 @@ def _features(n_nodes: int, with_sim: bool, height: int, width: int) -> dict[str
         "observation.rope.nodes_px": Feature("float32", (2 * n_nodes,), xy),
         "observation.rope.grasp_node": Feature("int64", (1,), ("node",)),
         "action": Feature("float32", (3,), ("x", "y", "theta")),
+        "command.waypoint": Feature("float32", (3,), ("x", "y", "theta")),
         "label.ok": Feature("bool", (1,), ("ok",)),
         "label.length_px": Feature("float32", (1,), ("length_px",)),
     }
@@ -122,20 +130,22 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     first = labelled[0][1]
     n_nodes = first.arrays["observation.rope.nodes"].shape[1] // 2
     with_sim = all("sim.rope.nodes" in lab.arrays for _, lab in labelled)
-    with open_episode(labelled[0][0]) as ep:
-        cam = ep.header.camera
+    cam = _header(labelled[0][0]).camera
     feats = _features(n_nodes, with_sim, cam.height_px, cam.width_px)
     numeric = [k for k, f in feats.items() if f.dtype != "video"]
     summary = _summarise(out, labelled, failed)
+    norm = Normaliser.from_card(card_from_dict(_header(labelled[0][0]).card))
     provenance = {"gripflow_version": _version(), "source": str(raw_dir), "calibration": {
         "file": str(calibration_file), "sha256": hashlib.sha256(Path(calibration_file).read_bytes()).hexdigest(),
-        "residuals": calib.residuals}, "episodes": [p for p, _ in labelled], "failed": failed,
+        "copy": CALIBRATION_COPY, "residuals": calib.residuals},
+        "normaliser": {"x_m": list(norm.x_m), "y_m": list(norm.y_m)}, "episodes": [p for p, _ in labelled], "failed": failed,
         "summary": {"frames": summary.frames, "flagged": summary.flagged, "reasons": summary.reasons,
                     "length_px": summary.length_px}}
     with LeRobotWriter(out, fps=first.fps, features=feats, robot_type="cloudgripper", extra_info=provenance) as w:
         for path, lab in labelled:
             w.add_episode({k: lab.arrays[k] for k in numeric}, {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
                           task=f"manipulate the rope ({lab.card_name})")
+    shutil.copyfile(calibration_file, out / CALIBRATION_COPY)
     shutil.rmtree(cache, ignore_errors=True)
     return summary
 

@@ -1,5 +1,14 @@
-"""PyTorch datasets over LeRobot v3.0 datasets (ours or anyone's with equivalent features)."""
+"""PyTorch datasets over LeRobot v3.0 datasets (ours or anyone's with equivalent features).
 
+- :class:`GraphDLODataset`: windows (X^t, g^t, a^{t:t+T}, X^{t+1:t+T+1}) for rope-dynamics models;
+- :class:`FrameDataset` (``gripflow.loaders.frames``): single frames, images decoded on demand;
+- :func:`iter_episodes` (``gripflow.loaders.episodes``): whole episodes, images decoded in order.
+"""
+
+from gripflow.loaders.columns import DatasetError
+from gripflow.loaders.episodes import Episode, iter_episodes
+from gripflow.loaders.frames import FrameDataset
 from gripflow.loaders.graphdlo import GraphDLODataset, GraphDLOFeatures, collate_batches
 
-__all__ = sorted(["GraphDLODataset", "GraphDLOFeatures", "collate_batches"])
+__all__ = sorted(["DatasetError", "Episode", "FrameDataset", "GraphDLODataset", "GraphDLOFeatures",
+                  "collate_batches", "iter_episodes"])

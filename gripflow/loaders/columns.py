@@ -9,7 +9,7 @@ import numpy as np
 
 from gripflow.errors import GripflowError
 
-__all__ = ["DatasetError", "read_columns", "read_info"]
+__all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info"]
 
 
 class DatasetError(GripflowError):
@@ -56,3 +56,23 @@ def read_columns(root: str | Path, names: list[str]) -> dict[str, np.ndarray]:
                 values = col.to_numpy(zero_copy_only=False).reshape(-1, 1)
             parts[name].append(values)
     return {n: np.concatenate(p) if len(p) > 1 else p[0] for n, p in parts.items()}
+
+
+def read_episode_table(root: str | Path) -> dict[int, dict]:
+    """``meta/episodes/*/*.parquet``: episode index → its row (data range, video timestamps, stats...)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+    if not files:
+        raise DatasetError(f"{root}: no meta/episodes/chunk-*/file-*.parquet; not a LeRobot v3.0 dataset")
+    rows: dict[int, dict] = {}
+    for path in files:
+        try:
+            table = pq.read_table(path, columns=None)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise DatasetError(f"{path}: corrupted parquet file ({exc}); re-export the dataset") from None
+        keep = [c for c in table.column_names if not c.startswith("stats/")]
+        for row in table.select(keep).to_pylist():
+            rows[int(row["episode_index"])] = row
+    return rows

@@ -27,13 +27,16 @@ __all__ = ["GraphDLODataset", "GraphDLOFeatures", "collate_batches"]
 class GraphDLOFeatures:
     """Which dataset features hold the model's inputs (defaults: gripflow's names).
 
-    Set ``ok`` or ``grasp_node`` to None for datasets without them.
+    Set ``ok`` or ``grasp_node`` to None for datasets without them. ``state``
+    (the gripper pose at t, x, y, θ first) is optional: it is read when the
+    dataset has it and serves the baselines, never the samples.
     """
 
     nodes: str = "observation.rope.nodes"
     action: str = "action"
     grasp_node: str | None = "observation.rope.grasp_node"
     ok: str | None = "label.ok"
+    state: str | None = "observation.state"
 
 
 def collate_batches(batch):
@@ -78,13 +81,20 @@ class GraphDLODataset:
         if missing:
             raise DatasetError(f"{root}: missing features {', '.join(missing)}; it has "
                                f"{', '.join(sorted(info['features']))} (set GraphDLOFeatures to its names)")
-        cols = read_columns(root, wanted + ["episode_index"])
+        if info["features"][features.nodes].get("shape", [0])[-1] % 2:
+            raise DatasetError(f"{root}: feature {features.nodes} has shape {info['features'][features.nodes]['shape']}"
+                               f"; rope nodes must be a flat vector of 2N values (x0, y0, x1, y1, ...)")
+        with_state = bool(features.state) and features.state in info["features"]
+        cols = read_columns(root, wanted + ["episode_index"] + ([features.state] if with_state else []))
+        self.info = info
+        self.state = cols[features.state][:, :3].astype(np.float32, copy=False) if with_state else None
         self.nodes = cols[features.nodes].astype(np.float32, copy=False).reshape(len(cols["episode_index"]), -1, 2)
         self.actions = cols[features.action][:, :3].astype(np.float32, copy=False)
         self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
         ok = cols[features.ok].ravel().astype(bool) if features.ok and require_ok else np.ones(len(self.nodes), bool)
         ok &= np.isfinite(self.nodes).all(axis=(1, 2))
         episode = cols["episode_index"].ravel()
+        self.episode_index = episode
         self.episodes = self._select(np.unique(episode), split, episodes, val_share, seed)
         self.starts = self._windows(episode, ok)
         if len(self.starts) == 0:
@@ -118,6 +128,16 @@ class GraphDLODataset:
         clean = bad[t + T + 1] - bad[t] == 0
         chosen = np.isin(episode[t], self.episodes)
         return t[same & clean & chosen].astype(np.int64)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[1])
+
+    def gripper_at_start(self, indices) -> np.ndarray | None:
+        """(B, 3) gripper pose (x, y, θ/π) at each window's first frame, or None without a state feature."""
+        if self.state is None:
+            return None
+        return self.state[self.starts[np.asarray(indices, dtype=np.int64)]]
 
     def __len__(self) -> int:
         return len(self.starts)

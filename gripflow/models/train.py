@@ -1,0 +1,150 @@
+"""Training GraphDLO on the CPU over a :class:`~gripflow.loaders.GraphDLODataset`.
+
+A run directory holds ``model.pt`` (state dict), ``config.json`` (model config,
+dataset identity, split, training settings and the loss history) and is
+written again after every epoch, so an interrupted run keeps its last epoch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gripflow.errors import OutputError
+from gripflow.loaders import GraphDLODataset
+from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, save_checkpoint
+
+__all__ = ["TrainResult", "TrainSettings", "dataset_fingerprint", "train_graphdlo"]
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """How to train: budget, optimiser and split.
+
+    ``minutes`` caps the wall time; ``epochs`` caps the passes (whichever ends first).
+    """
+
+    minutes: float = 3.0
+    epochs: int = 1000
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    seed: int = 0
+    val_share: float = 0.2
+    threads: int = 2
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    run_dir: str
+    epochs: int
+    steps: int
+    train_windows: int
+    val_windows: int
+    train_minutes: float
+    final_loss: float
+    val_loss: float
+
+
+def dataset_fingerprint(root: str | Path) -> str:
+    """Identifies a dataset's content cheaply: sha256 of info.json and the data files' names and sizes."""
+    root = Path(root)
+    h = hashlib.sha256((root / "meta" / "info.json").read_bytes())
+    for f in sorted((root / "data").glob("chunk-*/file-*.parquet")):
+        h.update(f"{f.relative_to(root)}:{f.stat().st_size}".encode())
+    return h.hexdigest()[:16]
+
+
+def _batches(n: int, batch_size: int, rng: np.random.Generator):
+    order = rng.permutation(n)
+    for i in range(0, n, batch_size):
+        yield order[i:i + batch_size]
+
+
+@torch.no_grad()
+def mean_loss(model: GraphDLO, ds: GraphDLODataset, batch_size: int = 4096) -> float:
+    """The loss over every window of ``ds``."""
+    c = model.config
+    total, count = 0.0, 0
+    for i in range(0, len(ds), batch_size):
+        b = ds.__getitems__(np.arange(i, min(i + batch_size, len(ds))))
+        pred = model(b["nodes"], b["grasp"], b["actions"])
+        total += float(graphdlo_loss(pred, b["target"], b["nodes"], alpha=c.alpha, margin=c.margin)) * len(pred)
+        count += len(pred)
+    return total / max(count, 1)
+
+
+def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOConfig | None = None,
+                   settings: TrainSettings = TrainSettings(), *, overwrite: bool = False,
+                   progress=None) -> TrainResult:
+    """Train a GraphDLO model on the train split of ``dataset`` and write it to ``run_dir``.
+
+    Parameters
+    ----------
+    config : GraphDLOConfig, optional
+        Its ``n_nodes`` is taken from the dataset; default hidden sizes otherwise.
+    progress : callable(epoch, steps, loss, elapsed_s, budget_s), optional
+    """
+    run = Path(run_dir)
+    if (run / "config.json").exists() and not overwrite:
+        raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
+    horizon = config.horizon if config else 10
+    train = GraphDLODataset(dataset, horizon=horizon, split="train", val_share=settings.val_share, seed=settings.seed)
+    val = GraphDLODataset(dataset, horizon=horizon, split="val", val_share=settings.val_share, seed=settings.seed)
+    base = config or GraphDLOConfig(horizon=horizon)
+    config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes})
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(settings.threads)
+    rng = np.random.default_rng(settings.seed)
+    model = GraphDLO(config)
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
+    budget_s = settings.minutes * 60.0
+    steps_per_epoch = -(-len(train) // settings.batch_size)
+    extra = {"dataset": {"root": str(Path(dataset).resolve()), "fingerprint": dataset_fingerprint(dataset),
+                         "train_episodes": train.episodes.tolist(), "val_episodes": val.episodes.tolist()},
+             "train": {**asdict(settings), "history": []}}
+    t0 = time.perf_counter()
+    steps = epoch = 0
+    loss_value = float("nan")
+    while epoch < settings.epochs and time.perf_counter() - t0 < budget_s:
+        # cosine decay over the budget: time-based, since the budget is time
+        model.train()
+        running, seen = 0.0, 0
+        for idx in _batches(len(train), settings.batch_size, rng):
+            frac = min(1.0, (time.perf_counter() - t0) / budget_s)
+            for group in opt.param_groups:
+                group["lr"] = settings.lr * (0.02 + 0.98 * 0.5 * (1 + np.cos(np.pi * frac)))
+            b = train.__getitems__(idx)
+            pred = model(b["nodes"], b["grasp"], b["actions"])
+            loss = graphdlo_loss(pred, b["target"], b["nodes"], alpha=config.alpha, margin=config.margin)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            steps += 1
+            running += float(loss) * len(idx)
+            seen += len(idx)
+            if time.perf_counter() - t0 >= budget_s:
+                break
+        epoch += 1
+        loss_value = running / max(seen, 1)
+        model.eval()
+        val_loss = mean_loss(model, val)
+        extra["train"]["history"].append({"epoch": epoch, "steps": steps, "loss": loss_value, "val_loss": val_loss,
+                                          "elapsed_s": round(time.perf_counter() - t0, 2)})
+        save_checkpoint(model, run, extra)
+        if progress:
+            progress(epoch, steps, loss_value, time.perf_counter() - t0, budget_s)
+    if epoch == 0:  # a zero budget still leaves a loadable run
+        save_checkpoint(model, run, extra)
+    minutes = (time.perf_counter() - t0) / 60.0
+    history = extra["train"]["history"]
+    (run / "train.json").write_text(json.dumps({"epochs": epoch, "steps": steps, "minutes": minutes,
+                                                "steps_per_epoch": steps_per_epoch}, indent=2) + "\n")
+    return TrainResult(str(run), epoch, steps, len(train), len(val), minutes, loss_value,
+                       history[-1]["val_loss"] if history else float("nan"))
