@@ -19,3 +19,29 @@ def small_rope_card():
 @pytest.fixture(scope="session")
 def small_calibration_card():
     return load_card("calibration", overrides={"calibration.grid_nx": 6, "calibration.grid_ny": 4})
+
+
+@pytest.fixture(scope="session")
+def label_raw(tmp_path_factory):
+    """A calibration (calib.json) and two short rope-thin episodes (raw/), shared by the label, loader and view tests."""
+    from gripflow.collectors.run import collect
+    from gripflow.labelers.calibrate import calibrate_directory
+
+    base = tmp_path_factory.mktemp("label")
+    cal = load_card("calibration", overrides={"calibration.grid_nx": 18, "calibration.grid_ny": 13})
+    collect(cal, base / "calib", episodes=1)
+    calibrate_directory(base / "calib").save(base / "calib.json")
+    rope = load_card("rope-thin", overrides={"episode.waypoints_min": 4, "episode.waypoints_max": 5,
+                                             "episode.grasp_waypoints_min": 1, "episode.grasp_waypoints_max": 2})
+    collect(rope, base / "raw", episodes=2, seed=3)
+    return base
+
+
+@pytest.fixture(scope="session")
+def label_dataset(label_raw):
+    """(dataset root, LabelSummary) of ``label_raw`` labelled into a LeRobot v3.0 dataset."""
+    from gripflow.labelers.run import label_directory
+
+    out = label_raw / "ds"
+    summary = label_directory(label_raw / "raw", label_raw / "calib.json", out)
+    return out, summary

@@ -158,7 +158,9 @@ class GraphDLODataset:
                 "actions": torch.from_numpy(self.actions[t[:, None] + np.arange(T + 1)]),
                 "target": torch.from_numpy(self.nodes[steps])}
 
-    def __getitem__(self, index: int) -> dict:
+    def __getitem__(self, index) -> dict:
+        if not isinstance(index, (int, np.integer)):  # a batch of indices (a BatchSampler with batch_size=None)
+            return self.__getitems__(index)
         if not -len(self) <= index < len(self):
             raise IndexError(f"window {index} out of range for {len(self)} windows")
         return {k: v[0] for k, v in self.__getitems__([index % len(self)]).items()}

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gripflow.loaders import GraphDLODataset
+from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
 from gripflow.loaders.meta import dataset_units
 from gripflow.models.baselines import rigid_follow, static_rope
 from gripflow.models.graphdlo import GraphDLO, load_checkpoint, read_run_config
@@ -74,11 +74,13 @@ def horizon_errors(pred: np.ndarray, target: np.ndarray, units=None) -> dict:
 
 @torch.no_grad()
 def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = "auto",
-                      model: GraphDLO | None = None, batch_size: int = 4096) -> EvalResult:
+                      model: GraphDLO | None = None, batch_size: int = 4096, require_ok: bool = True) -> EvalResult:
     """Evaluate a run on the held-out episodes of ``dataset``.
 
     ``split="auto"``: the run's validation episodes when ``dataset`` is the one it
-    was trained on (same fingerprint), every episode of another dataset.
+    was trained on (same fingerprint), every episode of another dataset. With
+    ``require_ok`` (default) only windows whose frames are all unflagged count,
+    whatever the run trained on.
     """
     cfg = read_run_config(run_dir)
     model = model or load_checkpoint(run_dir)
@@ -94,7 +96,10 @@ def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = 
             raise DatasetError(f"{dataset}: not the dataset {run_dir} was trained on, so it has no held-out split "
                                f"of that run; use split 'all'")
         episodes = cfg["dataset"]["val_episodes"]
-    ds = GraphDLODataset(dataset, horizon=c.horizon, split="all", episodes=episodes)
+    trained = cfg.get("dataset", {})
+    features = GraphDLOFeatures(**trained["features"]) if "features" in trained else GraphDLOFeatures()
+    ds = GraphDLODataset(dataset, horizon=c.horizon, split="all", episodes=episodes, features=features,
+                         require_ok=require_ok)
     if ds.n_nodes != c.n_nodes:
         from gripflow.models.graphdlo import CheckpointError
 

@@ -9,8 +9,9 @@ ReLU MLP that outputs ``T × N × 2``. The output is read as displacements from
 model's zero and trains far faster than predicting absolute positions.
 
 Loss: ``α · MSE + (1 − α) · CosineEmbedding(margin λ)`` with label +1, taken
-between each predicted and true node displacement (the shape change), since
-cosine similarity between absolute positions in [0, 1] is nearly always ≈ 1.
+between each predicted and true rope shape (coordinates relative to the
+centroid), since cosine similarity between absolute positions in [0, 1] is
+nearly always ≈ 1.
 """
 
 from __future__ import annotations
@@ -56,20 +57,39 @@ class GraphDLOConfig:
         λ, the cosine-embedding margin (used by pairs labelled −1).
     residual : bool
         Outputs are displacements from X^t.
+    centred : bool
+        Positions (nodes and the actions' x, y) enter relative to a reference
+        point, the grasped node (the rope's centroid when nothing is held), so
+        the same motion anywhere on the plate looks the same to the network.
+    output_scale : float
+        Normalised units per unit of the network's output (displacements are small).
+    head : {"node", "flat"}
+        "flat" is the paper's MLP over the whole flattened F^t, output T×N×2 at
+        once. "node" (default) runs one MLP, shared by every node, over that
+        node's row of F^t (its hops, its place on the chain relative to the
+        grasped node, the gripper's path relative to it) plus the whole rope's
+        centred shape, output its T×2 path: the same two hidden ReLU layers,
+        but each window trains it N times, which generalises far better from a
+        few hours of data.
     """
 
     n_nodes: int = 16
     horizon: int = 10
     k_hops: int = 3
     hidden: int = 512
-    alpha: float = 0.9
+    alpha: float = 0.5
     margin: float = 0.0
     residual: bool = True
+    centred: bool = True
+    output_scale: float = 0.05
+    head: str = "node"
 
     def __post_init__(self):
         problems = [f"{name} must be at least {low}, got {getattr(self, name)}"
                     for name, low in (("n_nodes", 2), ("horizon", 1), ("k_hops", 0), ("hidden", 1))
                     if getattr(self, name) < low]
+        if self.head not in ("node", "flat"):
+            problems.append(f"head must be 'node' or 'flat', got {self.head!r}")
         if not 0.0 <= self.alpha <= 1.0:
             problems.append(f"alpha must lie in [0, 1], got {self.alpha}")
         if problems:
@@ -107,50 +127,86 @@ class GraphDLO(nn.Module):
         self.config = config
         n, t, k = config.n_nodes, config.horizon, config.k_hops
         self.register_buffer("adjacency", torch.from_numpy(normalized_adjacency(n)))
-        width = n * 3 * (k + 1) + 3 * (t + 1)
+        if config.head == "flat":
+            width, out = n * 3 * (k + 1) + 3 * (t + 1), t * n * 2
+        else:
+            width, out = 3 * (k + 1) + 3 * (t + 1) + 2 * (t + 1) + 3 + 2 * n, t * 2
         self.mlp = nn.Sequential(nn.Linear(width, config.hidden), nn.ReLU(),
                                  nn.Linear(config.hidden, config.hidden), nn.ReLU(),
-                                 nn.Linear(config.hidden, t * n * 2))
+                                 nn.Linear(config.hidden, out))
         nn.init.zeros_(self.mlp[-1].weight)  # start as the static rope
         nn.init.zeros_(self.mlp[-1].bias)
 
-    def features(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """F^t: every hop of the message-passed node features, flattened, then the actions, (B, width)."""
+    @staticmethod
+    def reference(nodes: torch.Tensor, grasp: torch.Tensor) -> torch.Tensor:
+        """(B, 2): the grasped node, or the centroid of the rope when nothing is held."""
+        held = grasp.sum(dim=1, keepdim=True)
+        at_grasp = torch.einsum("bn,bnc->bc", grasp, nodes) / held.clamp(min=1)
+        return torch.where(held > 0, at_grasp, nodes.mean(dim=1))
+
+    def hops(self, nodes: torch.Tensor, grasp: torch.Tensor) -> torch.Tensor:
+        """(B, N, 3 (K+1)): [x, g] of every node after 0..K rounds of x ← Ã x."""
         x = torch.cat([nodes, grasp.unsqueeze(-1)], dim=-1)  # (B, N, 3)
-        hops = [x]
+        out = [x]
         for _ in range(self.config.k_hops):
             x = torch.einsum("ij,bjc->bic", self.adjacency, x)
-            hops.append(x)
-        return torch.cat([torch.cat(hops, dim=-1).flatten(1), actions.flatten(1)], dim=1)
+            out.append(x)
+        return torch.cat(out, dim=-1)
+
+    def features(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """F^t: (B, width) for the flat head, (B, N, width) for the node head."""
+        c = self.config
+        if c.centred:
+            ref = self.reference(nodes, grasp)
+            nodes = nodes - ref.unsqueeze(1)
+            actions = torch.cat([actions[..., :2] - ref.unsqueeze(1), actions[..., 2:]], dim=-1)
+        h = self.hops(nodes, grasp)
+        if c.head == "flat":
+            return torch.cat([h.flatten(1), actions.flatten(1)], dim=1)
+        b, n = nodes.shape[:2]
+        index = torch.arange(n, dtype=nodes.dtype, device=nodes.device) / (n - 1)
+        held = grasp.sum(dim=1, keepdim=True)  # (B, 1)
+        g_index = (grasp * index).sum(dim=1, keepdim=True)
+        chain = torch.stack([index.expand(b, n), (index - g_index) * held, held.expand(b, n)], dim=-1)
+        path_rel = (actions[:, None, :, :2] - nodes[:, :, None, :]).flatten(2)  # the gripper's path seen from each node
+        shape = (nodes - nodes.mean(dim=1, keepdim=True)).flatten(1)
+        return torch.cat([h, actions.flatten(1)[:, None].expand(b, n, -1), path_rel, chain,
+                          shape[:, None].expand(b, n, -1)], dim=-1)
 
     def forward(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         c = self.config
         if nodes.shape[1:] != (c.n_nodes, 2) or actions.shape[1:] != (c.horizon + 1, 3):
             raise ValueError(f"model expects nodes (B, {c.n_nodes}, 2) and actions (B, {c.horizon + 1}, 3), got "
                              f"{tuple(nodes.shape)} and {tuple(actions.shape)}")
-        out = self.mlp(self.features(nodes, grasp, actions)).view(-1, c.horizon, c.n_nodes, 2)
+        out = self.mlp(self.features(nodes, grasp, actions))
+        if c.head == "node":  # (B, N, T*2) → (B, T, N, 2)
+            out = out.view(-1, c.n_nodes, c.horizon, 2).transpose(1, 2)
+        out = out.reshape(-1, c.horizon, c.n_nodes, 2) * c.output_scale
         return out + nodes.unsqueeze(1) if c.residual else out
 
 
 def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor, *, alpha: float,
                   margin: float = 0.0) -> torch.Tensor:
-    """α · MSE(pred, target) + (1 − α) · CosineEmbedding of the per-node displacements from ``nodes``.
+    """α · MSE(pred, target) + (1 − α) · CosineEmbedding(pred, target) of the rope's shapes.
+
+    The cosine term compares each predicted state with its target as shape
+    vectors: the 2N coordinates relative to the state's own centroid, so it
+    rewards the right geometry wherever the rope is (absolute positions in
+    [0, 1] would make the cosine ≈ 1 for any prediction). Every pair is labelled
+    +1 (``margin`` only matters for pairs labelled −1).
 
     Parameters
     ----------
     pred, target : (B, T, N, 2) tensors
-    nodes : (B, N, 2) tensor, X^t
+    nodes : (B, N, 2) tensor, X^t (unused by the shape term; kept for losses on displacements)
     """
     mse = torch.mean((pred - target) ** 2)
     if alpha >= 1.0:
         return mse
-    d_pred = (pred - nodes.unsqueeze(1)).reshape(-1, 2)
-    d_true = (target - nodes.unsqueeze(1)).reshape(-1, 2)
-    moving = d_true.norm(dim=1) > 1e-4  # direction of a node that does not move is undefined
-    if not bool(moving.any()):
-        return alpha * mse
-    labels = torch.ones(int(moving.sum()), device=pred.device)
-    ce = nn.functional.cosine_embedding_loss(d_pred[moving], d_true[moving], labels, margin=margin)
+    shape_pred = (pred - pred.mean(dim=2, keepdim=True)).flatten(2).flatten(0, 1)
+    shape_true = (target - target.mean(dim=2, keepdim=True)).flatten(2).flatten(0, 1)
+    labels = torch.ones(len(shape_pred), device=pred.device)
+    ce = nn.functional.cosine_embedding_loss(shape_pred, shape_true, labels, margin=margin)
     return alpha * mse + (1 - alpha) * ce
 
 

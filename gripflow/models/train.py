@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from gripflow.errors import OutputError
-from gripflow.loaders import GraphDLODataset
+from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
 from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, save_checkpoint
 
 __all__ = ["TrainResult", "TrainSettings", "dataset_fingerprint", "train_graphdlo"]
@@ -28,6 +28,9 @@ class TrainSettings:
     """How to train: budget, optimiser and split.
 
     ``minutes`` caps the wall time; ``epochs`` caps the passes (whichever ends first).
+    ``augment`` turns and mirrors every training window at random about its
+    reference point (the grasped node, or the centroid), in metres, so the model
+    sees each motion in every direction; the gripper's angle turns with it.
     """
 
     minutes: float = 3.0
@@ -38,6 +41,7 @@ class TrainSettings:
     seed: int = 0
     val_share: float = 0.2
     threads: int = 2
+    augment: bool = True
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,28 @@ def dataset_fingerprint(root: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
+def augment(batch: dict, scale_m: tuple[float, float], generator: torch.Generator) -> dict:
+    """The batch turned by a random angle and mirrored with probability 1/2 about each window's reference."""
+    nodes, grasp, actions, target = batch["nodes"], batch["grasp"], batch["actions"], batch["target"]
+    b = len(nodes)
+    s = torch.tensor(scale_m, dtype=nodes.dtype)
+    ref = GraphDLO.reference(nodes, grasp)
+    phi = torch.rand(b, generator=generator) * (2 * np.pi)
+    flip = torch.where(torch.rand(b, generator=generator) < 0.5, -1.0, 1.0)
+    c, sn = torch.cos(phi), torch.sin(phi)
+
+    def move(p):  # (B, ..., 2) normalised
+        shape = (b,) + (1,) * (p.dim() - 2)
+        rel = (p - ref.view(*shape, 2)) * s
+        x, y = rel[..., 0] * flip.view(shape), rel[..., 1]
+        out = torch.stack([c.view(shape) * x - sn.view(shape) * y, sn.view(shape) * x + c.view(shape) * y], -1)
+        return out / s + ref.view(*shape, 2)
+
+    theta = actions[..., 2] * flip.view(b, 1) + (phi / np.pi).view(b, 1)
+    return {"nodes": move(nodes), "grasp": grasp, "target": move(target),
+            "actions": torch.cat([move(actions[..., :2]), theta.unsqueeze(-1)], dim=-1)}
+
+
 def _batches(n: int, batch_size: int, rng: np.random.Generator):
     order = rng.permutation(n)
     for i in range(0, n, batch_size):
@@ -81,33 +107,42 @@ def mean_loss(model: GraphDLO, ds: GraphDLODataset, batch_size: int = 4096) -> f
 
 
 def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOConfig | None = None,
-                   settings: TrainSettings = TrainSettings(), *, overwrite: bool = False,
-                   progress=None) -> TrainResult:
+                   settings: TrainSettings = TrainSettings(), *, features: GraphDLOFeatures = GraphDLOFeatures(),
+                   require_ok: bool = True, overwrite: bool = False, progress=None) -> TrainResult:
     """Train a GraphDLO model on the train split of ``dataset`` and write it to ``run_dir``.
 
     Parameters
     ----------
     config : GraphDLOConfig, optional
         Its ``n_nodes`` is taken from the dataset; default hidden sizes otherwise.
+    features : GraphDLOFeatures
+        The dataset's feature names (recorded in the run, so evaluation reads the same).
     progress : callable(epoch, steps, loss, elapsed_s, budget_s), optional
     """
     run = Path(run_dir)
     if (run / "config.json").exists() and not overwrite:
         raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
     horizon = config.horizon if config else 10
-    train = GraphDLODataset(dataset, horizon=horizon, split="train", val_share=settings.val_share, seed=settings.seed)
-    val = GraphDLODataset(dataset, horizon=horizon, split="val", val_share=settings.val_share, seed=settings.seed)
+    kw = dict(horizon=horizon, val_share=settings.val_share, seed=settings.seed, features=features,
+              require_ok=require_ok)
+    train = GraphDLODataset(dataset, split="train", **kw)
+    val = GraphDLODataset(dataset, split="val", **kw)
     base = config or GraphDLOConfig(horizon=horizon)
     config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes})
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     rng = np.random.default_rng(settings.seed)
+    generator = torch.Generator().manual_seed(settings.seed)
+    from gripflow.loaders.meta import dataset_units
+
+    scale_m = dataset_units(dataset).scale_m
     model = GraphDLO(config)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     budget_s = settings.minutes * 60.0
     steps_per_epoch = -(-len(train) // settings.batch_size)
     extra = {"dataset": {"root": str(Path(dataset).resolve()), "fingerprint": dataset_fingerprint(dataset),
-                         "train_episodes": train.episodes.tolist(), "val_episodes": val.episodes.tolist()},
+                         "train_episodes": train.episodes.tolist(), "val_episodes": val.episodes.tolist(),
+                         "features": asdict(features), "require_ok": require_ok},
              "train": {**asdict(settings), "history": []}}
     t0 = time.perf_counter()
     steps = epoch = 0
@@ -117,17 +152,19 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
         model.train()
         running, seen = 0.0, 0
         for idx in _batches(len(train), settings.batch_size, rng):
-            frac = min(1.0, (time.perf_counter() - t0) / budget_s)
+            frac = min(1.0, max((time.perf_counter() - t0) / budget_s, steps / (settings.epochs * steps_per_epoch)))
             for group in opt.param_groups:
                 group["lr"] = settings.lr * (0.02 + 0.98 * 0.5 * (1 + np.cos(np.pi * frac)))
             b = train.__getitems__(idx)
+            if settings.augment:
+                b = augment(b, scale_m, generator)
             pred = model(b["nodes"], b["grasp"], b["actions"])
             loss = graphdlo_loss(pred, b["target"], b["nodes"], alpha=config.alpha, margin=config.margin)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             steps += 1
-            running += float(loss) * len(idx)
+            running += float(loss.detach()) * len(idx)
             seen += len(idx)
             if time.perf_counter() - t0 >= budget_s:
                 break

@@ -23,22 +23,13 @@ LEROBOT_PY = ROOT / ".venv-lerobot" / "bin" / "python"
 
 
 @pytest.fixture(scope="module")
-def raw(tmp_path_factory):
-    base = tmp_path_factory.mktemp("label")
-    cal = load_card("calibration", overrides={"calibration.grid_nx": 18, "calibration.grid_ny": 13})
-    collect(cal, base / "calib", episodes=1)
-    calibrate_directory(base / "calib").save(base / "calib.json")
-    rope = load_card("rope-thin", overrides={"episode.waypoints_min": 4, "episode.waypoints_max": 5,
-                                             "episode.grasp_waypoints_min": 1, "episode.grasp_waypoints_max": 2})
-    collect(rope, base / "raw", episodes=2, seed=3)
-    return base
+def raw(label_raw):
+    return label_raw
 
 
 @pytest.fixture(scope="module")
-def dataset(raw):
-    out = raw / "ds"
-    summary = label_directory(raw / "raw", raw / "calib.json", out)
-    return out, summary
+def dataset(label_dataset):
+    return label_dataset
 
 
 def test_dataset_layout_and_provenance(dataset, raw):

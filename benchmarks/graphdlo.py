@@ -1,0 +1,76 @@
+"""GraphDLO against the static-rope and rigid-follow baselines on held-out episodes (issue: loaders).
+
+A fixed dataset: 24 full episodes of ``rope-standard`` (seed 0, about 19,000
+frames), calibrated with one calibration run and labelled by ``gripflow label``
+(made once, cached in ``.bench/graphdlo/``). GraphDLO trains on the labelled
+nodes of the train split for a fixed wall-time budget on this machine's CPU, then
+every method is scored on the same windows of the held-out episodes.
+
+    python benchmarks/graphdlo.py [--minutes 8] [--json PATH]
+
+Summary keys: ``h10_error_ratio`` and ``h1_error_ratio`` (model / best baseline,
+mean node error), ``train_minutes``, plus the per-horizon errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _summary import write_summary  # noqa: E402
+
+from gripflow.collectors.run import collect  # noqa: E402
+from gripflow.datasets import load_card  # noqa: E402
+from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
+from gripflow.labelers.run import label_directory  # noqa: E402
+
+BASE = ROOT / ".bench" / "graphdlo"
+EPISODES = 24
+
+
+def make_dataset(base: Path) -> Path:
+    out = base / "rope-standard-lerobot"
+    if (out / "meta" / "info.json").exists():
+        return out
+    print("making the dataset (collect, calibrate, label; a few minutes, cached) ...", file=sys.stderr)
+    collect(load_card("rope-standard"), base / "raw", episodes=EPISODES, seed=0, workers=2)
+    calib = base / "calibration.json"
+    if not calib.exists():
+        collect(load_card("calibration"), base / "calib", episodes=1)
+        calibrate_directory(base / "calib").save(calib)
+    label_directory(base / "raw", calib, out, workers=2, overwrite=True)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--minutes", type=float, default=8.0, help="training budget (default 8)")
+    parser.add_argument("--json", metavar="PATH", help="write the summary here")
+    args = parser.parse_args()
+    from gripflow.models.evaluate import evaluate_graphdlo
+    from gripflow.models.graphdlo import GraphDLOConfig
+    from gripflow.models.train import TrainSettings, train_graphdlo
+
+    ds = make_dataset(BASE)
+    run = BASE / "run"
+    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10), TrainSettings(minutes=args.minutes), overwrite=True)
+    ev = evaluate_graphdlo(run, ds)
+    print(f"trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) in {r.train_minutes:.2f} min; "
+          f"held-out: {len(ev.episodes)} episodes, {ev.windows} windows")
+    print(ev.table())
+    summary = {"h10_error_ratio": ev.ratio(10), "h1_error_ratio": ev.ratio(1), "train_minutes": r.train_minutes,
+               "best_baseline_h10": min(("static", "rigid_follow"), key=lambda m: ev.errors["norm"][m][9]),
+               "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
+               "errors": ev.errors}
+    print(f"h10_error_ratio {summary['h10_error_ratio']:.3f}  h1_error_ratio {summary['h1_error_ratio']:.3f}  "
+          f"train_minutes {r.train_minutes:.2f}")
+    write_summary(args.json, summary)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""GraphDLO: the graph operator, the network, the loss, checkpoints, baselines, training and evaluation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from gripflow.datasets.lerobot import Feature, LeRobotWriter
+from gripflow.models.baselines import rigid_follow, static_rope
+from gripflow.models.graphdlo import (CheckpointError, GraphDLO, GraphDLOConfig, graphdlo_loss, load_checkpoint,
+                                      normalized_adjacency, save_checkpoint)
+
+N = 6
+
+
+def test_normalized_adjacency_of_the_chain():
+    a = normalized_adjacency(4)
+    # ends have degree 1, inner nodes degree 2: Ã_ij = 1 / sqrt(d_i d_j) on the chain's edges
+    np.testing.assert_allclose(a[0, 1], 1 / math.sqrt(2))
+    np.testing.assert_allclose(a[1, 2], 1 / 2)
+    np.testing.assert_allclose(a, a.T)
+    assert np.count_nonzero(a) == 6 and np.all(np.diag(a) == 0)
+    assert not np.any(normalized_adjacency(1))  # a lone node has degree 0: its row stays zero, no NaN
+
+
+def test_message_passing_spreads_k_hops():
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=2, k_hops=2, hidden=8))
+    nodes = torch.zeros(1, N, 2)
+    grasp = torch.zeros(1, N)
+    grasp[0, 0] = 1.0
+    f = model.features(nodes, grasp, torch.zeros(1, 3, 3))
+    hops = f[0, :N * 3 * 3].view(N, 9)  # per node: [x, g] at hop 0, 1, 2
+    g_by_hop = hops[:, [2, 5, 8]]
+    assert torch.count_nonzero(g_by_hop[:, 0]) == 1 and torch.count_nonzero(g_by_hop[:, 1]) == 1
+    assert g_by_hop[2, 2] > 0 and g_by_hop[3:, 2].abs().sum() == 0  # two hops reach node 2, not node 3
+
+
+def test_untrained_model_is_the_static_rope_and_shapes_are_checked():
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16)
+    model = GraphDLO(c)
+    nodes = torch.rand(5, N, 2)
+    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3))
+    assert out.shape == (5, 3, N, 2)
+    torch.testing.assert_close(out, nodes.unsqueeze(1).expand(-1, 3, -1, -1))
+    with pytest.raises(ValueError, match="actions"):
+        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3))
+
+
+def test_loss_is_zero_only_for_the_truth_and_the_cosine_term_sees_direction():
+    nodes = torch.rand(4, N, 2)
+    target = nodes.unsqueeze(1) + torch.tensor([0.01, 0.0])
+    target = target.expand(-1, 2, -1, -1)
+    assert float(graphdlo_loss(target, target, nodes, alpha=0.5)) == pytest.approx(0.0, abs=1e-6)
+    backwards = nodes.unsqueeze(1) - torch.tensor([0.01, 0.0])
+    sideways = nodes.unsqueeze(1) + torch.tensor([0.0, 0.01])
+    b = float(graphdlo_loss(backwards.expand(-1, 2, -1, -1), target, nodes, alpha=0.0))
+    s = float(graphdlo_loss(sideways.expand(-1, 2, -1, -1), target, nodes, alpha=0.0))
+    assert b == pytest.approx(2.0, abs=1e-5) and s == pytest.approx(1.0, abs=1e-5)
+
+
+def test_checkpoint_round_trip_and_refusals(tmp_path):
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16)
+    model = GraphDLO(c)
+    torch.nn.init.normal_(model.mlp[-1].weight)
+    save_checkpoint(model, tmp_path / "run")
+    back = load_checkpoint(tmp_path / "run", expected=c)
+    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3))
+    torch.testing.assert_close(back(*x), model(*x))
+    with pytest.raises(CheckpointError, match=r"hidden: checkpoint 16, expected 32"):
+        load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=32))
+    (tmp_path / "run" / "model.pt").write_bytes(b"torn")
+    with pytest.raises(CheckpointError, match="model.pt: not a readable checkpoint"):
+        load_checkpoint(tmp_path / "run")
+    with pytest.raises(CheckpointError, match="is .* a `gripflow train` run"):
+        load_checkpoint(tmp_path / "nothing")
+
+
+def test_rigid_follow_translates_and_turns_with_the_gripper():
+    nodes = np.array([[[0.5, 0.5], [0.6, 0.5], [0.7, 0.5]]], np.float32)
+    grasp = np.array([[1.0, 0.0, 0.0]])
+    # the gripper at (0.5, 0.5), θ = 0, moves by +0.1 in y and turns by π/2 over one step
+    actions = np.array([[[0.5, 0.6, 0.5], [0.5, 0.6, 0.5]]], np.float32)
+    out = rigid_follow(nodes, grasp, actions, gripper=np.array([[0.5, 0.5, 0.0]]))
+    np.testing.assert_allclose(out[0, 0], [[0.5, 0.6], [0.5, 0.7], [0.5, 0.8]], atol=1e-6)
+    not_held = rigid_follow(nodes, np.zeros((1, 3)), actions, gripper=np.array([[0.5, 0.5, 0.0]]))
+    np.testing.assert_array_equal(not_held, static_rope(nodes, 1))
+
+
+def _dynamics_dataset(root, episodes=12, length=40, seed=0):
+    """Episodes where a grasped rope translates with the gripper: learnable, and static is wrong."""
+    rng = np.random.default_rng(seed)
+    xy = tuple(f"{a}{i}" for i in range(N) for a in "xy")
+    feats = {"observation.rope.nodes": Feature("float32", (2 * N,), xy), "action": Feature("float32", (3,)),
+             "observation.rope.grasp_node": Feature("int64", (1,)), "label.ok": Feature("bool", (1,)),
+             "observation.state": Feature("float32", (4,))}
+    with LeRobotWriter(root, fps=2, features=feats) as w:
+        for _ in range(episodes):
+            base = np.stack([np.linspace(0.3, 0.6, N), np.full(N, 0.5)], 1) + rng.normal(0, 0.02, (N, 2))
+            steps = rng.normal(0, 0.01, (length, 2)).cumsum(0)
+            nodes = base[None] + steps[:, None]
+            grip = nodes[:, 0]
+            state = np.c_[grip, np.zeros((length, 2))]
+            action = np.r_[state[1:, :3], state[-1:, :3]]
+            w.add_episode({"observation.rope.nodes": nodes.reshape(length, -1).astype(np.float32),
+                           "action": action.astype(np.float32), "observation.state": state.astype(np.float32),
+                           "observation.rope.grasp_node": np.zeros((length, 1), np.int64),
+                           "label.ok": np.ones((length, 1), bool)}, {}, task="t")
+    return root
+
+
+def test_training_beats_the_static_rope_and_eval_reports_every_horizon(tmp_path):
+    from gripflow.models.evaluate import evaluate_graphdlo
+    from gripflow.models.train import TrainSettings, train_graphdlo
+
+    ds = _dynamics_dataset(tmp_path / "ds")
+    r = train_graphdlo(ds, tmp_path / "run", GraphDLOConfig(horizon=4, hidden=64),
+                       TrainSettings(minutes=0.3, epochs=60, batch_size=64, lr=3e-3))
+    assert r.epochs > 0 and (tmp_path / "run" / "model.pt").exists()
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert set(cfg["dataset"]["val_episodes"]).isdisjoint(cfg["dataset"]["train_episodes"])
+    ev = evaluate_graphdlo(tmp_path / "run", ds)
+    assert ev.split == "val" and ev.episodes == cfg["dataset"]["val_episodes"]
+    e = ev.errors["norm"]
+    assert len(e["model"]) == 4 and e["model"][3] < 0.5 * e["static"][3]
+    # the rope here moves exactly as rigid follow says: that baseline is near perfect
+    assert e["rigid_follow"][3] < 1e-5
+    assert "mm" not in ev.errors  # a dataset that does not record its units is evaluated in normalised units only
+    with pytest.raises(Exception, match="already|holds a training run"):
+        train_graphdlo(ds, tmp_path / "run", GraphDLOConfig(horizon=4, hidden=64), TrainSettings(minutes=0.01))
+
+
+def test_horizon_longer_than_every_episode_is_refused(tmp_path):
+    from gripflow.loaders import DatasetError
+    from gripflow.models.train import TrainSettings, train_graphdlo
+
+    ds = _dynamics_dataset(tmp_path / "ds", episodes=3, length=8)
+    with pytest.raises(DatasetError, match="longest episode: 8 frames"):
+        train_graphdlo(ds, tmp_path / "run", GraphDLOConfig(horizon=10), TrainSettings(minutes=0.01))
