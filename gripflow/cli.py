@@ -134,6 +134,32 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
     ev.add_argument("--json", metavar="PATH", help="also write the table as JSON")
 
+    v = sub.add_parser("view", help="look at an episode, a dataset or a model's predictions in Rerun",
+                       description="Log PATH to Rerun: a raw MCAP episode (the recorded image bytes, simulator "
+                                   "truth, gripper pose and command), a collection directory (its episode K), or a "
+                                   "labelled LeRobot dataset (image, labelled nodes teal->gold by order, truth, "
+                                   "grasped node, gripper axes, waypoint, quality flags and reasons, rope length, "
+                                   "a plate view in mm). With --run, a model's predictions for t+1..t+T fade over "
+                                   "the image beside the labelled rope at t+5 and t+10. Without a sink option the "
+                                   "recording is saved beside PATH.")
+    v.add_argument("path", metavar="PATH", help="an .mcap episode, a collection directory or a dataset")
+    v.add_argument("--episode", type=_positive, metavar="K", help="episode to show (default the first)")
+    v.add_argument("--run", metavar="RUN", help="a `gripflow train` run whose predictions to draw (datasets only)")
+    sink = v.add_mutually_exclusive_group()
+    sink.add_argument("--save", metavar="OUT.rrd", help="write a Rerun recording file")
+    sink.add_argument("--spawn", action="store_true", help="open a native Rerun viewer")
+    sink.add_argument("--serve", action="store_true", help="serve a web viewer (localhost only unless --bind)")
+    v.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="address --serve listens on (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
+    v.add_argument("--port", type=_positive, default=9876, metavar="P", help="gRPC port for --serve (default 9876)")
+
+    st = sub.add_parser("stats", help="plots and a summary table of a labelled dataset",
+                        description="Write PNG plots (rope length per rope, episode lengths, waypoints per episode, "
+                                    "quality-flag reasons, node error against simulator truth when present) and "
+                                    "summary.md into REPORT.")
+    st.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset from `gripflow label`")
+    st.add_argument("--out", required=True, metavar="REPORT", help="directory for the report")
+
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
@@ -320,6 +346,28 @@ def _cmd_eval(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from gripflow.viz.rerun_view import view
+
+    s = view(args.path, episode=args.episode, run=args.run, save=args.save, spawn=args.spawn, serve=args.serve,
+             bind=args.bind, port=args.port)
+    print(f"{s.path}: {s.kind} episode {s.episode}, {s.frames} frames, {len(s.entities)} entities"
+          + (f" -> {s.saved}" if s.saved and not args.serve else ""))
+    if s.saved and not args.serve and not args.spawn:
+        print(f"Open it: rerun {s.saved}")
+    return 0
+
+
+def _cmd_stats(args) -> int:
+    from gripflow.viz.stats import compute_stats, write_report
+
+    s = compute_stats(args.dataset)
+    files = write_report(s, args.out)
+    print(f"{args.out}: {len(files) - 1} plots and summary.md for {s.episodes} episodes, {s.frames} frames "
+          f"({s.flagged / max(s.frames, 1):.1%} flagged)")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
@@ -361,7 +409,7 @@ def _cmd_demo(args) -> int:
 
 
 _COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "label": _cmd_label,
-             "info": _cmd_info, "train": _cmd_train,
+             "info": _cmd_info, "train": _cmd_train, "view": _cmd_view, "stats": _cmd_stats,
              "eval": _cmd_eval, "demo": _cmd_demo}
 
 

@@ -27,6 +27,24 @@ __all__ = ["LabelSummary", "label_directory"]
 
 VIDEO_KEY = "observation.images.base"
 CALIBRATION_COPY = "meta/calibration.json"  # the calibration that made the dataset, copied in
+REASONS_FILE = "meta/gripflow_reasons.parquet"  # why each flagged frame was flagged
+
+
+def _write_reasons(path: Path, labels: list) -> None:
+    """One row per flagged frame: episode_index, frame_index, reason."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    eps, frames, reasons = [], [], []
+    for e, lab in enumerate(labels):
+        for f, r in enumerate(lab.reasons):
+            if r:
+                eps.append(e)
+                frames.append(f)
+                reasons.append(str(r))
+    table = pa.table({"episode_index": pa.array(eps, pa.int64()), "frame_index": pa.array(frames, pa.int64()),
+                      "reason": pa.array(reasons, pa.string())})
+    pq.write_table(table, path)
 
 
 def _header(path):
@@ -146,6 +164,7 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
             w.add_episode({k: lab.arrays[k] for k in numeric}, {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
                           task=f"manipulate the rope ({lab.card_name})")
     shutil.copyfile(calibration_file, out / CALIBRATION_COPY)
+    _write_reasons(out / REASONS_FILE, [lab for _, lab in labelled])
     shutil.rmtree(cache, ignore_errors=True)
     return summary
 
@@ -173,7 +192,7 @@ def _summarise(out: Path, labelled, failed) -> LabelSummary:
             if r:
                 flagged += 1
                 for part in r.split("; "):
-                    reasons[_category(part)] += 1
+                    reasons[reason_category(part)] += 1
         ok = lab.arrays["label.ok"].ravel()
         lengths.setdefault(lab.card_name, []).extend(lab.arrays["label.length_px"].ravel()[ok].tolist())
     dist = {card: {"mean": float(np.mean(v)), "std": float(np.std(v)), "p05": float(np.percentile(v, 5)),
@@ -182,7 +201,7 @@ def _summarise(out: Path, labelled, failed) -> LabelSummary:
     return LabelSummary(str(out), len(labelled), frames, flagged, share, dist, failed)
 
 
-def _category(reason: str) -> str:
+def reason_category(reason: str) -> str:
     """A reason without its particulars: "unresolvable crossing (a junction of 5 branches)" → "unresolvable crossing"."""
     return re.sub(r"\d+(\.\d+)?", "N", reason.split(" (")[0])
 

@@ -58,6 +58,10 @@ class GraphDLODataset:
         Use exactly these episodes (overrides ``split``).
     require_ok : bool
         Leave out windows that touch a flagged frame.
+    partial_targets : bool
+        Keep windows whose start X^t is usable but some later frames are not;
+        those target steps are NaN (mask them in the loss). Training on these
+        uses every labelled frame; evaluation should not.
     features : GraphDLOFeatures
     val_share : float
         Share of episodes held out for "val" (at least one when there are two or more).
@@ -67,7 +71,7 @@ class GraphDLODataset:
 
     def __init__(self, root: str | Path, *, horizon: int = 10, split: str = "train", episodes=None,
                  require_ok: bool = True, features: GraphDLOFeatures = GraphDLOFeatures(), val_share: float = 0.2,
-                 seed: int = 0):
+                 seed: int = 0, partial_targets: bool = False):
         import torch  # noqa: F401  (fail here, not in a worker, when torch is missing)
 
         if horizon < 1:
@@ -93,6 +97,9 @@ class GraphDLODataset:
         self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
         ok = cols[features.ok].ravel().astype(bool) if features.ok and require_ok else np.ones(len(self.nodes), bool)
         ok &= np.isfinite(self.nodes).all(axis=(1, 2))
+        self.partial_targets = bool(partial_targets)
+        if partial_targets:  # a frame that may not serve as a target is NaN, so the loss can mask it
+            self.nodes = np.where(ok[:, None, None], self.nodes, np.float32(np.nan))
         episode = cols["episode_index"].ravel()
         self.episode_index = episode
         self.episodes = self._select(np.unique(episode), split, episodes, val_share, seed)
@@ -117,7 +124,8 @@ class GraphDLODataset:
         return np.sort(order[:n_val] if split == "val" else order[n_val:])
 
     def _windows(self, episode: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        """Start frames t whose window [t, t+T] lies inside one chosen episode and is all usable."""
+        """Start frames t whose window [t, t+T] lies inside one chosen episode and is all usable
+        (with ``partial_targets``: whose X^t and at least one target step are)."""
         T = self.horizon
         n = len(episode)
         if n <= T:
@@ -125,7 +133,13 @@ class GraphDLODataset:
         t = np.arange(n - T)
         same = episode[t] == episode[t + T]  # episodes are contiguous, so equal ends mean one episode
         bad = np.concatenate([[0], np.cumsum(~ok)])
-        clean = bad[t + T + 1] - bad[t] == 0
+        if self.partial_targets:
+            clean = ok[t] & (bad[t + T + 1] - bad[t + 1] < T)
+        else:
+            clean = bad[t + T + 1] - bad[t] == 0
+        actions_ok = np.isfinite(self.actions).all(axis=1)
+        bad_a = np.concatenate([[0], np.cumsum(~actions_ok)])
+        clean &= bad_a[t + T + 1] - bad_a[t] == 0
         chosen = np.isin(episode[t], self.episodes)
         return t[same & clean & chosen].astype(np.int64)
 

@@ -198,13 +198,21 @@ def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor,
     Parameters
     ----------
     pred, target : (B, T, N, 2) tensors
+        Target steps holding NaN (missing labels) are left out.
     nodes : (B, N, 2) tensor, X^t (unused by the shape term; kept for losses on displacements)
     """
+    valid = torch.isfinite(target).all(dim=-1).all(dim=-1)  # (B, T): target steps that exist
+    if not bool(valid.all()):
+        pred, target = pred[valid], target[valid]  # (M, N, 2)
+    else:
+        pred, target = pred.flatten(0, 1), target.flatten(0, 1)
+    if len(pred) == 0:
+        return pred.sum() * 0.0
     mse = torch.mean((pred - target) ** 2)
     if alpha >= 1.0:
         return mse
-    shape_pred = (pred - pred.mean(dim=2, keepdim=True)).flatten(2).flatten(0, 1)
-    shape_true = (target - target.mean(dim=2, keepdim=True)).flatten(2).flatten(0, 1)
+    shape_pred = (pred - pred.mean(dim=1, keepdim=True)).flatten(1)
+    shape_true = (target - target.mean(dim=1, keepdim=True)).flatten(1)
     labels = torch.ones(len(shape_pred), device=pred.device)
     ce = nn.functional.cosine_embedding_loss(shape_pred, shape_true, labels, margin=margin)
     return alpha * mse + (1 - alpha) * ce

@@ -31,6 +31,8 @@ class TrainSettings:
     ``augment`` turns and mirrors every training window at random about its
     reference point (the grasped node, or the centroid), in metres, so the model
     sees each motion in every direction; the gripper's angle turns with it.
+    ``partial_targets`` also trains on windows where some later frames have no
+    usable label (those steps are masked out of the loss).
     """
 
     minutes: float = 3.0
@@ -42,6 +44,7 @@ class TrainSettings:
     val_share: float = 0.2
     threads: int = 2
     augment: bool = True
+    partial_targets: bool = True
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,7 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
     horizon = config.horizon if config else 10
     kw = dict(horizon=horizon, val_share=settings.val_share, seed=settings.seed, features=features,
               require_ok=require_ok)
-    train = GraphDLODataset(dataset, split="train", **kw)
+    train = GraphDLODataset(dataset, split="train", partial_targets=settings.partial_targets, **kw)
     val = GraphDLODataset(dataset, split="val", **kw)
     base = config or GraphDLOConfig(horizon=horizon)
     config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes})
