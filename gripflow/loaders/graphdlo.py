@@ -106,8 +106,13 @@ class GraphDLODataset:
         self.starts = self._windows(episode, ok)
         if len(self.starts) == 0:
             longest = int(np.bincount(episode).max()) if len(episode) else 0
-            raise DatasetError(f"{root}: no window of horizon {horizon} fits (longest episode: {longest} frames, "
-                               f"{int(ok.sum())} usable frames); choose a shorter horizon")
+            if longest <= horizon:
+                raise DatasetError(f"{root}: no window of horizon {horizon} fits (longest episode: {longest} frames); "
+                                   f"choose a horizon below {longest}")
+            chosen = np.isin(episode, self.episodes)
+            raise DatasetError(f"{root}: no window of horizon {horizon} in the {len(self.episodes)} {split} episodes "
+                               f"has every frame usable ({int((ok & chosen).sum())} of {int(chosen.sum())} frames "
+                               f"are); pass require_ok=False, a shorter horizon or more episodes")
 
     @staticmethod
     def _select(all_eps: np.ndarray, split: str, episodes, val_share: float, seed: int) -> np.ndarray:

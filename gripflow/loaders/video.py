@@ -10,6 +10,7 @@ decodes forward from the last position when frames are read in order.
 from __future__ import annotations
 
 import os
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,17 @@ import numpy as np
 from gripflow.loaders.columns import DatasetError
 
 __all__ = ["VideoFrames"]
+
+_OPEN: "weakref.WeakSet[VideoFrames]" = weakref.WeakSet()
+
+
+def _close_before_fork() -> None:
+    """Decoder threads (dav1d keeps a pool) do not survive a fork: close every open file first; they reopen lazily."""
+    for frames in list(_OPEN):
+        frames.close()
+
+
+os.register_at_fork(before=_close_before_fork)
 
 
 class _Decoder:
@@ -55,7 +67,8 @@ class _Decoder:
                 continue
             if ts > t_s + tolerance_s:
                 break
-            return f.to_ndarray(format="rgb24")
+            # threads=1: a pooled swscale context from the parent would hang in a forked DataLoader worker
+            return f.reformat(format="rgb24", threads=1).to_ndarray()
         self._frames = None
         raise DatasetError(f"{self.path}: no frame at {t_s:.3f} s (the video is shorter than its episode table says)")
 
@@ -84,6 +97,7 @@ class VideoFrames:
         self.episodes = episodes
         self._decoders: dict[Path, _Decoder] = {}
         self._pid = os.getpid()
+        _OPEN.add(self)
 
     def _decoder(self, path: Path) -> _Decoder:
         if self._pid != os.getpid():  # forked into a worker: containers do not survive a fork
@@ -113,3 +127,7 @@ class VideoFrames:
         state = self.__dict__.copy()
         state["_decoders"] = {}
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        _OPEN.add(self)

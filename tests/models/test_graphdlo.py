@@ -32,15 +32,16 @@ def test_message_passing_spreads_k_hops():
     nodes = torch.zeros(1, N, 2)
     grasp = torch.zeros(1, N)
     grasp[0, 0] = 1.0
-    f = model.features(nodes, grasp, torch.zeros(1, 3, 3))
-    hops = f[0, :N * 3 * 3].view(N, 9)  # per node: [x, g] at hop 0, 1, 2
+    hops = model.hops(nodes, grasp)[0]  # per node: [x, g] at hop 0, 1, 2
+    assert hops.shape == (N, 9)
     g_by_hop = hops[:, [2, 5, 8]]
     assert torch.count_nonzero(g_by_hop[:, 0]) == 1 and torch.count_nonzero(g_by_hop[:, 1]) == 1
     assert g_by_hop[2, 2] > 0 and g_by_hop[3:, 2].abs().sum() == 0  # two hops reach node 2, not node 3
 
 
-def test_untrained_model_is_the_static_rope_and_shapes_are_checked():
-    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16)
+@pytest.mark.parametrize("head", ["node", "flat"])
+def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head):
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head)
     model = GraphDLO(c)
     nodes = torch.rand(5, N, 2)
     out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3))
@@ -50,16 +51,43 @@ def test_untrained_model_is_the_static_rope_and_shapes_are_checked():
         model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3))
 
 
-def test_loss_is_zero_only_for_the_truth_and_the_cosine_term_sees_direction():
+def test_centred_model_sees_the_same_motion_anywhere():
+    """Shifting the rope and the gripper's path together shifts the prediction by the same amount."""
+    torch.manual_seed(0)
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16))
+    torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
+    nodes, actions = torch.rand(2, N, 2), torch.rand(2, 4, 3)
+    grasp = torch.zeros(2, N)
+    grasp[0, 2] = 1
+    shift = torch.tensor([0.1, -0.05])
+    a = model(nodes, grasp, actions)
+    b = model(nodes + shift, grasp, torch.cat([actions[..., :2] + shift, actions[..., 2:]], -1))
+    torch.testing.assert_close(b, a + shift, atol=1e-5, rtol=0)
+
+
+def test_loss_is_zero_only_for_the_truth_and_the_cosine_term_sees_shape():
     nodes = torch.rand(4, N, 2)
-    target = nodes.unsqueeze(1) + torch.tensor([0.01, 0.0])
-    target = target.expand(-1, 2, -1, -1)
+    target = (nodes.unsqueeze(1) + torch.tensor([0.01, 0.0])).expand(-1, 2, -1, -1)
     assert float(graphdlo_loss(target, target, nodes, alpha=0.5)) == pytest.approx(0.0, abs=1e-6)
-    backwards = nodes.unsqueeze(1) - torch.tensor([0.01, 0.0])
-    sideways = nodes.unsqueeze(1) + torch.tensor([0.0, 0.01])
-    b = float(graphdlo_loss(backwards.expand(-1, 2, -1, -1), target, nodes, alpha=0.0))
-    s = float(graphdlo_loss(sideways.expand(-1, 2, -1, -1), target, nodes, alpha=0.0))
-    assert b == pytest.approx(2.0, abs=1e-5) and s == pytest.approx(1.0, abs=1e-5)
+    centre = target.mean(dim=2, keepdim=True)
+    shifted = target + 0.05  # right shape, wrong place: only the MSE sees it
+    mirrored = 2 * centre - target  # the shape turned through 180 degrees about its centroid
+    rel = target - centre
+    turned = centre + torch.stack([-rel[..., 1], rel[..., 0]], -1)  # turned through 90 degrees
+    assert float(graphdlo_loss(shifted, target, nodes, alpha=0.0)) == pytest.approx(0.0, abs=1e-5)
+    assert float(graphdlo_loss(shifted, target, nodes, alpha=1.0)) == pytest.approx(0.05 ** 2, rel=1e-4)
+    assert float(graphdlo_loss(mirrored, target, nodes, alpha=0.0)) == pytest.approx(2.0, abs=1e-5)
+    assert float(graphdlo_loss(turned, target, nodes, alpha=0.0)) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_loss_leaves_out_missing_target_steps():
+    nodes = torch.rand(2, N, 2)
+    target = nodes.unsqueeze(1).repeat(1, 3, 1, 1)
+    pred = target.clone()
+    target[0, 1] = float("nan")  # a frame without a usable label
+    pred[0, 1] = 5.0  # whatever the model says there does not count
+    loss = graphdlo_loss(pred, target, nodes, alpha=0.5)
+    assert torch.isfinite(loss) and float(loss) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_checkpoint_round_trip_and_refusals(tmp_path):
