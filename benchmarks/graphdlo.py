@@ -1,6 +1,6 @@
 """GraphDLO against the static-rope and rigid-follow baselines on held-out episodes (issue: loaders).
 
-A fixed dataset: 24 full episodes of ``rope-standard`` (seed 0, about 19,000
+A fixed dataset: 72 full episodes of ``rope-standard`` (seed 0, about 57,500
 frames), calibrated with one calibration run and labelled by ``gripflow label``
 (made once, cached in ``.bench/graphdlo/``). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
@@ -30,7 +30,7 @@ from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
 from gripflow.labelers.run import label_directory  # noqa: E402
 
 BASE = ROOT / ".bench" / "graphdlo"
-EPISODES = 24
+EPISODES = 72
 
 
 def make_dataset(base: Path) -> Path:

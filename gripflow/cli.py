@@ -164,6 +164,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
     d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
+    d.add_argument("--train-minutes", type=float, default=2.0, metavar="M",
+                   help="GraphDLO training budget on the rope-standard dataset (default 2)")
     return parser
 
 
@@ -404,7 +406,29 @@ def _cmd_demo(args) -> int:
         lengths = s.length_px.get(name, {})
         print(f"labelled:    {s.out} (LeRobot v3.0): {s.frames} frames, {s.flagged_share:.0%} flagged, "
               f"rope length {lengths.get('mean', float('nan')):.0f} +- {lengths.get('std', float('nan')):.0f} px")
-    print(f"\nLook at an episode: gripflow info {out}/rope-thin/episodes/episode_000000.mcap")
+    from gripflow.models.evaluate import evaluate_graphdlo
+    from gripflow.models.graphdlo import GraphDLOConfig
+    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.viz.rerun_view import view
+    from gripflow.viz.stats import compute_stats, write_report
+
+    dataset, run = out / "rope-standard-lerobot", out / "graphdlo-run"
+    print(f"\ntraining GraphDLO on {dataset} for {args.train_minutes:g} min ...")
+    r = train_graphdlo(dataset, run, GraphDLOConfig(horizon=10), TrainSettings(minutes=args.train_minutes),
+                       overwrite=True)
+    ev = evaluate_graphdlo(run, dataset)
+    mm = ev.errors.get("mm", ev.errors["norm"])
+    unit = "mm" if "mm" in ev.errors else "(normalised)"
+    print(f"trained:     {run} ({r.epochs} epochs, {r.train_windows} windows); held-out node error at t+10: "
+          f"model {mm['model'][-1]:.2f} {unit}, static rope {mm['static'][-1]:.2f}, rigid follow "
+          f"{mm['rigid_follow'][-1]:.2f} (ratio to best baseline {ev.ratio(ev.horizon):.2f})")
+    report = out / "report"
+    write_report(compute_stats(dataset), report)
+    print(f"stats:       {report}/summary.md and plots")
+    rrd = view(dataset, episode=ev.episodes[0] if ev.episodes else 0, run=str(run), save=str(out / "view.rrd"))
+    print(f"view:        {rrd.saved} (rerun {rrd.saved})")
+    print(f"\nNext: gripflow info {out}/rope-thin/episodes/episode_000000.mcap; "
+          f"gripflow eval graphdlo {run} {dataset}; gripflow view {out}/rope-thin --spawn")
     return 0
 
 

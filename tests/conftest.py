@@ -33,7 +33,7 @@ def label_raw(tmp_path_factory):
     calibrate_directory(base / "calib").save(base / "calib.json")
     rope = load_card("rope-thin", overrides={"episode.waypoints_min": 4, "episode.waypoints_max": 5,
                                              "episode.grasp_waypoints_min": 1, "episode.grasp_waypoints_max": 2})
-    collect(rope, base / "raw", episodes=2, seed=3)
+    collect(rope, base / "raw", episodes=2, seed=4)
     return base
 
 

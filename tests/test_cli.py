@@ -36,6 +36,10 @@ def test_collect_help_lists_every_option():
     (["collect", "rope-thin", "--episodes", "0", "--out", "x"], "--episodes must be at least 1"),
     (["collect", "rope-thin", "--episodes", "1", "--out", "x", "--set", "rope.links=1"], "rope.links"),
     (["info", "/nonexistent/ep.mcap"], "cannot open episode"),
+    (["view", "/nonexistent/thing"], "no such file or directory"),
+    (["stats", "/tmp", "--out", "x"], "not a LeRobot v3.0 dataset"),
+    (["train", "graphdlo", "/nonexistent/ds", "--out", "x"], "is /nonexistent/ds a LeRobot dataset"),
+    (["eval", "graphdlo", "/nonexistent/run", "/nonexistent/ds"], "a `gripflow train` run"),
 ])
 def test_user_mistakes_get_one_clear_line(args, message, tmp_path):
     r = _run(*args)
@@ -61,3 +65,35 @@ def test_cards_lists_and_resolves(capsys):
     assert main(["cards", "rope-thick"]) == 0
     card = json.loads(capsys.readouterr().out)
     assert card["camera"]["width_px"] == 640 and card["rope"]["radius_m"] > 0
+
+
+def test_every_command_has_help():
+    for cmd in (["train", "graphdlo"], ["eval", "graphdlo", "r"], ["view"], ["stats"]):
+        r = _run(*cmd[:1], "--help")
+        assert r.returncode == 0 and "usage: gripflow " + cmd[0] in r.stdout
+
+
+def test_train_eval_view_stats_on_a_labelled_dataset(label_dataset, tmp_path, capsys):
+    root, _ = label_dataset
+    run = tmp_path / "run"
+    assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.05", "--horizon", "3",
+                 "--hidden", "16", "--quiet"]) == 2  # one train episode of these two has no clean window
+    assert "pass require_ok=False" in capsys.readouterr().err
+    assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.05", "--horizon", "3",
+                 "--hidden", "16", "--quiet", "--seed", "1"]) in (0, 2)
+    capsys.readouterr()
+    if not (run / "model.pt").exists():
+        pytest.skip("neither split of the two-episode fixture has a clean window")
+    assert main(["eval", "graphdlo", str(run), str(root), "--json", str(tmp_path / "e.json")]) == 0
+    out = capsys.readouterr().out
+    assert "static" in out and "rigid_follow" in out and "model / best baseline" in out
+    table = json.loads((tmp_path / "e.json").read_text())
+    assert {"h1_error_ratio", "errors"} <= set(table) and len(table["errors"]["mm"]["model"]) == 3
+    assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.01", "--quiet"]) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert main(["stats", str(root), "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "rope_length.png").exists()
+    assert main(["view", str(root), "--episode", "0", "--save", str(tmp_path / "v.rrd")]) == 0
+    assert (tmp_path / "v.rrd").stat().st_size > 10_000
+    assert main(["view", str(root), "--episode", "4", "--save", str(tmp_path / "v.rrd")]) == 2
+    assert "out of range" in capsys.readouterr().err
