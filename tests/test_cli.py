@@ -73,24 +73,36 @@ def test_every_command_has_help():
         assert r.returncode == 0 and "usage: gripflow " + cmd[0] in r.stdout
 
 
-def test_train_eval_view_stats_on_a_labelled_dataset(label_dataset, tmp_path, capsys):
-    root, _ = label_dataset
+def test_train_and_eval_with_units(label_raw, tmp_path, capsys):
+    import shutil
+
+    from tests.models.test_graphdlo import _dynamics_dataset
+
+    root = _dynamics_dataset(tmp_path / "ds")
+    # the units gripflow label records: the enclosure the coordinates are normalised over, and the calibration
+    shutil.copyfile(label_raw / "calib.json", root / "meta" / "calibration.json")
+    meta = json.loads((root / "meta" / "gripflow.json").read_text()) if (root / "meta" / "gripflow.json").exists() else {}
+    meta.update({"normaliser": {"x_m": [0.0, 0.22], "y_m": [0.0, 0.16]},
+                 "calibration": {"copy": "meta/calibration.json"}})
+    (root / "meta" / "gripflow.json").write_text(json.dumps(meta))
     run = tmp_path / "run"
     assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.05", "--horizon", "3",
-                 "--hidden", "16", "--quiet"]) == 2  # one train episode of these two has no clean window
-    assert "pass require_ok=False" in capsys.readouterr().err
-    assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.05", "--horizon", "3",
-                 "--hidden", "16", "--quiet", "--seed", "1"]) in (0, 2)
-    capsys.readouterr()
-    if not (run / "model.pt").exists():
-        pytest.skip("neither split of the two-episode fixture has a clean window")
+                 "--hidden", "16", "--quiet"]) == 0
+    assert "Evaluate: gripflow eval graphdlo" in capsys.readouterr().out
     assert main(["eval", "graphdlo", str(run), str(root), "--json", str(tmp_path / "e.json")]) == 0
     out = capsys.readouterr().out
-    assert "static" in out and "rigid_follow" in out and "model / best baseline" in out
+    assert "static" in out and "rigid_follow" in out and "model / best baseline" in out and "mm" in out
     table = json.loads((tmp_path / "e.json").read_text())
     assert {"h1_error_ratio", "errors"} <= set(table) and len(table["errors"]["mm"]["model"]) == 3
+    assert table["errors"]["px"]["static"][0] > 0
     assert main(["train", "graphdlo", str(root), "--out", str(run), "--minutes", "0.01", "--quiet"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
+    assert main(["train", "graphdlo", str(root), "--out", str(tmp_path / "r2"), "--horizon", "40", "--quiet"]) == 2
+    assert "choose a horizon below 40" in capsys.readouterr().err
+
+
+def test_view_and_stats_on_a_labelled_dataset(label_dataset, tmp_path, capsys):
+    root, _ = label_dataset
     assert main(["stats", str(root), "--out", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "rope_length.png").exists()
     assert main(["view", str(root), "--episode", "0", "--save", str(tmp_path / "v.rrd")]) == 0

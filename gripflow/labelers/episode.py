@@ -8,7 +8,7 @@ so that an interrupted labelling run resumes where it stopped.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +121,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             prev = label
             world = np.asarray(calibration.pixel_to_world(label.nodes_px)) if np.isfinite(label.nodes_px).all() \
                 else np.full((n, 2), np.nan)
+            outside = int((~np.isfinite(world).all(axis=1)).sum())
+            if label.ok and outside:
+                label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region")
             g = frame.gripper
             held = _grasp_node(g, world, held)
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]

@@ -129,7 +129,7 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
     kw = dict(horizon=horizon, val_share=settings.val_share, seed=settings.seed, features=features,
               require_ok=require_ok)
     train = GraphDLODataset(dataset, split="train", partial_targets=settings.partial_targets, **kw)
-    val = GraphDLODataset(dataset, split="val", **kw)
+    val = GraphDLODataset(dataset, split="val", partial_targets=True, **kw)
     base = config or GraphDLOConfig(horizon=horizon)
     config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes})
     torch.manual_seed(settings.seed)

@@ -296,7 +296,7 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
     trained = cfg.get("dataset", {})
     features = GraphDLOFeatures(**trained["features"]) if "features" in trained else GraphDLOFeatures()
     ds = GraphDLODataset(root, horizon=model.config.horizon, split="all", episodes=[episode], features=features,
-                         require_ok=False)
+                         require_ok=False, partial_targets=True)  # a prediction needs only X^t and the actions
     with torch.no_grad():
         b = ds.__getitems__(np.arange(len(ds)))
         pred = model(b["nodes"], b["grasp"], b["actions"]).numpy()  # (W, T, N, 2) normalised
