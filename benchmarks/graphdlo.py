@@ -2,7 +2,7 @@
 
 A fixed dataset: 72 full episodes of ``rope-standard`` (seed 0, about 57,500
 frames), calibrated with one calibration run and labelled by ``gripflow label``
-(made once, cached in ``.bench/graphdlo/``). GraphDLO trains on the labelled
+(made once, about 20 minutes, cached in ``.bench/graphdlo/``). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
 every method is scored on the same windows of the held-out episodes.
 
@@ -50,6 +50,8 @@ def make_dataset(base: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--minutes", type=float, default=8.0, help="training budget (default 8)")
+    parser.add_argument("--hidden", type=int, default=256, help="hidden layer width (default 256)")
+    parser.add_argument("--head", choices=("node", "flat"), default="node", help="MLP head (default node)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
     from gripflow.models.evaluate import evaluate_graphdlo
@@ -58,14 +60,15 @@ def main() -> None:
 
     ds = make_dataset(BASE)
     run = BASE / "run"
-    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10), TrainSettings(minutes=args.minutes), overwrite=True)
+    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head),
+                       TrainSettings(minutes=args.minutes), overwrite=True)
     ev = evaluate_graphdlo(run, ds)
     print(f"trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) in {r.train_minutes:.2f} min; "
           f"held-out: {len(ev.episodes)} episodes, {ev.windows} windows")
     print(ev.table())
     summary = {"h10_error_ratio": ev.ratio(10), "h1_error_ratio": ev.ratio(1), "train_minutes": r.train_minutes,
                "best_baseline_h10": min(("static", "rigid_follow"), key=lambda m: ev.errors["norm"][m][9]),
-               "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
+               "hidden": args.hidden, "head": args.head, "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
                "errors": ev.errors}
     print(f"h10_error_ratio {summary['h10_error_ratio']:.3f}  h1_error_ratio {summary['h1_error_ratio']:.3f}  "
           f"train_minutes {r.train_minutes:.2f}")

@@ -114,7 +114,7 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--epochs", type=_positive, default=1000, metavar="E", help="at most this many passes")
     tr.add_argument("--batch-size", type=_positive, default=256, metavar="B", help="windows per step (default 256)")
     tr.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
-    tr.add_argument("--hidden", type=_positive, default=512, metavar="H", help="hidden layer width (default 512)")
+    tr.add_argument("--hidden", type=_positive, default=256, metavar="H", help="hidden layer width (default 256)")
     tr.add_argument("--k-hops", type=_positive, default=3, metavar="K", help="message-passing hops (default 3)")
     tr.add_argument("--alpha", type=float, default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
     tr.add_argument("--val-share", type=float, default=0.2, metavar="S", help="episodes held out (default 0.2)")

@@ -76,7 +76,7 @@ class GraphDLOConfig:
     n_nodes: int = 16
     horizon: int = 10
     k_hops: int = 3
-    hidden: int = 512
+    hidden: int = 256
     alpha: float = 0.5
     margin: float = 0.0
     residual: bool = True
