@@ -33,6 +33,7 @@ class Lookup:
 
     values: np.ndarray
     n_outside: int
+    n_extrapolated: int = 0  # points past the calibrated region given a local affine answer (asked for)
 
     def __array__(self, dtype=None, copy=None):
         return self.values if dtype is None else self.values.astype(dtype)
@@ -76,10 +77,34 @@ class Calibration:
         return px[ok], world[ok]
 
     # -- lookups -----------------------------------------------------------------------------
-    def pixel_to_world(self, uv: np.ndarray) -> Lookup:
-        """World (x, y) in metres of pixels (N, 2) = (u, v); NaN outside the calibrated region."""
+    def pixel_to_world(self, uv: np.ndarray, *, extrapolate_px: float = 0.0) -> Lookup:
+        """World (x, y) in metres of pixels (N, 2) = (u, v); NaN outside the calibrated region.
+
+        With ``extrapolate_px`` > 0, a point outside the region but within that many
+        pixels of its nearest calibration point gets a local quadratic answer fitted
+        to the nearest points, and ``n_extrapolated`` counts them: never silent, never far.
+        """
         q = np.atleast_2d(np.asarray(uv, dtype=np.float64))
-        return Lookup(*_query(self._p2w(), q))
+        values, n_out = _query(self._p2w(), q)
+        n_ext = 0
+        if extrapolate_px > 0 and n_out:
+            px, world = self.points
+            values, n_ext = _extrapolate(q, values, px, world, extrapolate_px)
+            n_out = int(np.any(~np.isfinite(values), axis=1).sum())
+        return Lookup(values, n_out, n_ext)
+
+    @property
+    def spacing_px(self) -> float:
+        """Median distance from a calibration point to its nearest neighbour, pixels."""
+        cached = self.__dict__.get("_spacing_px")
+        if cached is None:
+            from scipy.spatial import cKDTree
+
+            px, _ = self.points
+            d, _ = cKDTree(px).query(px, k=2)
+            cached = float(np.median(d[:, 1]))
+            object.__setattr__(self, "_spacing_px", cached)
+        return cached
 
     def world_to_pixel(self, xy: np.ndarray) -> Lookup:
         """Pixels (u, v) of world points (N, 2) in metres; NaN outside the calibrated grid."""
@@ -143,6 +168,33 @@ def _query(interp, q: np.ndarray) -> tuple[np.ndarray, int]:
     if finite.any():
         out[finite] = interp(q[finite])
     return out, int(np.any(~np.isfinite(out), axis=1).sum())
+
+
+def _extrapolate(q: np.ndarray, values: np.ndarray, px: np.ndarray, world: np.ndarray, reach_px: float,
+                 k: int = 12) -> tuple[np.ndarray, int]:
+    """Fill the NaN rows of ``values`` whose query lies within ``reach_px`` of a calibration point by a
+    least-squares quadratic map of the ``k`` nearest points (the lens is smooth over a cell or two)."""
+    from scipy.spatial import cKDTree
+
+    missing = np.flatnonzero(~np.isfinite(values).all(axis=1) & np.isfinite(q).all(axis=1))
+    if not len(missing):
+        return values, 0
+    tree = cKDTree(px)
+    d, idx = tree.query(q[missing], k=min(k, len(px)))
+    out = values.copy()
+    n = 0
+    for row, dist, near in zip(missing, d, idx):
+        if dist[0] > reach_px:
+            continue
+        centre = px[near].mean(axis=0)
+        scale = max(float(np.abs(px[near] - centre).max()), 1e-9)
+        u, v = ((px[near] - centre) / scale).T
+        a = np.c_[np.ones_like(u), u, v, u * u, u * v, v * v]
+        coef, *_ = np.linalg.lstsq(a, world[near], rcond=None)
+        qu, qv = (q[row] - centre) / scale
+        out[row] = np.array([1.0, qu, qv, qu * qu, qu * qv, qv * qv]) @ coef
+        n += 1
+    return out, n
 
 
 def load_calibration(path: str | Path) -> Calibration:

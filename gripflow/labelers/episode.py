@@ -15,7 +15,7 @@ import numpy as np
 
 from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
-from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
+from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame, to_world
 
 __all__ = ["EpisodeLabels", "Normaliser", "label_episode"]
 
@@ -108,7 +108,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         n = params.n_nodes
         cols = {k: [] for k in ("observation.state", "observation.rope.nodes", "observation.rope.nodes_px",
                                 "observation.rope.grasp_node", "action", "command.waypoint", "label.ok",
-                                "label.length_px")}
+                                "label.length_px", "label.extrapolated_nodes")}
         sim_nodes, sim_px, reasons = [], [], []
         prev: RopeLabel | None = None
         held = -1
@@ -119,8 +119,13 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             except ValueError as exc:
                 label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, f"unreadable image ({exc})", None, 0)
             prev = label
-            world = np.asarray(calibration.pixel_to_world(label.nodes_px)) if np.isfinite(label.nodes_px).all() \
-                else np.full((n, 2), np.nan)
+            extrapolated = 0
+            if np.isfinite(label.nodes_px).all():
+                # the rope can lie closer to a wall than the cube could go: reach two grid cells past the grid
+                look = to_world(calibration, label.nodes_px)
+                world, extrapolated = np.asarray(look), look.n_extrapolated
+            else:
+                world = np.full((n, 2), np.nan)
             outside = int((~np.isfinite(world).all(axis=1)).sum())
             if label.ok and outside:
                 label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region")
@@ -136,12 +141,13 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             cols["command.waypoint"].append(waypoint)
             cols["label.ok"].append([label.ok])
             cols["label.length_px"].append([label.length_px])
+            cols["label.extrapolated_nodes"].append([extrapolated])
             reasons.append(label.reason)
             if "rope/nodes_m" in frame.sim:
                 sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
                 sim_px.append(frame.sim["rope/nodes_px"].ravel())
         cols["action"] = _next_poses(cols["observation.state"], cols["command.waypoint"])
-        dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_}
+        dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_, "label.extrapolated_nodes": np.int64}
         arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}
         if sim_nodes and len(sim_nodes) == len(reasons):
             arrays["sim.rope.nodes"] = np.asarray(sim_nodes, np.float32)

@@ -302,6 +302,18 @@ def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
     return float(np.linalg.norm(tail - tip, axis=1).min()) < float(np.linalg.norm(head - tip, axis=1).min())
 
 
+EXTRAPOLATE_CELLS = 2.0  # nodes up to two calibration-grid spacings past the grid still get world coordinates
+
+
+def to_world(calibration, uv_px: np.ndarray):
+    """``calibration.pixel_to_world`` reaching ``EXTRAPOLATE_CELLS`` grid spacings past the calibrated region.
+
+    The cube cannot go as close to a wall as the rope can; this bounded, counted
+    reach (``Lookup.n_extrapolated``) keeps a rope lying along a wall labelled.
+    """
+    return calibration.pixel_to_world(uv_px, extrapolate_px=EXTRAPOLATE_CELLS * calibration.spacing_px)
+
+
 def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndarray | None:
     """Nodes evenly spaced in world arc length (what the rope's physical nodes are).
 
@@ -309,7 +321,7 @@ def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndar
     scale of the nearest calibrated stretch is carried on; None when no part
     of the path is calibrated.
     """
-    world = np.asarray(calibration.pixel_to_world(path_px))
+    world = np.asarray(to_world(calibration, path_px))
     step_px = np.linalg.norm(np.diff(path_px, axis=0), axis=1)
     step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
     good = np.isfinite(step_m) & (step_px > 0)
@@ -366,7 +378,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
                 nodes = RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason,
                                   nodes.width_px, nodes.path_px[::-1].copy())
     if nodes.ok and calibration is not None and params.length_m:
-        world = np.asarray(calibration.pixel_to_world(nodes.nodes_px))
+        world = np.asarray(to_world(calibration, nodes.nodes_px))
         if np.all(np.isfinite(world)):
             ratio = polyline_length(world) / params.length_m
             lo_w, hi_w = params.world_length_band

@@ -96,6 +96,7 @@ def _features(n_nodes: int, with_sim: bool, height: int, width: int) -> dict[str
         "command.waypoint": Feature("float32", (3,), ("x", "y", "theta")),
         "label.ok": Feature("bool", (1,), ("ok",)),
         "label.length_px": Feature("float32", (1,), ("length_px",)),
+        "label.extrapolated_nodes": Feature("int64", (1,), ("nodes",)),
     }
     if with_sim:
         feats["sim.rope.nodes"] = Feature("float32", (2 * n_nodes,), xy)

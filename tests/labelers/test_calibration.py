@@ -36,6 +36,26 @@ def test_lookup_tables_match_the_true_camera(calib_run):
     assert np.sqrt(np.mean(hom_mm ** 2)) > 3 * np.sqrt(np.mean(err_mm ** 2))
 
 
+def test_bounded_extrapolation_is_close_counted_and_stops(calib_run):
+    card, _, calib = calib_run
+    cam = CameraModel.from_spec(card.camera)
+    _, world = calib.points
+    lo, hi = world.min(0), world.max(0)
+    step_m = float(np.diff(np.unique(world[:, 0]))[0])
+    # a row of points one grid spacing beyond the grid's lower y edge, where the rope can lie along a wall
+    xs = np.linspace(lo[0] + 0.01, hi[0] - 0.01, 25)
+    near = np.c_[xs, np.full(len(xs), lo[1] - step_m)]
+    uv = cam.project(near)
+    assert calib.pixel_to_world(uv).n_outside == len(xs)  # without asking: NaN, counted
+    look = calib.pixel_to_world(uv, extrapolate_px=2 * calib.spacing_px)
+    assert look.n_extrapolated == len(xs) and look.n_outside == 0
+    err_mm = np.linalg.norm(np.asarray(look) - near, axis=1) * 1e3
+    assert err_mm.max() < 0.5
+    far = cam.project(np.c_[xs[:3], np.full(3, lo[1] - 6 * step_m)])
+    far_look = calib.pixel_to_world(far, extrapolate_px=2 * calib.spacing_px)
+    assert far_look.n_outside == 3 and far_look.n_extrapolated == 0
+
+
 def test_outside_the_calibrated_region_is_nan_and_counted(calib_run):
     _, _, calib = calib_run
     got = calib.pixel_to_world([[2.0, 2.0], [320.0, 240.0], [639.0, 479.0]])
