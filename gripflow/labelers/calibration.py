@@ -89,19 +89,26 @@ class Calibration:
         n_ext = 0
         if extrapolate_px > 0 and n_out:
             px, world = self.points
-            values, n_ext = _extrapolate(q, values, px, world, extrapolate_px)
+            values, n_ext = _extrapolate(q, values, px, world, extrapolate_px, self._tree())
             n_out = int(np.any(~np.isfinite(values), axis=1).sum())
         return Lookup(values, n_out, n_ext)
+
+    def _tree(self):
+        cached = self.__dict__.get("_kdtree")
+        if cached is None:
+            from scipy.spatial import cKDTree
+
+            cached = cKDTree(self.points[0])
+            object.__setattr__(self, "_kdtree", cached)
+        return cached
 
     @property
     def spacing_px(self) -> float:
         """Median distance from a calibration point to its nearest neighbour, pixels."""
         cached = self.__dict__.get("_spacing_px")
         if cached is None:
-            from scipy.spatial import cKDTree
-
             px, _ = self.points
-            d, _ = cKDTree(px).query(px, k=2)
+            d, _ = self._tree().query(px, k=2)
             cached = float(np.median(d[:, 1]))
             object.__setattr__(self, "_spacing_px", cached)
         return cached
@@ -171,15 +178,12 @@ def _query(interp, q: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def _extrapolate(q: np.ndarray, values: np.ndarray, px: np.ndarray, world: np.ndarray, reach_px: float,
-                 k: int = 12) -> tuple[np.ndarray, int]:
+                 tree, k: int = 12) -> tuple[np.ndarray, int]:
     """Fill the NaN rows of ``values`` whose query lies within ``reach_px`` of a calibration point by a
     least-squares quadratic map of the ``k`` nearest points (the lens is smooth over a cell or two)."""
-    from scipy.spatial import cKDTree
-
     missing = np.flatnonzero(~np.isfinite(values).all(axis=1) & np.isfinite(q).all(axis=1))
     if not len(missing):
         return values, 0
-    tree = cKDTree(px)
     d, idx = tree.query(q[missing], k=min(k, len(px)))
     out = values.copy()
     n = 0

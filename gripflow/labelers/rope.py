@@ -131,8 +131,9 @@ def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     if params.rope_ropeness is not None:
         # The background fills most of the view (the rope a few per cent): when a tenth of it already
         # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
-        p50, p90, p99 = np.percentile(score[::4, ::4], (50, 90, 99.5))
-        if p90 >= threshold:
+        sample = score[::8, ::8].ravel()
+        if np.count_nonzero(sample >= threshold) >= 0.1 * sample.size:
+            p50, p99 = np.percentile(score[::4, ::4], (50, 99.5))
             threshold = (p50 + max(params.rope_ropeness, p99)) / 2
     return score >= threshold
 
