@@ -40,6 +40,11 @@ def test_raw_episode_opens_in_rerun_mcap_reader_with_decoded_images(label_raw):
     chunks = McapReader(str(ep)).stream().to_chunks()
     images = [c for c in chunks if "EncodedImage:blob" in c.to_record_batch().schema.names]
     assert images and sum(c.num_rows for c in images) > 10
+    import cv2
+
+    blob = images[0].to_record_batch().column("EncodedImage:blob")[0].as_py()[0]
+    img = cv2.imdecode(np.asarray(blob, np.uint8), cv2.IMREAD_COLOR)
+    assert img is not None and img.shape == (480, 640, 3)  # the recorded JPEG, as Rerun read it
 
 
 def test_view_dataset_with_predictions(label_dataset, tmp_path):
