@@ -12,10 +12,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from gripflow.collectors.run import collect
 from gripflow.datasets import EpisodeWriter, load_card, open_episode
 from gripflow.errors import OutputError
-from gripflow.labelers.calibrate import calibrate_directory
 from gripflow.labelers.run import label_directory
 
 ROOT = Path(__file__).resolve().parents[2]
