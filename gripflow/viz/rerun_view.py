@@ -366,7 +366,7 @@ def view(path: str | Path, *, episode: int | None = None, run: str | None = None
     url = None
     if serve:
         url = _serve(out, bind, port)
-    return ViewSummary(src.kind, str(src.path), ep, n_frames, tuple(entities), out if not serve else out, url)
+    return ViewSummary(src.kind, str(src.path), ep, n_frames, tuple(entities), out, url)
 
 
 def serve_command(rrd: str, bind: str, port: int) -> list[str]:

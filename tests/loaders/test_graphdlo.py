@@ -106,3 +106,14 @@ def test_dataloader_with_two_persistent_workers_serves_whole_batches(tmp_path):
             assert batch["target"].shape[1:] == (3, N, 2)
             seen += len(batch["nodes"])
     assert seen == 2 * len(ds)
+
+
+def test_partial_targets_keep_windows_and_mark_missing_steps(tmp_path):
+    root = _write(tmp_path / "d", bad=(10,))
+    strict = GraphDLODataset(root, horizon=5, split="all")
+    partial = GraphDLODataset(root, horizon=5, split="all", partial_targets=True)
+    assert set(strict.starts) < set(partial.starts)
+    assert 10 not in partial.starts  # X^t itself must be usable
+    k = int(np.flatnonzero(partial.starts == 7)[0])  # frames 8..12 are its targets; frame 10 is flagged
+    target = partial[k]["target"].numpy()
+    assert np.isnan(target[2]).all() and np.isfinite(np.delete(target, 2, axis=0)).all()
