@@ -37,7 +37,7 @@ def make_dataset(base: Path) -> Path:
     out = base / "rope-standard-lerobot"
     if (out / "meta" / "info.json").exists():
         return out
-    print("making the dataset (collect, calibrate, label; a few minutes, cached) ...", file=sys.stderr)
+    print("making the dataset (collect, calibrate, label; about 20 minutes, cached) ...", file=sys.stderr)
     collect(load_card("rope-standard"), base / "raw", episodes=EPISODES, seed=0, workers=2)
     calib = base / "calibration.json"
     if not calib.exists():

@@ -156,8 +156,10 @@ def _parser() -> argparse.ArgumentParser:
     st = sub.add_parser("stats", help="plots and a summary table of a labelled dataset",
                         description="Write PNG plots (rope length per rope, episode lengths, waypoints per episode, "
                                     "quality-flag reasons, node error against simulator truth when present) and "
-                                    "summary.md into REPORT.")
-    st.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset from `gripflow label`")
+                                    "summary.md into REPORT. Several datasets (one per rope) make one report with "
+                                    "the ropes side by side, as the GraphDLO paper's Fig. 3.")
+    st.add_argument("dataset", nargs="+", metavar="DATASET",
+                    help="one or more LeRobot v3.0 datasets from `gripflow label` (e.g. one per rope)")
     st.add_argument("--out", required=True, metavar="REPORT", help="directory for the report")
 
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
@@ -361,9 +363,9 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_stats(args) -> int:
-    from gripflow.viz.stats import compute_stats, write_report
+    from gripflow.viz.stats import compute_stats, merge_stats, write_report
 
-    s = compute_stats(args.dataset)
+    s = merge_stats([compute_stats(d) for d in args.dataset])
     files = write_report(s, args.out)
     print(f"{args.out}: {len(files) - 1} plots and summary.md for {s.episodes} episodes, {s.frames} frames "
           f"({s.flagged / max(s.frames, 1):.1%} flagged)")
@@ -410,7 +412,7 @@ def _cmd_demo(args) -> int:
     from gripflow.models.graphdlo import GraphDLOConfig
     from gripflow.models.train import TrainSettings, train_graphdlo
     from gripflow.viz.rerun_view import view
-    from gripflow.viz.stats import compute_stats, write_report
+    from gripflow.viz.stats import compute_stats, merge_stats, write_report
 
     dataset, run = out / "rope-standard-lerobot", out / "graphdlo-run"
     print(f"\ntraining GraphDLO on {dataset} for {args.train_minutes:g} min ...")
@@ -423,7 +425,8 @@ def _cmd_demo(args) -> int:
           f"model {mm['model'][-1]:.2f} {unit}, static rope {mm['static'][-1]:.2f}, rigid follow "
           f"{mm['rigid_follow'][-1]:.2f} (ratio to best baseline {ev.ratio(ev.horizon):.2f})")
     report = out / "report"
-    write_report(compute_stats(dataset), report)
+    ropes = [out / f"{n}-lerobot" for n in known_cards() if (out / f"{n}-lerobot").is_dir()]
+    write_report(merge_stats([compute_stats(d) for d in ropes]), report)
     print(f"stats:       {report}/summary.md and plots")
     rrd = view(dataset, episode=ev.episodes[0] if ev.episodes else 0, run=str(run), save=str(out / "view.rrd"))
     print(f"view:        {rrd.saved} (rerun {rrd.saved})")

@@ -132,3 +132,14 @@ def test_stats_refuses_a_non_dataset(tmp_path):
 
     with pytest.raises(ViewError, match="not a LeRobot v3.0 dataset"):
         compute_stats(tmp_path)
+
+
+def test_stats_of_several_datasets_add_up(label_dataset, tmp_path):
+    from gripflow.viz.stats import compute_stats, merge_stats
+
+    root, _ = label_dataset
+    one = compute_stats(root)
+    two = merge_stats([one, one])
+    assert two.frames == 2 * one.frames and two.episodes == 2 * one.episodes
+    assert len(two.length_px["rope-thin"]) == 2 * len(one.length_px["rope-thin"])
+    assert sum(two.reasons.values()) == 2 * sum(one.reasons.values())

@@ -16,7 +16,7 @@ import numpy as np
 
 from gripflow.viz.sources import ViewError
 
-__all__ = ["DatasetStats", "compute_stats", "write_report"]
+__all__ = ["DatasetStats", "compute_stats", "merge_stats", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,25 @@ def compute_stats(root: str | Path) -> DatasetStats:
                         int((~ok).sum()), reasons, err)
 
 
+def merge_stats(parts: list[DatasetStats]) -> DatasetStats:
+    """Several datasets (e.g. one per rope) as one report: lengths stay per rope, counts add up."""
+    if len(parts) == 1:
+        return parts[0]
+    lengths: dict = {}
+    for p in parts:
+        for rope, v in p.length_px.items():
+            lengths[rope] = np.concatenate([lengths[rope], v]) if rope in lengths else v
+    errors = [p.node_error_px for p in parts if p.node_error_px is not None]
+    reasons = Counter()
+    for p in parts:
+        reasons.update(p.reasons)
+    return DatasetStats(", ".join(p.root for p in parts), sum(p.episodes for p in parts), sum(p.frames for p in parts),
+                        parts[0].fps, np.concatenate([p.episode_lengths for p in parts]),
+                        [r for p in parts for r in p.rope_of_episode], lengths,
+                        np.concatenate([p.waypoints for p in parts]), sum(p.flagged for p in parts), reasons,
+                        np.concatenate(errors) if errors else None)
+
+
 def _figure():
     import matplotlib
 
@@ -110,7 +129,11 @@ def _figure():
 
 
 def _save(plt, fig, path: Path) -> Path:
-    fig.tight_layout()
+    import warnings
+
+    with warnings.catch_warnings():  # long flag reasons cannot always fit; the plot is still right
+        warnings.simplefilter("ignore", UserWarning)
+        fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -122,7 +145,7 @@ def write_report(stats: DatasetStats, out: str | Path) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = {}
     plt, fig, ax = _figure()
-    ropes = sorted(stats.length_px)
+    ropes = list(stats.length_px)  # in the order the datasets were given (thin, standard, thick)
     data = [stats.length_px[r] for r in ropes]
     if any(len(d) for d in data):
         ax.violinplot([d if len(d) else [np.nan] for d in data], showmedians=True)
@@ -193,7 +216,7 @@ def _write_markdown(s: DatasetStats, path: Path, files: dict) -> Path:
                      f"{np.percentile(e, 95):.2f} p95 |")
     lines += ["", "## Rope length (unflagged frames)", "", "| rope | frames | mean px | std px | p5–p95 px |",
               "|---|---|---|---|---|"]
-    for r in sorted(s.length_px):
+    for r in s.length_px:
         d = s.length_px[r]
         if len(d):
             lines.append(f"| {r} | {len(d)} | {d.mean():.1f} | {d.std():.1f} | {np.percentile(d, 5):.0f}–"
