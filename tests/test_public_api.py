@@ -1,14 +1,27 @@
+import importlib
+
 import gripflow
 import gripflow.datasets
 
+MODULES = ("gripflow", "gripflow.datasets", "gripflow.loaders", "gripflow.labelers", "gripflow.models.graphdlo",
+           "gripflow.models.baselines", "gripflow.models.train", "gripflow.models.evaluate", "gripflow.viz.stats",
+           "gripflow.viz.rerun_view", "gripflow.viz.sources")
+
 
 def test_all_is_sorted_and_importable():
-    for module in (gripflow, gripflow.datasets):
-        assert list(module.__all__) == sorted(module.__all__)
-        for name in module.__all__:
-            assert hasattr(module, name), name
+    for name in MODULES:
+        module = importlib.import_module(name)
+        assert list(module.__all__) == sorted(module.__all__), name
+        for attr in module.__all__:
+            assert hasattr(module, attr), f"{name}.{attr}"
 
 
 def test_one_error_root():
     for name in ("CardError", "CollectError", "EpisodeError", "OutputError"):
         assert issubclass(getattr(gripflow, name), gripflow.GripflowError)
+    from gripflow.loaders import DatasetError
+    from gripflow.models.graphdlo import CheckpointError
+    from gripflow.viz.sources import ViewError
+
+    for error in (DatasetError, CheckpointError, ViewError):
+        assert issubclass(error, gripflow.GripflowError)
