@@ -1,0 +1,166 @@
+"""The ``gripflow`` command line's arguments: every command, option and help text (argparse only).
+
+Kept apart from :mod:`gripflow.cli`, which runs the commands, so that each file has one purpose.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from gripflow import __version__
+
+__all__ = ["build_parser"]
+
+
+_DESCRIPTION = """\
+gripflow records, labels, loads and views robot interaction data.
+
+Collect simulated CloudGripper-style rope episodes to MCAP:
+
+  gripflow cards                                 list the shipped dataset cards
+  gripflow collect rope-thin --episodes 10 --out data/thin
+  gripflow collect calibration --episodes 1 --out data/calib
+  gripflow calibrate data/calib --out data/calib.json
+  gripflow label data/thin --calibration data/calib.json --out data/thin-lerobot
+  gripflow info data/thin                        summarise a collection or an episode
+"""
+
+
+def _positive(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _run_options(p: argparse.ArgumentParser, verb: str) -> None:
+    """--workers, --backend and --address, shared by the commands that run one task per episode."""
+    p.add_argument("--workers", type=_positive, default=1, metavar="K", help=f"episodes {verb} in parallel (default 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local processes, or Ray tasks (one per episode, retried when a worker dies)")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (e.g. 'auto'); default starts a local one")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gripflow", description=_DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"gripflow {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    c = sub.add_parser("collect", help="record simulated episodes of a card to MCAP",
+                       description="Record episodes of a dataset card into DIR (manifest.json, episodes/*.mcap). "
+                                   "Re-running the same command resumes: finished episodes are skipped and "
+                                   "partial files from a crash are removed. The same card, seed and episode "
+                                   "index always give the same data.")
+    c.add_argument("card", metavar="CARD", help="a shipped card name (see `gripflow cards`) or a path to a .toml card")
+    c.add_argument("--episodes", type=_positive, required=True, metavar="N", help="episodes the collection should hold")
+    c.add_argument("--out", required=True, metavar="DIR", help="collection directory (shared storage for Ray)")
+    c.add_argument("--seed", type=_positive, default=0, metavar="S", help="run seed (default 0)")
+    _run_options(c, "recorded")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing collection of another card or seed")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override a card value, e.g. --set episode.waypoints_max=20 (repeatable)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    k = sub.add_parser("cards", help="list the shipped cards, or show one resolved",
+                       description="Without NAME, list the shipped cards. With NAME (or a path), print the card "
+                                   "with every inherited value filled in.")
+    k.add_argument("name", nargs="?", metavar="NAME")
+
+    cal = sub.add_parser("calibrate", help="build a pixel-world calibration from a red-cube run",
+                         description="Find the red cube in every frame of the calibration episodes in CALIB_DIR "
+                                     "and write lookup tables both ways (world->pixel over the commanded grid, "
+                                     "pixel->world over the found centroids), with leave-one-out residuals, "
+                                     "coverage and a homography fitted to the same points for comparison.")
+    cal.add_argument("calib_dir", metavar="CALIB_DIR", help="a collection of the calibration card (or .mcap files)")
+    cal.add_argument("--out", required=True, metavar="CALIB_FILE", help="calibration file to write (JSON)")
+    cal.add_argument("--overwrite", action="store_true", help="replace an existing CALIB_FILE")
+
+    lab = sub.add_parser("label", help="label raw episodes and write a LeRobot v3.0 dataset",
+                         description="Segment the rope in every base image, find its red-taped tip, place ordered "
+                                     "nodes along it, map them to the world through the calibration and flag "
+                                     "doubtful frames with a reason; write the result as a LeRobot v3.0 dataset "
+                                     "(video, state, nodes, grasped node, action, quality). Interrupted runs "
+                                     "resume; a torn or foreign episode is reported by name and the rest go on.")
+    lab.add_argument("raw_dir", metavar="RAW_DIR",
+                     help="a collection directory, a folder of .mcap episodes, or a folder of images (needs --card)")
+    lab.add_argument("--calibration", required=True, metavar="CALIB_FILE", help="from `gripflow calibrate`")
+    lab.add_argument("--out", required=True, metavar="DATASET", help="dataset directory to create")
+    lab.add_argument("--card", metavar="CARD", help="for a plain folder of images: the card of its camera and rope")
+    lab.add_argument("--states", metavar="CSV", help="for a folder of images: gripper states, one row per image "
+                                                     "(x_m, y_m, theta_rad, opening[, z_m, t_s])")
+    _run_options(lab, "labelled")
+    lab.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
+    lab.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    i = sub.add_parser("info", help="summarise a collection directory or an episode file")
+    i.add_argument("path", metavar="PATH")
+
+    tr = sub.add_parser("train", help="train a reference model on a LeRobot dataset",
+                        description="Train GraphDLO (rope dynamics: K-hop message passing on the node chain, then a "
+                                    "two-hidden-layer MLP) on the train split of DATASET, on the CPU, within a "
+                                    "time budget. RUN gets model.pt (state dict) and config.json (model config, "
+                                    "dataset fingerprint, split, loss history), rewritten after every epoch.")
+    tr.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
+    tr.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset with rope nodes (from `gripflow label`)")
+    tr.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
+    tr.add_argument("--horizon", type=_positive, default=10, metavar="T", help="steps predicted (default 10)")
+    tr.add_argument("--minutes", type=float, default=3.0, metavar="M", help="wall-time budget (default 3)")
+    tr.add_argument("--epochs", type=_positive, default=1000, metavar="E", help="at most this many passes")
+    tr.add_argument("--batch-size", type=_positive, default=256, metavar="B", help="windows per step (default 256)")
+    tr.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
+    tr.add_argument("--hidden", type=_positive, default=256, metavar="H", help="hidden layer width (default 256)")
+    tr.add_argument("--k-hops", type=_positive, default=3, metavar="K", help="message-passing hops (default 3)")
+    tr.add_argument("--alpha", type=float, default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
+    tr.add_argument("--val-share", type=float, default=0.2, metavar="S", help="episodes held out (default 0.2)")
+    tr.add_argument("--seed", type=_positive, default=0, metavar="S", help="split and initialisation seed")
+    tr.add_argument("--overwrite", action="store_true", help="replace an existing run")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    ev = sub.add_parser("eval", help="per-horizon error of a trained model beside baselines",
+                        description="Print the mean node error at every horizon k = 1..T on the held-out episodes "
+                                    "(the run's validation split when DATASET is the one it trained on, every "
+                                    "episode otherwise) in normalised units, mm and px, beside the static rope and "
+                                    "the rigid follow (the rope moves rigidly with the gripper while grasped) on "
+                                    "the same windows.")
+    ev.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
+    ev.add_argument("run", metavar="RUN", help="a run directory from `gripflow train`")
+    ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset")
+    ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
+    ev.add_argument("--json", metavar="PATH", help="also write the table as JSON")
+
+    v = sub.add_parser("view", help="look at an episode, a dataset or a model's predictions in Rerun",
+                       description="Log PATH to Rerun: a raw MCAP episode (the recorded image bytes, simulator "
+                                   "truth, gripper pose and command), a collection directory (its episode K), or a "
+                                   "labelled LeRobot dataset (image, labelled nodes teal->gold by order, truth, "
+                                   "grasped node, gripper axes, waypoint, quality flags and reasons, rope length, "
+                                   "a plate view in mm). With --run, a model's predictions for t+1..t+T fade over "
+                                   "the image beside the labelled rope at t+5 and t+10. Without a sink option the "
+                                   "recording is saved beside PATH.")
+    v.add_argument("path", metavar="PATH", help="an .mcap episode, a collection directory or a dataset")
+    v.add_argument("--episode", type=_positive, metavar="K", help="episode to show (default the first)")
+    v.add_argument("--run", metavar="RUN", help="a `gripflow train` run whose predictions to draw (datasets only)")
+    sink = v.add_mutually_exclusive_group()
+    sink.add_argument("--save", metavar="OUT.rrd", help="write a Rerun recording file")
+    sink.add_argument("--spawn", action="store_true", help="open a native Rerun viewer")
+    sink.add_argument("--serve", action="store_true", help="serve a web viewer (localhost only unless --bind)")
+    v.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="address --serve listens on (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
+    v.add_argument("--port", type=_positive, default=9876, metavar="P", help="gRPC port for --serve (default 9876)")
+
+    st = sub.add_parser("stats", help="plots and a summary table of a labelled dataset",
+                        description="Write PNG plots (rope length per rope, episode lengths, waypoints per episode, "
+                                    "quality-flag reasons, node error against simulator truth when present) and "
+                                    "summary.md into REPORT. Several datasets (one per rope) make one report with "
+                                    "the ropes side by side, as the GraphDLO paper's Fig. 3.")
+    st.add_argument("dataset", nargs="+", metavar="DATASET",
+                    help="one or more LeRobot v3.0 datasets from `gripflow label` (e.g. one per rope)")
+    st.add_argument("--out", required=True, metavar="REPORT", help="directory for the report")
+
+    d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
+    d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
+    d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
+    d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
+    d.add_argument("--train-minutes", type=float, default=2.0, metavar="M",
+                   help="GraphDLO training budget on the rope-standard dataset (default 2)")
+    return parser
