@@ -149,11 +149,12 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     first = labelled[0][1]
     n_nodes = first.arrays["observation.rope.nodes"].shape[1] // 2
     with_sim = all("sim.rope.nodes" in lab.arrays for _, lab in labelled)
-    cam = _header(labelled[0][0]).camera
+    header = _header(labelled[0][0])
+    cam = header.camera
     feats = _features(n_nodes, with_sim, cam.height_px, cam.width_px)
     numeric = [k for k, f in feats.items() if f.dtype != "video"]
     summary = _summarise(out, labelled, failed)
-    norm = Normaliser.from_card(card_from_dict(_header(labelled[0][0]).card))
+    norm = Normaliser.from_card(card_from_dict(header.card))
     provenance = {"gripflow_version": _version(), "source": str(raw_dir), "calibration": {
         "file": str(calibration_file), "sha256": hashlib.sha256(Path(calibration_file).read_bytes()).hexdigest(),
         "copy": CALIBRATION_COPY, "residuals": calib.residuals},

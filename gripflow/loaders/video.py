@@ -48,7 +48,6 @@ class _Decoder:
         self.stream.thread_type = "AUTO"
         self._frames = None
         self._last_s = -1.0
-        self._pid = os.getpid()
 
     def _seek(self, t_s: float) -> None:
         self.container.seek(max(0, int(t_s / self.stream.time_base)), stream=self.stream, backward=True,

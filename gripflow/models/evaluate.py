@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
+from gripflow.loaders import GraphDLODataset
 from gripflow.loaders.meta import dataset_units
 from gripflow.models.baselines import rigid_follow, static_rope
-from gripflow.models.graphdlo import GraphDLO, load_checkpoint, read_run_config
+from gripflow.models.graphdlo import GraphDLO, load_checkpoint, read_run_config, run_features
 from gripflow.models.train import dataset_fingerprint
 
 __all__ = ["EvalResult", "evaluate_graphdlo", "horizon_errors"]
@@ -96,9 +96,7 @@ def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = 
             raise DatasetError(f"{dataset}: not the dataset {run_dir} was trained on, so it has no held-out split "
                                f"of that run; use split 'all'")
         episodes = cfg["dataset"]["val_episodes"]
-    trained = cfg.get("dataset", {})
-    features = GraphDLOFeatures(**trained["features"]) if "features" in trained else GraphDLOFeatures()
-    ds = GraphDLODataset(dataset, horizon=c.horizon, split="all", episodes=episodes, features=features,
+    ds = GraphDLODataset(dataset, horizon=c.horizon, split="all", episodes=episodes, features=run_features(cfg),
                          require_ok=require_ok)
     if ds.n_nodes != c.n_nodes:
         from gripflow.models.graphdlo import CheckpointError

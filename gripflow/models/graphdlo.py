@@ -27,7 +27,7 @@ from torch import nn
 from gripflow.errors import GripflowError
 
 __all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint",
-           "normalized_adjacency", "save_checkpoint"]
+           "normalized_adjacency", "read_run_config", "run_features", "save_checkpoint"]
 
 WEIGHTS = "model.pt"
 CONFIG = "config.json"
@@ -242,6 +242,14 @@ def read_run_config(run_dir: str | Path) -> dict:
     if d.get("model") != "graphdlo":
         raise CheckpointError(f"{path}: a {d.get('model')!r} run, not a graphdlo one")
     return d
+
+
+def run_features(run_config: dict):
+    """The dataset feature names a run trained on (gripflow's defaults for runs that do not record them)."""
+    from gripflow.loaders import GraphDLOFeatures
+
+    recorded = run_config.get("dataset", {}).get("features")
+    return GraphDLOFeatures(**recorded) if recorded else GraphDLOFeatures()
 
 
 def load_checkpoint(run_dir: str | Path, expected: GraphDLOConfig | None = None) -> GraphDLO:

@@ -273,7 +273,9 @@ def _reasons(root: Path, episode: int, n_frames: int) -> list[str] | None:
     """Per-frame flag reasons, from ``meta/gripflow_reasons.parquet`` when the dataset has it."""
     import pyarrow.parquet as pq
 
-    path = root / "meta" / "gripflow_reasons.parquet"
+    from gripflow.labelers.run import REASONS_FILE
+
+    path = root / REASONS_FILE
     if not path.exists():
         return None
     t = pq.read_table(path, filters=[("episode_index", "=", episode)]).to_pydict()
@@ -288,14 +290,13 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
     """Predictions of the run's model from every frame of the episode, drawn over the image."""
     import torch
 
-    from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
-    from gripflow.models.graphdlo import load_checkpoint, read_run_config
+    from gripflow.loaders import GraphDLODataset
+    from gripflow.models.graphdlo import load_checkpoint, read_run_config, run_features
 
     cfg = read_run_config(run)
     model = load_checkpoint(run)
-    trained = cfg.get("dataset", {})
-    features = GraphDLOFeatures(**trained["features"]) if "features" in trained else GraphDLOFeatures()
-    ds = GraphDLODataset(root, horizon=model.config.horizon, split="all", episodes=[episode], features=features,
+    ds = GraphDLODataset(root, horizon=model.config.horizon, split="all", episodes=[episode],
+                         features=run_features(cfg),
                          require_ok=False, partial_targets=True)  # a prediction needs only X^t and the actions
     with torch.no_grad():
         b = ds.__getitems__(np.arange(len(ds)))
@@ -306,9 +307,8 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
     if units.calibration is None:
         raise ViewError(f"{root}: predictions are drawn over the image through the dataset's calibration, "
                         f"and this dataset records none (meta/calibration.json)")
-    to_px = lambda a: units.to_px(a)  # noqa: E731
     full = np.full((n_frames, horizon * n, 2), np.nan)
-    full[frames] = to_px(pred).reshape(len(frames), horizon * n, 2)
+    full[frames] = units.to_px(pred).reshape(len(frames), horizon * n, 2)
     fade = np.repeat(np.linspace(1.0, 0.25, horizon), n)
     colours = np.repeat(order_colours(n)[None], horizon, 0).reshape(-1, 3)
     _send_points(rr, rec, "image/prediction", t, full, radius=2.5, colours=colours, fade=fade)

@@ -79,11 +79,11 @@ def compute_stats(root: str | Path) -> DatasetStats:
             changes = np.any(np.abs(np.diff(w, axis=0)) > 1e-6, axis=1).sum() if len(w) > 1 else 0
             waypoints[i] = changes + (1 if len(w) else 0)
     reasons = Counter()
-    path = root / "meta" / "gripflow_reasons.parquet"
+    from gripflow.labelers.run import REASONS_FILE, reason_category
+
+    path = root / REASONS_FILE
     if path.exists():
         import pyarrow.parquet as pq
-
-        from gripflow.labelers.run import reason_category
 
         reasons = Counter(reason_category(r) for r in pq.read_table(path).column("reason").to_pylist())
     elif (~ok).any():
