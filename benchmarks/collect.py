@@ -5,7 +5,7 @@ Pace = robot time the recorded frames would take on the real platform
 The baseline is the real cell itself (pace 1) and, for scaling, one worker on
 the same episodes in the same run.
 
-    python benchmarks/collect.py [--episodes 2] [--scaling-episodes 6] [--json PATH]
+    python benchmarks/collect.py [--episodes 3] [--scaling-episodes 6] [--json PATH]
 """
 
 from __future__ import annotations
@@ -29,17 +29,30 @@ ROPES = ("rope-thin", "rope-standard", "rope-thick")
 
 
 def pace_by_card(episodes: int, root: Path) -> dict:
-    """Single process, one core: full-length episodes at 640x480, JPEG encoded and written."""
-    out = {}
+    """Single process, one core: full-length episodes at 640x480, JPEG encoded and written.
+
+    The cards take turns episode by episode, so a burst of load from elsewhere on the machine is
+    shared between them rather than landing on one card. Wall time is the measure; CPU time of the
+    process is reported beside it.
+    """
+    results: dict[str, list] = {name: [] for name in ROPES}
+    cpu: dict[str, float] = dict.fromkeys(ROPES, 0.0)
+    cards = {name: card_to_dict(load_card(name)) for name in ROPES}
     for name in ROPES:
-        card = load_card(name)
         (root / name / "episodes").mkdir(parents=True, exist_ok=True)
-        results = [record_one(card_to_dict(card), 0, i, str(root / name)) for i in range(episodes)]
-        wall = sum(r.wall_s for r in results)
-        split = {k: sum(getattr(r, f"{k}_s") for r in results) / wall for k in ("physics", "render", "encode", "write")}
-        out[name] = {"frames": sum(r.frames for r in results), "robot_time_s": sum(r.robot_time_s for r in results),
-                     "wall_s": wall, "pace": sum(r.robot_time_s for r in results) / wall,
-                     "time_split": split, "unphysical": sum(r.status != "ok" for r in results)}
+    for i in range(episodes):
+        for name in ROPES:
+            c0 = time.process_time()
+            results[name].append(record_one(cards[name], 0, i, str(root / name)))
+            cpu[name] += time.process_time() - c0
+    out = {}
+    for name, rs in results.items():
+        wall = sum(r.wall_s for r in rs)
+        robot = sum(r.robot_time_s for r in rs)
+        split = {k: sum(getattr(r, f"{k}_s") for r in rs) / wall for k in ("physics", "render", "encode", "write")}
+        out[name] = {"frames": sum(r.frames for r in rs), "robot_time_s": robot, "wall_s": wall, "pace": robot / wall,
+                     "cpu_s": cpu[name], "cpu_pace": robot / cpu[name], "time_split": split,
+                     "unphysical": sum(r.status != "ok" for r in rs)}
     return out
 
 
@@ -57,7 +70,7 @@ def scaling(backend: str, episodes: int, root: Path) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=2, help="full episodes per rope card for the pace")
+    parser.add_argument("--episodes", type=int, default=3, help="full episodes per rope card for the pace")
     parser.add_argument("--scaling-episodes", type=int, default=6, help="episodes for the scaling runs")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args(argv)
@@ -75,10 +88,10 @@ def main(argv=None) -> int:
         finally:
             ray.shutdown()
 
-    print(f"{'card':14s} {'frames':>7s} {'wall s':>7s} {'pace/core':>9s}   physics render encode write  (share of wall)")
+    print(f"{'card':14s} {'frames':>7s} {'wall s':>7s} {'pace/core':>9s} {'cpu pace':>8s}   physics render encode write  (share of wall)")
     for name, r in cards.items():
         s = r["time_split"]
-        print(f"{name:14s} {r['frames']:7d} {r['wall_s']:7.2f} {r['pace']:8.0f}x   {s['physics']:7.0%} {s['render']:6.0%} "
+        print(f"{name:14s} {r['frames']:7d} {r['wall_s']:7.2f} {r['pace']:8.0f}x {r['cpu_pace']:7.0f}x   {s['physics']:7.0%} {s['render']:6.0%} "
               f"{s['encode']:6.0%} {s['write']:5.0%}")
     slowest = min(r["pace"] for r in cards.values())
     print(f"pace_per_core (slowest card) = {slowest:.0f}x the real cell (target >= 300)")
@@ -86,6 +99,7 @@ def main(argv=None) -> int:
         print(f"scaling {name:5s}: 1 worker {r['wall_s_1']:.1f} s, 2 workers {r['wall_s_2']:.1f} s, "
               f"efficiency {r['efficiency']:.2f} (target >= 0.8)")
     summary = {"pace_per_core": slowest, "pace_by_card": {k: v["pace"] for k, v in cards.items()},
+               "cpu_pace_by_card": {k: v["cpu_pace"] for k, v in cards.items()},
                "time_split_by_card": {k: v["time_split"] for k, v in cards.items()},
                "scaling_efficiency_local": local["efficiency"], "scaling_efficiency_ray": rayres["efficiency"],
                "scaling_wall_s": {"local": local, "ray": rayres}, "cpu_count": os.cpu_count()}

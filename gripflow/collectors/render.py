@@ -92,9 +92,18 @@ class Renderer:
         self._scale_map()
         h, w = camera.height_px, camera.width_px
         self._noise = []
-        for _ in range(_NOISE_BANK):
-            n = rng.normal(0.0, appearance.noise_std, (h, w, 3))
-            self._noise.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+        self._noisy = []  # the background with each bank entry's noise: pixels nothing is drawn on
+        # one seeded noise field; the bank's entries are it shifted by random offsets (no visible repeat
+        # from frame to frame, a quarter of the cost of drawing each)
+        field = np.rint(rng.standard_normal((h, w, 3), dtype=np.float32) * np.float32(appearance.noise_std))
+        field = np.clip(field, -255, 255).astype(np.int16)
+        shifts = rng.integers(0, (h, w), size=(_NOISE_BANK, 2))
+        shifts[0] = 0
+        for dy, dx in shifts:
+            n = np.roll(field, (int(dy), int(dx)), axis=(0, 1))
+            pos, neg = np.maximum(n, 0).astype(np.uint8), np.maximum(-n, 0).astype(np.uint8)
+            self._noise.append((pos, neg))
+            self._noisy.append(cv2.subtract(cv2.add(self.background, pos), neg))
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace
@@ -136,15 +145,71 @@ class Renderer:
         return self._scale[iy, ix]
 
     # -- drawing ------------------------------------------------------------------------------
-    def new_frame(self) -> np.ndarray:
-        return self.background.copy()
+    def roi(self, px: np.ndarray, pad_px: float) -> tuple[slice, slice]:
+        """The (rows, columns) box holding pixel points (K, 2) grown by ``pad_px``, clipped to the image."""
+        h, w = self.camera.height_px, self.camera.width_px
+        lo = np.floor(px.min(axis=0) - pad_px).astype(int)
+        hi = np.ceil(px.max(axis=0) + pad_px).astype(int) + 1
+        return slice(min(max(lo[1], 0), h), min(max(hi[1], 0), h)), slice(min(max(lo[0], 0), w), min(max(hi[0], 0), w))
 
-    def finish(self, img: np.ndarray, frame_index: int) -> np.ndarray:
-        """Add this frame's sensor noise (from the seeded bank)."""
-        pos, neg = self._noise[frame_index % _NOISE_BANK]
-        cv2.add(img, pos, dst=img)
-        cv2.subtract(img, neg, dst=img)
+    def new_frame(self, frame_index: int = 0, roi: tuple[slice, slice] | None = None) -> np.ndarray:
+        """A fresh frame: the clean background inside ``roi`` (where things will be drawn), finished outside.
+
+        With ``roi=None`` the whole frame is the clean background.
+        """
+        if roi is None:
+            return self.background.copy()
+        img = self._noisy[frame_index % _NOISE_BANK].copy()
+        img[roi] = self.background[roi]
         return img
+
+    def finish(self, img: np.ndarray, frame_index: int, roi: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Add this frame's sensor noise (from the seeded bank) inside ``roi`` (the whole frame by default).
+
+        ``new_frame(k, roi)``, drawing inside ``roi`` and ``finish(img, k, roi)`` give exactly the pixels
+        that a full clean frame, the same drawing and a full-frame ``finish`` give.
+        """
+        pos, neg = self._noise[frame_index % _NOISE_BANK]
+        if roi is None:
+            cv2.add(img, pos, dst=img)
+            cv2.subtract(img, neg, dst=img)
+        else:
+            view = img[roi]
+            cv2.subtract(cv2.add(view, pos[roi]), neg[roi], dst=view)
+        return img
+
+    def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
+        """The points the rope is drawn through and how many of them the tape spans.
+
+        The centreline gets a vertex exactly where the tape ends, and its two ends are pulled in by the
+        radius: OpenCV's thick lines have round caps reaching half the thickness past the end points,
+        while the capsules end exactly at the centreline's ends.
+
+        Parameters
+        ----------
+        centreline_m : (M, 3) array
+            Joint positions from the taped tip to the other end.
+
+        Returns
+        -------
+        points_m : (M + 1, 3) ndarray
+        tape : int
+            The first ``tape`` points carry the tape.
+        """
+        pts = np.asarray(centreline_m, dtype=np.float64)  # a 1 cm link bends by well under 0.1 px in the lens
+        seg = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        cut = int(np.searchsorted(arc, tape_length_m))
+        k = min(max(cut, 1), len(pts) - 1)  # the tape ends inside segment k-1 → k
+        f = (tape_length_m - arc[k - 1]) / seg[k - 1] if seg[k - 1] > 0 else 0.0
+        end = pts[k - 1] + (pts[k] - pts[k - 1]) * min(max(f, 0.0), 1.0)
+        pts = np.concatenate([pts[:cut], end[None], pts[cut:]])
+        for i, j in ((0, 1), (-1, -2)):
+            d = pts[j] - pts[i]
+            n = float(np.sqrt(d @ d))
+            if n > 0:
+                pts[i] = pts[i] + d / n * min(radius_m, 0.5 * n)
+        return pts, cut + 1
 
     def draw_rope(self, img: np.ndarray, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> None:
         """Draw the rope as its chain of capsules, the first ``tape_length_m`` in tape colour.
@@ -154,22 +219,11 @@ class Renderer:
         centreline_m : (M, 3) array
             Joint positions from the taped tip to the other end.
         """
-        pts = np.asarray(centreline_m, dtype=np.float64)  # a 1 cm link bends by well under 0.1 px in the lens
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        # split exactly where the tape ends
-        cut = int(np.searchsorted(arc, tape_length_m))
-        end = np.array([np.interp(tape_length_m, arc, pts[:, d]) for d in range(3)])
-        pts = np.vstack([pts[:cut], end, pts[cut:]])
-        tape = cut + 1
-        # OpenCV's thick lines have round caps reaching half the thickness past the end points; the
-        # capsules end exactly at the centreline's ends, so draw the ends pulled in by the radius
-        for i, j in ((0, 1), (-1, -2)):
-            d = pts[j] - pts[i]
-            n = np.linalg.norm(d)
-            if n > 0:
-                pts[i] = pts[i] + d / n * min(radius_m, 0.5 * n)
-        px = self.camera.project(pts)
-        width_px = 2.0 * radius_m * self.px_per_m(pts[:, :2])
+        pts, tape = self.rope_points_m(centreline_m, radius_m, tape_length_m)
+        self.draw_rope_px(img, self.camera.project(pts), 2.0 * radius_m * self.px_per_m(pts[:, :2]), tape)
+
+    def draw_rope_px(self, img: np.ndarray, px: np.ndarray, width_px: np.ndarray, tape: int) -> None:
+        """Draw the rope through projected points (K, 2) with local widths (K,) in px, the tape over the first ``tape``."""
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
         tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
         # the whole rope, then the tape over its first stretch; the tape's last point is pulled back by
@@ -208,10 +262,14 @@ class Renderer:
 
     def draw_fingers(self, img: np.ndarray, x: float, y: float, z: float, theta: float, opening: float) -> None:
         """Draw the gripper's fingers (dimmer when lifted off the plate)."""
+        # one projection for both; a 12 mm edge bends far less than a pixel in the lens
+        self.draw_fingers_px(img, self.camera.project(self.finger_polygons_m(x, y, z, theta, opening)), z)
+
+    def draw_fingers_px(self, img: np.ndarray, corners_px: np.ndarray, z: float) -> None:
+        """Draw the fingers from their projected (2, 4, 2) corners; ``z`` (m) dims them when lifted."""
         dim = 1.0 - 0.5 * min(1.0, z / max(self.card.gripper.lift_m, 1e-9))
         colour = tuple(int(c * dim) for c in self.look.finger_bgr)
-        # one projection for both; a 12 mm edge bends far less than a pixel in the lens
-        px = _fixed(self.camera.project(self.finger_polygons_m(x, y, z, theta, opening)))
+        px = _fixed(corners_px)
         cv2.fillPoly(img, [px[0], px[1]], colour, cv2.LINE_AA, _SHIFT)
 
     def cube_polygon_px(self, x: float, y: float, theta: float, size_m: float) -> np.ndarray:

@@ -14,7 +14,7 @@ from gripflow.collectors.render import Renderer, sample_appearance
 from gripflow.collectors.rope_sim import BEND_LIMIT_RAD, RopeSim
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
-from gripflow.datasets.geometry import polyline_length, resample_polyline
+from gripflow.datasets.geometry import resample_polyline
 
 __all__ = ["RopeWorkcell", "check_rope"]
 
@@ -37,25 +37,30 @@ def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_
         The previous frame's, for the speed check.
     """
     sim, ws, r = card.sim, card.workspace, card.rope.radius_m
-    if not np.all(np.isfinite(centre_m)):
+    if not np.isfinite(centre_m).all():
         return "non-finite rope coordinates"
     tol = sim.penetration_tolerance_m
     z_err = float(np.abs(centre_m[:, 2] - r).max())
     if z_err > tol:
         return f"rope left the plate by {z_err * 1e3:.1f} mm"
-    seg = np.diff(centre_m[:, :2], axis=0)
-    direction = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
-    inset = min(r, 0.5 * length_m / max(len(seg), 1))
-    axis_pts = np.vstack([centre_m[:-1, :2] + inset * direction, centre_m[1:, :2] - inset * direction])
+    xy = centre_m[:, :2]
+    seg = xy[1:] - xy[:-1]
+    seg_len = np.sqrt((seg * seg).sum(axis=1))
+    # the capsules' axis ends, inset by the radius from each joint
+    inset = (min(r, 0.5 * length_m / max(len(seg), 1)) / np.maximum(seg_len, 1e-12))[:, None] * seg
+    axis_pts = np.concatenate([xy[:-1] + inset, xy[1:] - inset])
+    lo_pts, hi_pts = axis_pts.min(axis=0), axis_pts.max(axis=0)
     for axis, (lo, hi) in enumerate((ws.enclosure_x_m, ws.enclosure_y_m)):
-        depth = float(max(lo + r - axis_pts[:, axis].min(), axis_pts[:, axis].max() - (hi - r)))
+        depth = float(max(lo + r - lo_pts[axis], hi_pts[axis] - (hi - r)))
         if depth > tol:
             return f"rope passed {depth * 1e3:.1f} mm into the enclosure wall ({'xy'[axis]} axis)"
-    rel = abs(polyline_length(centre_m) / length_m - 1.0)
+    d = centre_m[1:] - centre_m[:-1]
+    rel = abs(float(np.sqrt((d * d).sum(axis=1)).sum()) / length_m - 1.0)
     if rel > sim.length_tolerance:
         return f"rope length changed by {rel * 100:.2f}%"
     if prev_m is not None:
-        speed = float(np.linalg.norm(centre_m - prev_m, axis=1).max() / frame_sim_s)
+        step = centre_m - prev_m
+        speed = float(np.sqrt((step * step).sum(axis=1).max()) / frame_sim_s)
         if speed > sim.max_speed_m_s:
             return f"rope point moving at {speed:.2f} m/s (explosion)"
     return ""
@@ -206,15 +211,23 @@ class RopeWorkcell(Workcell):
                 return
 
     def _render(self, centre: np.ndarray, command: GripperCommand) -> SimFrame:
-        cam, rope, pose = self.camera, self.card.rope, self.pose
-        img = self.renderer.new_frame()
-        self.renderer.draw_fingers(img, pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening)
-        self.renderer.draw_rope(img, centre, rope.radius_m, rope.tape_length_m)
-        self.renderer.finish(img, self._index)
+        cam, rope, pose, r = self.camera, self.card.rope, self.pose, self.renderer
+        rope_m, tape = r.rope_points_m(centre, rope.radius_m, rope.tape_length_m)
+        fingers_m = r.finger_polygons_m(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening).reshape(8, 3)
         nodes_m = resample_polyline(centre, self.card.gt_nodes)
-        nodes_px = cam.project(nodes_m)
-        g_px = cam.project([[pose.x_m, pose.y_m, 0.0],
-                            [pose.x_m + 0.01 * math.cos(pose.theta_rad), pose.y_m + 0.01 * math.sin(pose.theta_rad), 0.0]])
+        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+        gripper_m = np.array([[pose.x_m, pose.y_m, 0.0], [pose.x_m + 0.01 * c, pose.y_m + 0.01 * s, 0.0]])
+        # one projection for everything drawn or recorded in this frame
+        px = cam.project(np.concatenate([rope_m, fingers_m, nodes_m, gripper_m]))
+        k = len(rope_m)
+        rope_px, fingers_px, nodes_px, g_px = px[:k], px[k:k + 8], px[k + 8:-2], px[-2:]
+        width_px = 2.0 * rope.radius_m * r.px_per_m(rope_m[:, :2])
+        # noise is added only where something is drawn; the rest comes finished from the renderer's bank
+        roi = r.roi(px[:k + 8], 0.5 * float(width_px.max()) + 3.0)
+        img = r.new_frame(self._index, roi)
+        r.draw_fingers_px(img, fingers_px.reshape(2, 4, 2), pose.z_m)
+        r.draw_rope_px(img, rope_px, width_px, tape)
+        r.finish(img, self._index, roi)
         angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
                "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),

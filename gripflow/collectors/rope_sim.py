@@ -76,6 +76,7 @@ class RopeSim:
         self.gripper = self._build_gripper()
         self.grasp_cid: int | None = None
         self.grasp_link = -1
+        self._collide: bool | None = None  # the gripper's collision mask as last set
         q = np.concatenate([[start_m[0], start_m[1], angles0[0]], np.diff(angles0)])
         for j, v in enumerate(q):
             p.resetJointState(self.rope, j, float(v), 0.0, physicsClientId=self.cid)
@@ -178,13 +179,14 @@ class RopeSim:
 
     def set_gripper(self, x: float, y: float, z: float, theta: float, *, collide: bool) -> None:
         """Place the kinematic gripper; ``collide`` turns its fingers' contact with the rope on or off."""
-        p.resetBasePositionAndOrientation(self.gripper, [x, y, z], p.getQuaternionFromEuler([0, 0, theta]),
+        quat = (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))  # a turn about z
+        p.resetBasePositionAndOrientation(self.gripper, [x, y, z], quat, physicsClientId=self.cid)
+        if collide != self._collide:
+            p.setCollisionFilterGroupMask(self.gripper, -1, _SOLID_GROUP, _ROPE_GROUP if collide else 0,
                                           physicsClientId=self.cid)
-        p.setCollisionFilterGroupMask(self.gripper, -1, _SOLID_GROUP, _ROPE_GROUP if collide else 0,
-                                      physicsClientId=self.cid)
+            self._collide = collide
         if self.grasp_cid is not None:
-            p.changeConstraint(self.grasp_cid, jointChildPivot=[x, y, self.radius_m],
-                               jointChildFrameOrientation=p.getQuaternionFromEuler([0, 0, theta]),
+            p.changeConstraint(self.grasp_cid, jointChildPivot=[x, y, self.radius_m], jointChildFrameOrientation=quat,
                                maxForce=_GRASP_FORCE_N, erp=0.9, physicsClientId=self.cid)
 
     def grasp(self, arc_m: float, gripper_xy: tuple[float, float], theta: float) -> int:

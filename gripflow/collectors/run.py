@@ -58,6 +58,9 @@ def record_one(card_data: dict, seed: int, index: int, out_dir: str) -> EpisodeR
     from gripflow.collectors import make_workcell
     from gripflow.collectors.record import record_episode
 
+    import cv2
+
+    cv2.setNumThreads(1)  # one episode is one core's work; workers side by side would oversubscribe
     card = card_from_dict(card_data)
     path = Path(out_dir) / episode_filename(index)
     try:

@@ -9,12 +9,14 @@ and the collector refuse or clean it.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+import orjson
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
@@ -29,8 +31,8 @@ __all__ = ["EpisodeWriter", "PARTIAL_SUFFIX"]
 PARTIAL_SUFFIX = ".partial"
 
 _JSON_SCHEMAS = {
-    TOPIC_GRIPPER: ("gripflow.GripperState", ["x_m", "y_m", "z_m", "theta_rad", "opening"]),
-    TOPIC_COMMAND: ("gripflow.GripperCommand", ["x_m", "y_m", "z_m", "theta_rad", "opening", "waypoint_index", "mode"]),
+    TOPIC_GRIPPER: ("gripflow.GripperState", ("x_m", "y_m", "z_m", "theta_rad", "opening")),
+    TOPIC_COMMAND: ("gripflow.GripperCommand", ("x_m", "y_m", "z_m", "theta_rad", "opening", "waypoint_index", "mode")),
 }
 _ARRAY = {"type": "object", "properties": {"dtype": {"type": "string"},
                                           "shape": {"type": "array", "items": {"type": "integer"}},
@@ -39,18 +41,23 @@ _ARRAY = {"type": "object", "properties": {"dtype": {"type": "string"},
 _TRUTH_SCHEMA = json.dumps({"type": "object", "title": "gripflow.Truth", "additionalProperties": _ARRAY}).encode()
 
 
-def _json_schema(title: str, keys: list[str]) -> bytes:
+@functools.lru_cache(maxsize=None)
+def _json_schema(title: str, keys: tuple[str, ...]) -> bytes:
     props = {k: {"type": "string" if k == "mode" else "number"} for k in keys}
     return json.dumps({"type": "object", "title": title, "properties": props}).encode()
 
 
 def encode_truth(arrays: Mapping[str, object]) -> bytes:
-    """Exact JSON for named scalars or arrays: ``{name: {"dtype", "shape", "data"}}`` (floats round-trip exactly)."""
+    """Exact JSON for named scalars or arrays: ``{name: {"dtype", "shape", "data"}}``.
+
+    Floats are written as their shortest round-tripping decimal (orjson), so
+    ``np.asarray(data, dtype)`` gives back exactly the values written.
+    """
     out = {}
     for name, value in arrays.items():
         arr = np.asarray(value)
-        out[name] = {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.ravel().tolist()}
-    return json.dumps(out).encode()
+        out[name] = {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": np.ascontiguousarray(arr).ravel()}
+    return orjson.dumps(out, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 def group_truth(sim: Mapping[str, object]) -> dict[str, dict[str, object]]:
@@ -166,7 +173,7 @@ class EpisodeWriter:
 
     def _record(self, topic: str, t_ns: int, record) -> None:
         title, keys = _JSON_SCHEMAS[topic]
-        data = json.dumps({k: getattr(record, k) for k in keys}).encode()
+        data = orjson.dumps({k: getattr(record, k) for k in keys}, option=orjson.OPT_SERIALIZE_NUMPY)
         self._json(topic, t_ns, title, _json_schema(title, keys), data)
 
     @property

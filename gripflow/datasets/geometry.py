@@ -37,6 +37,11 @@ def resample_polyline(points: np.ndarray, n: int) -> np.ndarray:
         raise ValueError(f"points must be (M, D) with M >= 2, got shape {pts.shape}")
     if n < 2:
         raise ValueError(f"n must be at least 2, got {n}")
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    d = pts[1:] - pts[:-1]
+    arc = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=1)))])
     targets = np.linspace(0.0, arc[-1], n)
-    return np.column_stack([np.interp(targets, arc, pts[:, d]) for d in range(pts.shape[1])])
+    # the segment each target falls in, then a linear blend inside it (zero-length segments are skipped)
+    j = np.clip(np.searchsorted(arc, targets, side="right") - 1, 0, len(pts) - 2)
+    span = arc[j + 1] - arc[j]
+    f = np.divide(targets - arc[j], span, out=np.zeros_like(span), where=span > 0)
+    return pts[j] + d[j] * np.clip(f, 0.0, 1.0)[:, None]

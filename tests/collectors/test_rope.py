@@ -108,3 +108,30 @@ def test_check_rope_flags_each_violation(small_rope_card):
     assert "enclosure wall" in check_rope(good - [0, 0.09, 0], None, card, 0.06, length)
     assert "length changed" in check_rope(good, None, card, 0.06, length * 1.2)
     assert "explosion" in check_rope(good, good - [0.5, 0, 0], card, 0.06, length)
+
+
+def test_noise_only_where_drawn_gives_the_full_frame_pixels(episode):
+    """The fast path (finished background bank, noise added inside the drawn box) must equal drawing on the
+    clean background and adding the frame's noise everywhere."""
+    card, frames = episode
+    with RopeWorkcell(card, 3, 0) as wc:
+        r = wc.renderer
+        for i in range(0, len(frames), 7):
+            f = frames[i]
+            g = f.gripper
+            img = r.new_frame()
+            r.draw_fingers(img, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
+            r.draw_rope(img, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
+            r.finish(img, i)
+            np.testing.assert_array_equal(img, f.image_bgr, err_msg=f"frame {i}")
+
+
+def test_sensor_noise_changes_from_frame_to_frame(episode):
+    card, frames = episode
+    with RopeWorkcell(card, 3, 0) as wc:
+        r = wc.renderer
+        noisy = [r.finish(r.new_frame(), k).astype(int) - r.background for k in range(4)]
+    for k in range(4):
+        assert 0.5 < noisy[k].std() < 4.0  # the card's noise_std range is [1, 3]
+        for j in range(k):
+            assert np.abs(noisy[k] - noisy[j]).mean() > 0.5, (k, j)
