@@ -85,6 +85,9 @@ def self_crossing(px: np.ndarray) -> bool:
 
 
 def evaluate(root: Path, episodes: int) -> dict:
+    import cv2
+
+    cv2.setNumThreads(1)  # frames per second per core: OpenCV's own threads would use the other core
     cal_card = load_card("calibration")
     collect(cal_card, root / "calib", episodes=1, seed=11)
     calib = calibrate_directory(root / "calib")
@@ -110,7 +113,8 @@ def evaluate(root: Path, episodes: int) -> dict:
                 flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
                 world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None
                 err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
-                rows.append({"card": name, "ok": lab.ok, "err": err, "err_mm": err_mm, "flipped": flip < err,
+                rows.append({"card": name, "episode": path.stem, "frame": len(rows), "reason": lab.reason,
+                             "ok": lab.ok, "err": err, "err_mm": err_mm, "flipped": flip < err,
                              "tip": tip is not None, "crossing": self_crossing(gt_px),
                              "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
     return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera)}
@@ -133,10 +137,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=1, help="episodes per rope card")
     parser.add_argument("--json", metavar="PATH")
+    parser.add_argument("--rows", metavar="PATH", help="also write every frame's errors and flags here (CSV)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="gripflow-label-bench-") as tmp:
         res = evaluate(Path(tmp), args.episodes)
     rows = res["rows"]
+    if args.rows:
+        import pandas as pd
+
+        pd.DataFrame(rows).to_csv(args.rows, index=False)
     ok = [r for r in rows if r["ok"]]
     err = np.array([r["err"] for r in ok])
     err_mm = np.array([r["err_mm"] for r in ok])

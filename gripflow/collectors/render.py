@@ -240,8 +240,15 @@ class Renderer:
             self._thick_polyline(img, pts_px, w_px, colour, 0.55, cv2.LINE_8)
 
     def _thick_polyline(self, img, px, width_px, colour, scale: float, line_type: int) -> None:
-        """Polyline whose thickness follows the local image scale (runs of equal thickness)."""
-        thick = np.maximum(1, np.round(width_px[:-1] * scale)).astype(int)
+        """Polyline whose thickness follows the local image scale (runs of equal thickness).
+
+        OpenCV's anti-aliased thick lines come out ``ceil(thickness / 2)`` px either side of
+        the centre line, so an odd thickness draws a pixel wider than asked: anti-aliased
+        lines get the even thickness nearest to the width.
+        """
+        w = width_px[:-1] * scale
+        thick = np.maximum(2, 2 * np.round(w / 2)) if line_type == cv2.LINE_AA else np.maximum(1, np.round(w))
+        thick = thick.astype(int)
         breaks = np.flatnonzero(np.diff(thick)) + 1
         starts = np.concatenate([[0], breaks])
         ends = np.concatenate([breaks, [len(thick)]])

@@ -185,20 +185,26 @@ def _extrapolate(q: np.ndarray, values: np.ndarray, px: np.ndarray, world: np.nd
     if not len(missing):
         return values, 0
     d, idx = tree.query(q[missing], k=min(k, len(px)))
+    d, idx = np.atleast_2d(d), np.atleast_2d(idx)
+    near = d[:, 0] <= reach_px
+    rows, idx = missing[near], idx[near]
     out = values.copy()
-    n = 0
-    for row, dist, near in zip(missing, d, idx):
-        if dist[0] > reach_px:
-            continue
-        centre = px[near].mean(axis=0)
-        scale = max(float(np.abs(px[near] - centre).max()), 1e-9)
-        u, v = ((px[near] - centre) / scale).T
-        a = np.c_[np.ones_like(u), u, v, u * u, u * v, v * v]
-        coef, *_ = np.linalg.lstsq(a, world[near], rcond=None)
-        qu, qv = (q[row] - centre) / scale
-        out[row] = np.array([1.0, qu, qv, qu * qu, qu * qv, qv * qv]) @ coef
-        n += 1
-    return out, n
+    if not len(rows):
+        return out, 0
+    # one least-squares quadratic per point, all at once: normalise the neighbours, then solve
+    # the stacked 6x6 normal equations (the neighbours of a grid point are never collinear)
+    nb = px[idx]  # (P, k, 2)
+    centre = nb.mean(axis=1, keepdims=True)
+    scale = np.maximum(np.abs(nb - centre).max(axis=(1, 2), keepdims=True), 1e-9)
+    u, v = np.moveaxis((nb - centre) / scale, -1, 0)
+    a = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1)  # (P, k, 6)
+    ata = a.transpose(0, 2, 1) @ a
+    atb = a.transpose(0, 2, 1) @ world[idx]  # (P, 6, 2)
+    coef = np.linalg.solve(ata + 1e-12 * np.eye(6), atb)
+    qu, qv = np.moveaxis((q[rows][:, None, :] - centre) / scale, -1, 0)
+    basis = np.stack([np.ones_like(qu), qu, qv, qu * qu, qu * qv, qv * qv], axis=-1)  # (P, 1, 6)
+    out[rows] = (basis @ coef)[:, 0, :]
+    return out, int(len(rows))
 
 
 def load_calibration(path: str | Path) -> Calibration:

@@ -113,7 +113,7 @@ class RopeLabel:
     mask_area_px: int
 
 
-def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
+def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, np.ndarray]:
     """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) bool mask (OpenCV SIMD kernels).
 
     The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
@@ -135,7 +135,7 @@ def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
         if np.count_nonzero(sample >= threshold) >= 0.1 * sample.size:
             p50, p99 = np.percentile(score[::4, ::4], (50, 99.5))
             threshold = (p50 + max(params.rope_ropeness, p99)) / 2
-    return score >= threshold
+    return score >= threshold, score
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
@@ -144,11 +144,13 @@ def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
     return labels, areas
 
 
-def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, list[int]]:
-    """The rope mask and the areas of every large candidate component (for the quality flags)."""
+def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, list[int], np.ndarray]:
+    """The rope mask, the areas of every large candidate component (for the quality flags) and the
+    per-pixel rope score (int16, for sub-pixel edges)."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw = _rope_pixels(image_bgr, params).astype(np.uint8)
+    raw, score = _rope_pixels(image_bgr, params)
+    raw = raw.astype(np.uint8)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
@@ -158,7 +160,7 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
-        return np.zeros(raw.shape, bool), []
+        return np.zeros(raw.shape, bool), [], score
     x, y, w, h = (int(v) * 4 for v in stats[1 + int(np.argmax(areas)), :4])
     pad = 8
     y0, y1, x0, x1 = max(y - pad, 0), min(y + h + pad, raw.shape[0]), max(x - pad, 0), min(x + w + pad, raw.shape[1])
@@ -168,7 +170,7 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
         mask[y0:y1, x0:x1] = labels == (int(np.argmax(roi_areas)) + 1)
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
-    return mask, large
+    return mask, large, score
 
 
 def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
@@ -194,36 +196,130 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tup
         return None
     r0, c0, r1, c1 = max(r0 - 3, 0), max(c0 - 3, 0), r0 + h + 3, c0 + w + 3  # only look around the rope
     hsv = cv2.cvtColor(image_bgr[r0:r1, c0:c1], cv2.COLOR_BGR2HSV)
-    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    red = ((h <= params.tape_hue_tolerance) | (h >= 180 - params.tape_hue_tolerance)) & \
-          (s >= params.tape_min_saturation) & (v >= params.tape_min_value)
-    near = cv2.dilate(mask[r0:r1, c0:c1].astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    labels, areas = _components(red & near, params.min_tape_area_px)
+    tol, s_min, v_min = params.tape_hue_tolerance, params.tape_min_saturation, params.tape_min_value
+    red = cv2.bitwise_or(cv2.inRange(hsv, (0, s_min, v_min), (tol, 255, 255)),
+                         cv2.inRange(hsv, (180 - tol, s_min, v_min), (180, 255, 255)))
+    near = cv2.dilate(mask[r0:r1, c0:c1].astype(np.uint8), np.ones((5, 5), np.uint8))
+    labels, areas = _components(cv2.bitwise_and(red, near) > 0, params.min_tape_area_px)
     if not areas or max(areas) < params.min_tape_area_px:
         return None
     rc = np.argwhere(labels == int(np.argmax(areas)) + 1)
     return float(rc[:, 1].mean() + c0), float(rc[:, 0].mean() + r0)
 
 
-def _extend_end(path: np.ndarray, mask: np.ndarray, reach: int) -> np.ndarray:
-    """March from the path's last point along its end direction to the mask's edge (ends skeletonise short)."""
-    k = min(reach, len(path) - 1)
-    d = path[-1] - path[-1 - k]
+def _sample(image: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a float32 image at (..., 2) (u, v) points; 0 outside."""
+    shape = pts.shape[:-1]
+    grid = pts.reshape(-1 if len(shape) < 2 else shape[0], 1 if len(shape) < 2 else -1, 2).astype(np.float32)
+    vals = cv2.remap(image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return vals.reshape(shape)
+
+
+def _normals(uv: np.ndarray, sigma: float) -> np.ndarray:
+    """Unit normals (K, 2) of a dense polyline, from its tangent smoothed over ``sigma`` points."""
+    t = ndimage.gaussian_filter1d(np.gradient(uv, axis=0), max(sigma, 1.0), axis=0, mode="nearest")
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    return np.column_stack([-t[:, 1], t[:, 0]])
+
+
+def _centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np.ndarray, float]:
+    """Move each point of a dense centreline (K, 2) to the middle of the mask's cross-section through it.
+
+    Each point's cross-section is sampled along its normal (bilinear on the 0/1 mask, so the
+    edges are found to a fraction of a pixel where the mask crosses 0.5). Where the section is
+    not one clean run of about the rope's width (a crossing, where the other strand widens it;
+    the image border) the point takes its neighbours' offset instead.
+
+    Returns the moved points and the median cross-section width (px).
+    """
+    reach = 0.8 * width + 2.0
+    s = np.arange(-np.ceil(reach), np.ceil(reach) + 1e-9, 1.0)
+    c = len(s) // 2
+    n = _normals(uv, width / 4)
+    vals = _sample(inside, uv[:, None, :] + s[None, :, None] * n[:, None, :])
+    out = vals < 0.5
+    idx = np.arange(len(s))
+    lo = np.where(out[:, :c + 1], idx[:c + 1], -1).max(axis=1)  # last outside sample left of the point
+    hi = np.where(out[:, c:], idx[c:], len(s)).min(axis=1)  # first outside sample right of it
+    ok = ~out[:, c] & (lo >= 0) & (hi < len(s))
+    rows = np.flatnonzero(ok)
+    s_lo = np.full(len(uv), np.nan)
+    s_hi = np.full(len(uv), np.nan)
+    a, b = vals[rows, lo[rows]], vals[rows, lo[rows] + 1]
+    s_lo[rows] = s[lo[rows]] + (0.5 - a) / np.maximum(b - a, 1e-6)
+    a, b = vals[rows, hi[rows] - 1], vals[rows, hi[rows]]
+    s_hi[rows] = s[hi[rows] - 1] + (a - 0.5) / np.maximum(a - b, 1e-6)
+    section = s_hi - s_lo
+    ok &= (section > 0.3 * width) & (section < 1.3 * width)
+    if not ok.any():
+        return uv, width
+    mid = np.where(ok, 0.5 * (s_lo + s_hi), np.nan)
+    k = np.arange(len(uv))
+    offset = np.interp(k, k[ok], mid[ok])
+    offset = ndimage.gaussian_filter1d(offset, 1.5, mode="nearest")
+    return uv + offset[:, None] * n, float(np.median(section[ok]))
+
+
+def _cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius: float) -> np.ndarray:
+    """The tip of a rope end's round cap: a circle fitted to the mask's outline around ``end``.
+
+    The cap's centre lies on the rope's axis one radius in from the end, and the arc's
+    centroid lies on the axis beyond it, so the fit gives the end and its direction without
+    the path's last, bent stretch. Keeps ``end`` when the fit is not a plausible cap.
+
+    Parameters
+    ----------
+    end : (2,) first guess (u, v); direction : (2,) outward, roughly
+    boundary : (M, 2) outline pixel centres (u, v)
+    radius : float
+        Half the rope's width, px.
+    """
+    n = math.hypot(*direction)
+    if n == 0 or radius < 2:
+        return end
+    d0 = direction / n
+    c0 = end - radius * d0
+    rel = boundary - c0
+    near = (np.hypot(rel[:, 0], rel[:, 1]) < 1.6 * radius) & (rel @ d0 > -0.25 * radius)
+    if near.sum() < 8:
+        return end
+    p = boundary[near]
+    a = np.column_stack([p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)
+    c = sol[:2] / 2
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    if not (0.6 * radius < r < 1.5 * radius) or np.hypot(*(c - c0)) > 0.8 * radius:
+        return end
+    arc = p.mean(axis=0) - c
+    m = math.hypot(*arc)
+    if m == 0:
+        return end
+    return c + (r + 0.5) * arc / m  # outline pixel centres lie half a pixel inside the mask's edge
+
+
+def _extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray:
+    """Carry the path's last point along its end direction to the mask's edge (ends skeletonise short).
+
+    The direction is the path's over its last ``reach`` pixels; the edge is where the
+    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel.
+    """
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    j = int(np.searchsorted(arc, arc[-1] - reach))
+    j = min(max(j, 0), len(path) - 2)
+    d = path[-1] - path[j]
     n = math.hypot(*d)
     if n == 0:
         return path
     d = d / n
-    H, W = mask.shape
-    step, t = 0.25, 0.0
-    while True:
-        u, v = path[-1] + d * (t + step)
-        iu, iv = int(round(u)), int(round(v))
-        if not (0 <= iu < W and 0 <= iv < H) or not mask[iv, iu]:
-            break
-        t += step
-        if t > 4 * reach:
-            break
-    return np.vstack([path, path[-1] + d * t]) if t > 0 else path
+    t = np.arange(0.0, 4.0 * reach + 0.25, 0.25)
+    vals = _sample(inside, path[-1] + t[:, None] * d)
+    out = np.flatnonzero(vals < 0.5)
+    if not len(out) or out[0] == 0:
+        return path
+    k = int(out[0])
+    a, b = vals[k - 1], vals[k]
+    end = t[k - 1] + 0.25 * (a - 0.5) / max(a - b, 1e-6)
+    return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
 
 
 def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None) -> RopeNodes:
@@ -264,16 +360,31 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     pad = 2
     r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
     crop = mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad]
-    dist = cv2.distanceTransform(crop.astype(np.uint8), cv2.DIST_L2, 5)
-    skel = skeletonize(crop)
+    crop8 = crop.astype(np.uint8)
+    dist = cv2.distanceTransform(crop8, cv2.DIST_L2, 5)
+    half = float(np.percentile(dist[crop], 90))  # about the half-width of the rope's wider stretches
+    # The skeleton only gives the topology and a first path (the path is then centred on the
+    # full-size mask), so a wide rope is thinned at half size: a quarter of the pixels and half
+    # the passes. Thinning costs a pass per pixel of half-width, so a quarter of the width is
+    # peeled off first with a cheap erosion (never enough to cut the rope).
+    f = 2 if half >= 9.0 else 1
+    work = crop8 if f == 1 else (cv2.resize(crop8 * 255, (crop8.shape[1] // f, crop8.shape[0] // f),
+                                            interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
+    peel = int(0.5 * half / f) - 1
+    if f > 1 and peel >= 2:  # (on a thin rope the peel changes how crossings skeletonise)
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * peel + 1, 2 * peel + 1))
+        work = cv2.erode(work, k)
+    skel = skeletonize(work.astype(bool))
     if not skel.any():
         return bad("empty skeleton")
-    width = float(2 * np.median(dist[skel]))
-    graph = prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width))
-    start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0])
-    path_rc, reason = trace_path(graph, width_px=width, start_rc=start)
+    rc_full = np.minimum(np.argwhere(skel) * f + (f - 1) // 2, np.array(crop.shape) - 1)
+    width = float(2 * np.median(dist[rc_full[:, 0], rc_full[:, 1]]))
+    graph = prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f))
+    start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0]) / f
+    path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start)
     if reason:
         return bad(reason, width)
+    path_rc = path_rc * f + 0.5 * (f - 1)
     uv = path_rc[:, ::-1].astype(np.float64)
     if len(uv) < 3:
         return bad("rope too short to label", width)
@@ -281,8 +392,21 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
     sigma = max(1.0, width / 4)
     uv = ndimage.gaussian_filter1d(uv, sigma, axis=0, mode="nearest")
-    reach = max(3, int(round(width)))
-    uv = _extend_end(_extend_end(uv[::-1], crop, reach)[::-1], crop, reach)
+    # centre the line on the mask's cross-sections (the skeleton wanders off it at bends and ends)
+    inside = crop.astype(np.float32)
+    for _ in range(2):  # on points 2 px apart, then back to 1 px
+        uv = resample_polyline(uv, max(3, int(round(polyline_length(uv) / 2)) + 1))
+        uv, section = _centre_on_mask(uv, inside, width)
+    uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
+    width = section
+    reach = max(3.0, 0.75 * width)
+    uv = _extend_end(_extend_end(uv[::-1], inside, reach)[::-1], inside, reach)
+    # the ends' last stretch bends with the skeleton: put each end on its round cap instead
+    contours, _ = cv2.findContours(crop.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if contours:
+        boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+        uv[0] = _cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
+        uv[-1] = _cap_end(uv[-1], uv[-1] - uv[max(len(uv) - 1 - int(reach), 0)], boundary, 0.5 * width)
     uv = uv + [c0, r0]
     if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
         uv = uv[::-1].copy()
@@ -301,6 +425,49 @@ def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
     head = path[arc <= stretch]
     tail = path[arc >= arc[-1] - stretch]
     return float(np.linalg.norm(tail - tip, axis=1).min()) < float(np.linalg.norm(head - tip, axis=1).min())
+
+
+def _refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray:
+    """Move both ends of a centreline (K, 2) to where the image itself says the rope ends.
+
+    A colour threshold set for every shade of a rope cuts its edge below half contrast, so a
+    mask ends a pixel or so past the rope. Along the end direction the score is sampled (a
+    3 px wide band, 0.1 px steps) and the end put where it crosses halfway between the rope
+    just inside the mask's end and the background just beyond it; the move is bounded to
+    [-2.5, +1] px, and an end with no clear edge (contrast below a quarter of the
+    rope's own) keeps the mask's answer.
+    """
+    out = path.copy()
+    img = score.astype(np.float32)
+    s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
+    for end in (0, -1):
+        p = path if end == -1 else path[::-1]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, 0.75 * width))), 0), len(p) - 2)
+        d = p[-1] - p[j]
+        n = math.hypot(*d)
+        if n == 0:
+            continue
+        d = d / n
+        side = np.array([-d[1], d[0]])
+        band = [p[-1] + s[:, None] * d + o * side for o in (-1.0, 0.0, 1.0)]
+        prof = np.mean([_sample(img, b) for b in band], axis=0)
+        inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
+        outside = float(np.median(prof[s >= 3.5]))
+        if inside - outside < 0.25 * max(abs(inside), 1.0):
+            continue
+        half = 0.5 * (inside + outside)
+        above = np.flatnonzero((prof >= half) & (s <= 1.0))
+        if not len(above):
+            continue
+        k = int(above.max())
+        if k + 1 >= len(s):
+            continue
+        a, b = prof[k], prof[k + 1]
+        t = s[k] + 0.1 * (a - half) / max(a - b, 1e-6)
+        t = min(max(t, -2.5), 1.0)
+        out[end] = p[-1] + t * d
+    return out
 
 
 EXTRAPOLATE_CELLS = 2.0  # nodes up to two calibration-grid spacings past the grid still get world coordinates
@@ -322,6 +489,11 @@ def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndar
     scale of the nearest calibrated stretch is carried on; None when no part
     of the path is calibrated.
     """
+    # the local scale changes slowly along the rope: look it up at every 4th point of the dense path
+    dense = path_px
+    dense_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    sub = np.unique(np.r_[np.arange(0, len(dense), 4), len(dense) - 1])
+    path_px = dense[sub]
     world = np.asarray(to_world(calibration, path_px))
     step_px = np.linalg.norm(np.diff(path_px, axis=0), axis=1)
     step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
@@ -332,9 +504,10 @@ def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndar
     scale[good] = step_m[good] / step_px[good]
     idx = np.arange(len(scale))
     scale = np.interp(idx, idx[good], scale[good])  # nearest calibrated scale beyond the ends
-    arc = np.concatenate([[0.0], np.cumsum(step_px * scale)])
+    # world arc length at the looked-up points, carried onto the dense path by its own arc length
+    arc = np.interp(dense_arc, dense_arc[sub], np.concatenate([[0.0], np.cumsum(step_px * scale)]))
     targets = np.linspace(0.0, arc[-1], n_nodes)
-    return np.column_stack([np.interp(targets, arc, path_px[:, d]) for d in range(2)])
+    return np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)])
 
 
 def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | None = None,
@@ -355,13 +528,16 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     calibration, a world length outside ``params.world_length_band`` of the rope's),
     nodes that jump more than ``params.max_jump_px`` from the previous good frame.
     """
-    mask, areas = _segment(image_bgr, params)
+    mask, areas, score = _segment(image_bgr, params)
     reasons = []
     large = [a for a in areas if a >= 0.2 * max(areas, default=0)]
     if len(large) > 1:
         reasons.append(f"{len(large)} large components")
     tip = find_tip(image_bgr, mask, params) if mask.any() else None
     nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
+    if nodes.ok:
+        path = _refine_ends(nodes.path_px, score, nodes.width_px)
+        nodes = RopeNodes(resample_polyline(path, params.n_nodes), polyline_length(path), True, "", nodes.width_px, path)
     if not nodes.ok:
         reasons.append(nodes.reason)
     elif calibration is not None:

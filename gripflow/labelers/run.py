@@ -71,6 +71,9 @@ class LabelSummary:
 
 def _label_task(path: str, calibration_file: str, cache: str) -> tuple[str, str]:
     """Label one episode into ``cache`` (.npz); returns (path, error or "")."""
+    import cv2
+
+    cv2.setNumThreads(1)  # one episode is one worker's, on one core
     target = Path(cache)
     if target.exists():
         return path, ""

@@ -168,11 +168,21 @@ def _merge_close_junctions(g: SkeletonGraph, max_gap_px: float) -> None:
                 other.b = keep
 
 
-def _port_direction(br: Branch, end: int, reach: int) -> np.ndarray:
-    """Unit direction of a branch leaving its end ``end`` (0: start, 1: finish), ``reach`` pixels out."""
+def _port_direction(br: Branch, end: int, reach: int, centre: np.ndarray | None = None, skip: float = 0.0) -> np.ndarray:
+    """Unit direction of a branch leaving its end ``end`` (0: start, 1: finish).
+
+    Measured over ``reach`` pixels starting where the branch leaves the disc of radius
+    ``skip`` around ``centre`` (the crossing, where the skeleton bends toward the
+    junction), so the direction is the rope's as it leaves the crossing.
+    """
     pts = br.pixels if end == 0 else br.pixels[::-1]
-    k = min(reach, len(pts) - 1)
-    d = pts[k] - pts[0]
+    i0 = 0
+    if centre is not None and skip > 0:
+        outside = np.flatnonzero(np.hypot(*(pts - centre).T) > skip)
+        i0 = int(outside[0]) if len(outside) else len(pts) - 1
+    i0 = min(i0, max(len(pts) - 2, 0))
+    k = min(i0 + reach, len(pts) - 1)
+    d = pts[k] - pts[i0]
     n = np.hypot(*d)
     return d / n if n > 0 else d
 
@@ -226,7 +236,8 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         ends.sort(key=lambda n: float(np.hypot(*(g.node_rc[n] - start_rc))))
     else:
         ends.sort(key=lambda n: tuple(g.node_rc[n]))
-    reach = max(3, int(round(2 * width_px)))
+    reach = max(3, int(round(width_px)))
+    skip = 0.75 * width_px  # the crossing blob: a strand's direction is read where it leaves it
     crossings = [n for n in range(len(g.node_rc)) if g.degree(n) == 4]
     if 3 ** len(crossings) > _MAX_COMBINATIONS:
         return np.empty((0, 2)), f"unresolvable crossing ({len(crossings)} crossings in one rope)"
@@ -241,8 +252,8 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         for n, k in zip(crossings, choice):
             ps, table = ports[n], {}
             for i, j in _PAIRINGS[k]:
-                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach)
-                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach)
+                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach, g.node_rc[n], skip)
+                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach, g.node_rc[n], skip)
                 cost += 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
                 table[ps[i]], table[ps[j]] = ps[j], ps[i]
             partner[n] = table

@@ -30,7 +30,7 @@ def test_nodes_on_a_curved_rope_are_sub_pixel(width):
     res = mask_to_nodes(_draw(centre, width), 16, tip_px=(100, 240))
     assert res.ok, res.reason
     err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 16), axis=1)
-    assert err.mean() < 1.0 and err.max() < 3.5
+    assert err.mean() < 0.6 and err.max() < 3.0
     assert res.length_px == pytest.approx(polyline_length(centre), rel=0.01)
     assert res.width_px == pytest.approx(width, rel=0.25)
 
@@ -112,3 +112,34 @@ def test_segment_and_tip_on_an_image():
     tip = find_tip(img, mask, params)
     assert tip is not None and np.linalg.norm(np.array(tip) - centre[1]) < 15
     assert find_tip(_photo(centre, tape=False), mask, params) is None
+
+
+@pytest.mark.parametrize("width", [12, 28])
+def test_a_wide_rope_is_centred_on_its_mask_and_its_ends_found(width):
+    """The skeleton of a wide rope wanders off the centre at bends and ends; the labelled line must not."""
+    t = np.linspace(0, 1, 14)  # segments longer than the caps' radius, as _draw needs
+    centre = np.column_stack([140 + 360 * t, 260 - 60 * np.sin(np.pi * t)])  # a gentle arch
+    res = mask_to_nodes(_draw(centre, width), 16)
+    assert res.ok, res.reason
+    truth = resample_polyline(centre, 16)
+    if np.linalg.norm(res.nodes_px[0] - truth[-1]) < np.linalg.norm(res.nodes_px[0] - truth[0]):
+        truth = truth[::-1]
+    err = np.linalg.norm(res.nodes_px - truth, axis=1)
+    assert err.mean() < 0.8, err.round(2)
+    assert err[[0, -1]].max() < 1.5, err.round(2)
+
+
+def test_label_frame_puts_the_end_at_half_contrast_when_the_threshold_is_low():
+    """A threshold set for the darkest rope cuts a bright rope's edge low and the mask runs long;
+    the end is put where the image crosses halfway between rope and background."""
+    t = np.linspace(0, 1, 30)
+    centre = np.column_stack([150 + 340 * t, np.full(30, 240.0)])
+    img = np.full((480, 640, 3), 40, np.uint8)
+    pts = centre.copy()
+    pts[0, 0] += 8
+    pts[-1, 0] -= 8  # caps of radius 8 end exactly at the centreline's ends
+    cv2.polylines(img, [np.round(pts * 16).astype(np.int32)], False, (200, 220, 230), 16, cv2.LINE_AA, 4)
+    img = cv2.GaussianBlur(img, (0, 0), 1.2)  # a soft edge, as optics and JPEG give
+    low = label_frame(img, RopeParams(min_ropeness=90, n_nodes=8))  # far below half contrast
+    ends = low.nodes_px[[0, -1], 0]
+    assert np.abs(np.sort(ends) - [150, 490]).max() < 1.0, ends
