@@ -190,6 +190,7 @@ def _port_direction(br: Branch, end: int, reach: int, centre: np.ndarray | None 
 _PAIRINGS = (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2)))
 _MAX_COMBINATIONS = 729  # 3 ** 6 crossings
 _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one crossing
+_MAX_TURN = 0.5  # 1 + cos of the outgoing directions: a strand turning more than 60 degrees in a crossing
 
 
 def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[np.ndarray], set[int], int]:
@@ -246,22 +247,29 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         ps = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
              [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
         ports[n] = ps
-    best, best_cost = None, np.inf
+    best, best_cost, best_turn = None, np.inf, 0.0
     for choice in itertools.product(range(3), repeat=len(crossings)):
-        partner, cost = {}, 0.0
+        partner, cost, turn = {}, 0.0, 0.0
         for n, k in zip(crossings, choice):
             ps, table = ports[n], {}
             for i, j in _PAIRINGS[k]:
                 di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach, g.node_rc[n], skip)
                 dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach, g.node_rc[n], skip)
-                cost += 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
+                bend = 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
+                cost += bend
+                turn = max(turn, bend)
                 table[ps[i]], table[ps[j]] = ps[j], ps[i]
             partner[n] = table
         if cost >= best_cost:
             continue
         path, used, last = _walk(g, ends[0], partner)
         if last == ends[1] and len(used) == len(g.branches):
-            best, best_cost = path, cost
+            best, best_cost, best_turn = path, cost, turn
     if best is None:
         return np.empty((0, 2)), "unresolvable crossing (no pairing runs the rope end to end)"
+    if best_turn > _MAX_TURN:
+        # the best pairing still turns a strand sharply inside the crossing: a shallow crossing or a
+        # tight loop whose skeleton does not say which way the rope runs through it
+        angle = np.degrees(np.arccos(np.clip(best_turn - 1.0, -1.0, 1.0)))
+        return np.empty((0, 2)), f"ambiguous crossing (a strand turns {180 - angle:.0f} degrees through it)"
     return np.vstack(best), ""

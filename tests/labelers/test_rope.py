@@ -143,3 +143,20 @@ def test_label_frame_puts_the_end_at_half_contrast_when_the_threshold_is_low():
     low = label_frame(img, RopeParams(min_ropeness=90, n_nodes=8))  # far below half contrast
     ends = low.nodes_px[[0, -1], 0]
     assert np.abs(np.sort(ends) - [150, 490]).max() < 1.0, ends
+
+
+def test_a_crossing_the_rope_would_have_to_turn_sharply_through_is_flagged_ambiguous():
+    """Of the pairings that run the rope end to end, the best turns a strand ~135 degrees inside
+    the crossing: the skeleton does not say which way the rope runs, so the frame is flagged."""
+    from gripflow.labelers.skeleton import Branch, SkeletonGraph, trace_path
+
+    def line(a, b):
+        n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1])))
+        return np.round(np.linspace(a, b, n + 1)).astype(float)
+
+    g = SkeletonGraph(node_rc=[np.array([50.0, 50.0]), np.array([50.0, 10.0]), np.array([90.0, 90.0])])
+    loop = np.vstack([line((50, 50), (50, 80)), line((50, 80), (80, 80))[1:], line((80, 80), (80, 50))[1:],
+                      line((80, 50), (50, 50))[1:]])
+    g.branches = [Branch(line((50, 10), (50, 50)), 1, 0), Branch(loop, 0, 0), Branch(line((50, 50), (90, 90)), 0, 2)]
+    path, reason = trace_path(g, width_px=4.0, start_rc=np.array([50.0, 10.0]))
+    assert "ambiguous crossing" in reason and len(path) == 0
