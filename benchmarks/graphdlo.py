@@ -2,7 +2,8 @@
 
 A fixed dataset: 72 full episodes of ``rope-standard`` (seed 0, about 57,500
 frames), calibrated with one calibration run and labelled by ``gripflow label``
-(made once, about 20 minutes, cached in ``.bench/graphdlo/``). GraphDLO trains on the labelled
+(made once, about 20 minutes, cached in ``.bench/graphdlo/``; relabelled, about 10 minutes, whenever the
+labeller's source changes). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
 every method is scored on the same windows of the held-out episodes.
 
@@ -33,9 +34,21 @@ BASE = ROOT / ".bench" / "graphdlo"
 EPISODES = 72
 
 
+def labeller_fingerprint() -> str:
+    """sha256 of the labeller's source: the cached dataset is relabelled when the labeller changes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for f in sorted((ROOT / "gripflow" / "labelers").glob("*.py")):
+        h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def make_dataset(base: Path) -> Path:
     out = base / "rope-standard-lerobot"
-    if (out / "meta" / "info.json").exists():
+    stamp = base / "labeller.sha"
+    fingerprint = labeller_fingerprint()
+    if (out / "meta" / "info.json").exists() and stamp.exists() and stamp.read_text().strip() == fingerprint:
         return out
     print("making the dataset (collect, calibrate, label; about 20 minutes, cached) ...", file=sys.stderr)
     collect(load_card("rope-standard"), base / "raw", episodes=EPISODES, seed=0, workers=2)
@@ -44,6 +57,7 @@ def make_dataset(base: Path) -> Path:
         collect(load_card("calibration"), base / "calib", episodes=1)
         calibrate_directory(base / "calib").save(calib)
     label_directory(base / "raw", calib, out, workers=2, overwrite=True)
+    stamp.write_text(fingerprint + "\n")
     return out
 
 

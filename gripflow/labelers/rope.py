@@ -154,20 +154,24 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
-    # Find the components on a 4x smaller copy (cheap), then label only the largest one's box at full size.
+    # Find the components on a 4x smaller copy (cheap); the largest one, grown by a small pixel (its
+    # half-covered edge) and scaled back up, selects the rope's own full-size pixels.
     small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
     n, labels_s, stats, _ = cv2.connectedComponentsWithStats((small > 0).astype(np.uint8), connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
         return np.zeros(raw.shape, bool), [], score
-    x, y, w, h = (int(v) * 4 for v in stats[1 + int(np.argmax(areas)), :4])
-    pad = 8
-    y0, y1, x0, x1 = max(y - pad, 0), min(y + h + pad, raw.shape[0]), max(x - pad, 0), min(x + w + pad, raw.shape[1])
-    labels, roi_areas = _components(raw[y0:y1, x0:x1], params.min_area_px)
+    best = 1 + int(np.argmax(areas))
+    x, y, w, h = (int(v) for v in stats[best, :4])
+    ys0, ys1, xs0, xs1 = max(y - 1, 0), min(y + h + 1, small.shape[0]), max(x - 1, 0), min(x + w + 1, small.shape[1])
+    sel = cv2.dilate((labels_s[ys0:ys1, xs0:xs1] == best).astype(np.uint8), np.ones((3, 3), np.uint8))
+    y0, x0 = ys0 * 4, xs0 * 4
+    y1, x1 = raw.shape[0] if ys1 == small.shape[0] else ys1 * 4, raw.shape[1] if xs1 == small.shape[1] else xs1 * 4
+    up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
+    up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
     mask = np.zeros(raw.shape, bool)
-    if roi_areas:
-        mask[y0:y1, x0:x1] = labels == (int(np.argmax(roi_areas)) + 1)
+    mask[y0:y1, x0:x1] = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
     return mask, large, score
@@ -200,11 +204,17 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tup
     red = cv2.bitwise_or(cv2.inRange(hsv, (0, s_min, v_min), (tol, 255, 255)),
                          cv2.inRange(hsv, (180 - tol, s_min, v_min), (180, 255, 255)))
     near = cv2.dilate(mask[r0:r1, c0:c1].astype(np.uint8), np.ones((5, 5), np.uint8))
-    labels, areas = _components(cv2.bitwise_and(red, near) > 0, params.min_tape_area_px)
+    tape = cv2.bitwise_and(red, near)
+    # the tape is a few hundred pixels of a box a hundred times larger: label only its points' box
+    pts = cv2.findNonZero(tape)
+    if pts is None or len(pts) < params.min_tape_area_px:
+        return None
+    bx, by, bw, bh = cv2.boundingRect(pts)
+    labels, areas = _components(tape[by:by + bh, bx:bx + bw] > 0, params.min_tape_area_px)
     if not areas or max(areas) < params.min_tape_area_px:
         return None
     rc = np.argwhere(labels == int(np.argmax(areas)) + 1)
-    return float(rc[:, 1].mean() + c0), float(rc[:, 0].mean() + r0)
+    return float(rc[:, 1].mean() + c0 + bx), float(rc[:, 0].mean() + r0 + by)
 
 
 def _sample(image: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import hashlib
 import os
 import re
@@ -69,16 +71,25 @@ class LabelSummary:
         return self.flagged / self.frames if self.frames else 0.0
 
 
+def _calibration(path: str):
+    """A worker's calibration, loaded once per file version: its lookup table is built on first use."""
+    st = os.stat(path)
+    return _load_calibration_version(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=2)
+def _load_calibration_version(path: str, mtime_ns: int, size: int):
+    return load_calibration(path)
+
+
 def _label_task(path: str, calibration_file: str, cache: str) -> tuple[str, str]:
     """Label one episode into ``cache`` (.npz); returns (path, error or "")."""
-    import cv2
-
     cv2.setNumThreads(1)  # one episode is one worker's, on one core
     target = Path(cache)
     if target.exists():
         return path, ""
     try:
-        labels = label_episode(path, load_calibration(calibration_file))
+        labels = label_episode(path, _calibration(calibration_file))
     except EpisodeError as exc:
         return path, str(exc)
     tmp = target.with_name(target.stem + ".tmp.npz")
