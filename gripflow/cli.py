@@ -166,7 +166,8 @@ def _cmd_train(args) -> int:
         b.update(min(elapsed_s, budget_s) - b.n)
 
     try:
-        config = GraphDLOConfig(horizon=args.horizon, hidden=args.hidden, k_hops=args.k_hops, alpha=args.alpha)
+        config = GraphDLOConfig(horizon=args.horizon, hidden=args.hidden, k_hops=args.k_hops, alpha=args.alpha,
+                                opening=not args.no_opening)
     except ValueError as exc:
         raise GripflowError(f"train graphdlo: {exc}") from None
     settings = TrainSettings(minutes=args.minutes, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,

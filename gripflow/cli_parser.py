@@ -110,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--batch-size", type=_positive, default=256, metavar="B", help="windows per step (default 256)")
     tr.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
     tr.add_argument("--hidden", type=_positive, default=256, metavar="H", help="hidden layer width (default 256)")
+    tr.add_argument("--no-opening", action="store_true",
+                    help="leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets "
+                         "whose state has no opening train this way anyway)")
     tr.add_argument("--k-hops", type=_positive, default=3, metavar="K", help="message-passing hops (default 3)")
     tr.add_argument("--alpha", type=float, default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
     tr.add_argument("--val-share", type=float, default=0.2, metavar="S", help="episodes held out (default 0.2)")

@@ -5,6 +5,7 @@ A sample at frame t of an episode, all float32 and normalised as stored:
 - ``nodes`` (N, 2): X^t
 - ``grasp`` (N,): one-hot of the grasped node g^t (all zero when nothing is held)
 - ``actions`` (T+1, 3): a^{t:t+T}
+- ``opening`` (T+1,): the gripper's opening each action leads to, when the dataset's state has it
 - ``target`` (T, N, 2): X^{t+1:t+T+1}
 
 Windows never cross an episode's end; with ``require_ok`` a window touching a
@@ -28,8 +29,9 @@ class GraphDLOFeatures:
     """Which dataset features hold the model's inputs (defaults: gripflow's names).
 
     Set ``ok`` or ``grasp_node`` to None for datasets without them. ``state``
-    (the gripper pose at t, x, y, θ first) is optional: it is read when the
-    dataset has it and serves the baselines, never the samples.
+    (the gripper pose at t, x, y, θ first, then the opening) is optional: it is
+    read when the dataset has it; its pose serves the baselines, and its fourth
+    column, the gripper's opening, gives samples an ``opening`` key.
     """
 
     nodes: str = "observation.rope.nodes"
@@ -91,7 +93,15 @@ class GraphDLODataset:
         with_state = bool(features.state) and features.state in info["features"]
         cols = read_columns(root, wanted + ["episode_index"] + ([features.state] if with_state else []))
         self.info = info
-        self.state = cols[features.state][:, :3].astype(np.float32, copy=False) if with_state else None
+        state = cols[features.state] if with_state else None
+        self.state = state[:, :3].astype(np.float32, copy=False) if with_state else None
+        # the opening each action leads to (the next frame's, as the action is the next frame's pose)
+        self.opening = None
+        if with_state and state.shape[1] >= 4:
+            ep = cols["episode_index"].ravel()
+            now = state[:, 3].astype(np.float32)
+            nxt = np.append(now[1:], now[-1:])
+            self.opening = np.where(np.append(ep[1:] == ep[:-1], False), nxt, now)
         self.nodes = cols[features.nodes].astype(np.float32, copy=False).reshape(len(cols["episode_index"]), -1, 2)
         self.actions = cols[features.action][:, :3].astype(np.float32, copy=False)
         self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
@@ -143,10 +153,17 @@ class GraphDLODataset:
         else:
             clean = bad[t + T + 1] - bad[t] == 0
         actions_ok = np.isfinite(self.actions).all(axis=1)
+        if self.opening is not None:
+            actions_ok &= np.isfinite(self.opening)
         bad_a = np.concatenate([[0], np.cumsum(~actions_ok)])
         clean &= bad_a[t + T + 1] - bad_a[t] == 0
         chosen = np.isin(episode[t], self.episodes)
         return t[same & clean & chosen].astype(np.int64)
+
+    @property
+    def has_opening(self) -> bool:
+        """Whether samples carry ``opening`` (the dataset's state has the gripper's opening)."""
+        return self.opening is not None
 
     @property
     def n_nodes(self) -> int:
@@ -173,9 +190,12 @@ class GraphDLODataset:
             g = self.grasp_index[t]
             held = g >= 0
             grasp[np.flatnonzero(held), g[held]] = 1.0
-        return {"nodes": torch.from_numpy(self.nodes[t]), "grasp": torch.from_numpy(grasp),
-                "actions": torch.from_numpy(self.actions[t[:, None] + np.arange(T + 1)]),
-                "target": torch.from_numpy(self.nodes[steps])}
+        out = {"nodes": torch.from_numpy(self.nodes[t]), "grasp": torch.from_numpy(grasp),
+               "actions": torch.from_numpy(self.actions[t[:, None] + np.arange(T + 1)]),
+               "target": torch.from_numpy(self.nodes[steps])}
+        if self.opening is not None:
+            out["opening"] = torch.from_numpy(self.opening[t[:, None] + np.arange(T + 1)])
+        return out
 
     def __getitem__(self, index) -> dict:
         if not isinstance(index, (int, np.integer)):  # a batch of indices (a BatchSampler with batch_size=None)

@@ -17,7 +17,7 @@ import torch
 from gripflow.loaders import GraphDLODataset
 from gripflow.loaders.meta import dataset_units
 from gripflow.models.baselines import rigid_follow, static_rope
-from gripflow.models.graphdlo import GraphDLO, load_checkpoint, read_run_config, run_features
+from gripflow.models.graphdlo import GraphDLO, load_checkpoint, predict, read_run_config, run_features
 from gripflow.models.train import dataset_fingerprint
 
 __all__ = ["EvalResult", "evaluate_graphdlo", "horizon_errors"]
@@ -110,7 +110,7 @@ def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = 
         b = ds.__getitems__(idx)
         nodes, grasp, actions = b["nodes"].numpy(), b["grasp"].numpy(), b["actions"].numpy()
         target = b["target"].numpy()
-        preds = {"model": model(b["nodes"], b["grasp"], b["actions"]).numpy(),
+        preds = {"model": predict(model, b).numpy(),
                  "static": static_rope(nodes, c.horizon),
                  "rigid_follow": rigid_follow(nodes, grasp, actions, ds.gripper_at_start(idx), units.scale_m)}
         for method, pred in preds.items():

@@ -26,7 +26,7 @@ from torch import nn
 
 from gripflow.errors import GripflowError
 
-__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint",
+__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint", "predict",
            "normalized_adjacency", "read_run_config", "run_features", "save_checkpoint"]
 
 WEIGHTS = "model.pt"
@@ -71,6 +71,10 @@ class GraphDLOConfig:
         centred shape, output its T×2 path: the same two hidden ReLU layers,
         but each window trains it N times, which generalises far better from a
         few hours of data.
+    opening : bool
+        Each action also carries the gripper's opening it leads to (beyond the
+        paper: an (x, y, θ) path alone does not say when the gripper closes on
+        the rope and starts dragging it). Needs a dataset whose state has it.
     """
 
     n_nodes: int = 16
@@ -83,6 +87,7 @@ class GraphDLOConfig:
     centred: bool = True
     output_scale: float = 0.05
     head: str = "node"
+    opening: bool = True
 
     def __post_init__(self):
         problems = [f"{name} must be at least {low}, got {getattr(self, name)}"
@@ -101,7 +106,7 @@ class GraphDLOConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise CheckpointError(f"unknown config keys {unknown} (known: {sorted(known)})")
-        return cls(**d)
+        return cls(**{"opening": False, **d})  # runs saved before the opening input had none
 
 
 def normalized_adjacency(n_nodes: int) -> np.ndarray:
@@ -127,15 +132,21 @@ class GraphDLO(nn.Module):
         self.config = config
         n, t, k = config.n_nodes, config.horizon, config.k_hops
         self.register_buffer("adjacency", torch.from_numpy(normalized_adjacency(n)))
+        a = self.action_dims
         if config.head == "flat":
-            width, out = n * 3 * (k + 1) + 3 * (t + 1), t * n * 2
+            width, out = n * 3 * (k + 1) + a * (t + 1), t * n * 2
         else:
-            width, out = 3 * (k + 1) + 3 * (t + 1) + 2 * (t + 1) + 3 + 2 * n, t * 2
+            width, out = 3 * (k + 1) + a * (t + 1) + 2 * (t + 1) + 3 + 2 * n, t * 2
         self.mlp = nn.Sequential(nn.Linear(width, config.hidden), nn.ReLU(),
                                  nn.Linear(config.hidden, config.hidden), nn.ReLU(),
                                  nn.Linear(config.hidden, out))
         nn.init.zeros_(self.mlp[-1].weight)  # start as the static rope
         nn.init.zeros_(self.mlp[-1].bias)
+
+    @property
+    def action_dims(self) -> int:
+        """Values per action step the network sees: x, y, θ (and the opening)."""
+        return 4 if self.config.opening else 3
 
     @staticmethod
     def reference(nodes: torch.Tensor, grasp: torch.Tensor) -> torch.Tensor:
@@ -173,16 +184,28 @@ class GraphDLO(nn.Module):
         return torch.cat([h, actions.flatten(1)[:, None].expand(b, n, -1), path_rel, chain,
                           shape[:, None].expand(b, n, -1)], dim=-1)
 
-    def forward(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def forward(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor,
+                opening: torch.Tensor | None = None) -> torch.Tensor:
         c = self.config
         if nodes.shape[1:] != (c.n_nodes, 2) or actions.shape[1:] != (c.horizon + 1, 3):
             raise ValueError(f"model expects nodes (B, {c.n_nodes}, 2) and actions (B, {c.horizon + 1}, 3), got "
                              f"{tuple(nodes.shape)} and {tuple(actions.shape)}")
+        if c.opening:
+            if opening is None or opening.shape[1:] != (c.horizon + 1,):
+                got = None if opening is None else tuple(opening.shape)
+                raise ValueError(f"this model also takes the gripper's opening, (B, {c.horizon + 1}), got {got}: "
+                                 "its dataset needs a state feature whose fourth value is the opening")
+            actions = torch.cat([actions, opening.unsqueeze(-1).to(actions.dtype)], dim=-1)
         out = self.mlp(self.features(nodes, grasp, actions))
         if c.head == "node":  # (B, N, T*2) → (B, T, N, 2)
             out = out.view(-1, c.n_nodes, c.horizon, 2).transpose(1, 2)
         out = out.reshape(-1, c.horizon, c.n_nodes, 2) * c.output_scale
         return out + nodes.unsqueeze(1) if c.residual else out
+
+
+def predict(model: "GraphDLO", batch: dict) -> torch.Tensor:
+    """The model's (B, T, N, 2) prediction for a batch of :class:`~gripflow.loaders.GraphDLODataset` samples."""
+    return model(batch["nodes"], batch["grasp"], batch["actions"], batch.get("opening"))
 
 
 def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor, *, alpha: float,

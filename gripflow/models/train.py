@@ -18,7 +18,7 @@ import torch
 
 from gripflow.errors import OutputError
 from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
-from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, save_checkpoint
+from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, predict, save_checkpoint
 
 __all__ = ["TrainResult", "TrainSettings", "dataset_fingerprint", "train_graphdlo"]
 
@@ -86,8 +86,11 @@ def augment(batch: dict, scale_m: tuple[float, float], generator: torch.Generato
         return out / s + ref.view(*shape, 2)
 
     theta = actions[..., 2] * flip.view(b, 1) + (phi / np.pi).view(b, 1)
-    return {"nodes": move(nodes), "grasp": grasp, "target": move(target),
-            "actions": torch.cat([move(actions[..., :2]), theta.unsqueeze(-1)], dim=-1)}
+    out = {"nodes": move(nodes), "grasp": grasp, "target": move(target),
+           "actions": torch.cat([move(actions[..., :2]), theta.unsqueeze(-1)], dim=-1)}
+    if "opening" in batch:  # the opening does not turn
+        out["opening"] = batch["opening"]
+    return out
 
 
 def _batches(n: int, batch_size: int, rng: np.random.Generator):
@@ -103,7 +106,7 @@ def mean_loss(model: GraphDLO, ds: GraphDLODataset, batch_size: int = 4096) -> f
     total, count = 0.0, 0
     for i in range(0, len(ds), batch_size):
         b = ds.__getitems__(np.arange(i, min(i + batch_size, len(ds))))
-        pred = model(b["nodes"], b["grasp"], b["actions"])
+        pred = predict(model, b)
         total += float(graphdlo_loss(pred, b["target"], b["nodes"], alpha=c.alpha, margin=c.margin)) * len(pred)
         count += len(pred)
     return total / max(count, 1)
@@ -131,7 +134,8 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
     train = GraphDLODataset(dataset, split="train", partial_targets=settings.partial_targets, **kw)
     val = GraphDLODataset(dataset, split="val", partial_targets=True, **kw)
     base = config or GraphDLOConfig(horizon=horizon)
-    config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes})
+    # a dataset whose state has no opening trains the paper's inputs (x, y, θ) alone
+    config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes, "opening": base.opening and train.has_opening})
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     rng = np.random.default_rng(settings.seed)
@@ -161,7 +165,7 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
             b = train.__getitems__(idx)
             if settings.augment:
                 b = augment(b, scale_m, generator)
-            pred = model(b["nodes"], b["grasp"], b["actions"])
+            pred = predict(model, b)
             loss = graphdlo_loss(pred, b["target"], b["nodes"], alpha=config.alpha, margin=config.margin)
             opt.zero_grad(set_to_none=True)
             loss.backward()

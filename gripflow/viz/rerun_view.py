@@ -291,7 +291,7 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
     import torch
 
     from gripflow.loaders import GraphDLODataset
-    from gripflow.models.graphdlo import load_checkpoint, read_run_config, run_features
+    from gripflow.models.graphdlo import load_checkpoint, predict, read_run_config, run_features
 
     cfg = read_run_config(run)
     model = load_checkpoint(run)
@@ -300,7 +300,7 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
                          require_ok=False, partial_targets=True)  # a prediction needs only X^t and the actions
     with torch.no_grad():
         b = ds.__getitems__(np.arange(len(ds)))
-        pred = model(b["nodes"], b["grasp"], b["actions"]).numpy()  # (W, T, N, 2) normalised
+        pred = predict(model, b).numpy()  # (W, T, N, 2) normalised
     first = int(np.flatnonzero(ds.episode_index == episode)[0])
     frames = ds.starts - first  # frame index in the episode of each window
     n_frames, horizon, n = len(t), model.config.horizon, model.config.n_nodes

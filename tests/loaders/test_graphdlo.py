@@ -117,3 +117,27 @@ def test_partial_targets_keep_windows_and_mark_missing_steps(tmp_path):
     k = int(np.flatnonzero(partial.starts == 7)[0])  # frames 8..12 are its targets; frame 10 is flagged
     target = partial[k]["target"].numpy()
     assert np.isnan(target[2]).all() and np.isfinite(np.delete(target, 2, axis=0)).all()
+
+
+def test_opening_is_the_next_frames_and_stays_inside_its_episode(tmp_path):
+    """With a state feature (x, y, θ, opening) each sample carries the opening each action leads to."""
+    root = tmp_path / "d"
+    feats = {"observation.rope.nodes": Feature("float32", (2 * N,)), "action": Feature("float32", (3,)),
+             "observation.state": Feature("float32", (4,))}
+    with LeRobotWriter(root, fps=2, features=feats) as w:
+        start = 0
+        for length in (9, 7):
+            g = np.arange(start, start + length, dtype=np.float32)
+            state = np.c_[g, g, g, g / 100]  # the opening codes the frame
+            w.add_episode({"observation.rope.nodes": np.repeat(g[:, None], 2 * N, 1),
+                           "action": np.c_[g + 1, g + 1, g + 1], "observation.state": state}, {}, task="t")
+            start += length
+    ds = GraphDLODataset(root, horizon=3, split="all", features=GraphDLOFeatures(grasp_node=None, ok=None))
+    assert ds.has_opening
+    for i, t in enumerate(ds.starts):
+        got = ds[i]["opening"].numpy()
+        last = 8 if t < 9 else 15  # an episode's last frame has no next one: its own opening stands in
+        want = np.minimum(np.arange(t + 1, t + 5), last) / 100
+        np.testing.assert_allclose(got, want, rtol=1e-6)
+    plain = GraphDLODataset(_write(tmp_path / "p"), horizon=3, split="all")
+    assert not plain.has_opening and "opening" not in plain[0]

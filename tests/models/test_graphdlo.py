@@ -40,21 +40,32 @@ def test_message_passing_spreads_k_hops():
 
 
 @pytest.mark.parametrize("head", ["node", "flat"])
-def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head):
-    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head)
+@pytest.mark.parametrize("opening", [False, True])
+def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head, opening):
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head, opening=opening)
     model = GraphDLO(c)
     nodes = torch.rand(5, N, 2)
-    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3))
+    grip = torch.rand(5, 4) if opening else None
+    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip)
     assert out.shape == (5, 3, N, 2)
     torch.testing.assert_close(out, nodes.unsqueeze(1).expand(-1, 3, -1, -1))
     with pytest.raises(ValueError, match="actions"):
-        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3))
+        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3), grip)
+    if opening:
+        with pytest.raises(ValueError, match="opening"):
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3))
+
+
+def test_a_run_saved_before_the_opening_input_loads_as_the_paper_inputs():
+    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k != "opening"}
+    assert GraphDLOConfig.from_dict(old).opening is False
+    assert GraphDLOConfig().opening is True
 
 
 def test_centred_model_sees_the_same_motion_anywhere():
     """Shifting the rope and the gripper's path together shifts the prediction by the same amount."""
     torch.manual_seed(0)
-    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16))
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False))
     torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
     nodes, actions = torch.rand(2, N, 2), torch.rand(2, 4, 3)
     grasp = torch.zeros(2, N)
@@ -96,10 +107,12 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
     torch.nn.init.normal_(model.mlp[-1].weight)
     save_checkpoint(model, tmp_path / "run")
     back = load_checkpoint(tmp_path / "run", expected=c)
-    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3))
+    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4))
     torch.testing.assert_close(back(*x), model(*x))
     with pytest.raises(CheckpointError, match=r"hidden: checkpoint 16, expected 32"):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=32))
+    with pytest.raises(CheckpointError, match=r"opening: checkpoint True, expected False"):
+        load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False))
     (tmp_path / "run" / "model.pt").write_bytes(b"torn")
     with pytest.raises(CheckpointError, match="model.pt: not a readable checkpoint"):
         load_checkpoint(tmp_path / "run")
