@@ -91,7 +91,7 @@ class Renderer:
         self.background = self._background(rng)
         self._scale_map()
         h, w = camera.height_px, camera.width_px
-        self._noise = []
+        self._noise = []  # signed sensor noise, int16, added once with saturation
         self._noisy = []  # the background with each bank entry's noise: pixels nothing is drawn on
         # one seeded noise field; the bank's entries are it shifted by random offsets (no visible repeat
         # from frame to frame, a quarter of the cost of drawing each)
@@ -101,19 +101,21 @@ class Renderer:
         shifts[0] = 0
         for dy, dx in shifts:
             n = np.roll(field, (int(dy), int(dx)), axis=(0, 1))
-            pos, neg = np.maximum(n, 0).astype(np.uint8), np.maximum(-n, 0).astype(np.uint8)
-            self._noise.append((pos, neg))
-            self._noisy.append(cv2.subtract(cv2.add(self.background, pos), neg))
+            self._noise.append(n)
+            self._noisy.append(cv2.add(self.background, n, dtype=cv2.CV_8U))
+        # one frame buffer per bank entry, reused: a frame is valid until that entry's next frame is drawn
+        self._frames = [b.copy() for b in self._noisy]
+        self._drawn: list[tuple[slice, slice] | None] = [None] * _NOISE_BANK
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace
         h, w = cam.height_px, cam.width_px
         coarse = rng.normal(0.0, 8.0, (6, 8, 1)) + rng.normal(0.0, 2.5, (6, 8, 3))  # mostly brightness
-        texture = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
-        yy, xx = np.mgrid[0:h, 0:w]
-        r2 = ((xx - cam.cx_px) / w) ** 2 + ((yy - cam.cy_px) / h) ** 2
+        texture = cv2.resize(coarse.astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC)
+        r2 = (((np.arange(w, dtype=np.float32) - cam.cx_px) / w) ** 2)[None, :] + \
+             (((np.arange(h, dtype=np.float32) - cam.cy_px) / h) ** 2)[:, None]
         vignette = 1.0 - 0.5 * r2
-        img = (np.asarray(self.look.background_bgr, dtype=np.float64) + texture) * vignette[..., None]
+        img = (np.asarray(self.look.background_bgr, dtype=np.float32) + texture) * vignette[..., None]
         img = np.clip(img, 0, 255).astype(np.uint8)
         # everything outside the enclosure's inner faces is wall foot or frame
         (x0, x1), (y0, y1) = ws.enclosure_x_m, ws.enclosure_y_m
@@ -155,12 +157,18 @@ class Renderer:
     def new_frame(self, frame_index: int = 0, roi: tuple[slice, slice] | None = None) -> np.ndarray:
         """A fresh frame: the clean background inside ``roi`` (where things will be drawn), finished outside.
 
-        With ``roi=None`` the whole frame is the clean background.
+        With ``roi`` the frame is one of the renderer's reused buffers, valid until frame
+        ``frame_index + 4`` is drawn (copy it to keep it). With ``roi=None`` it is a new
+        array holding the clean background.
         """
         if roi is None:
             return self.background.copy()
-        img = self._noisy[frame_index % _NOISE_BANK].copy()
+        k = frame_index % _NOISE_BANK
+        img, last = self._frames[k], self._drawn[k]
+        if last is not None:  # undo what the previous frame drew into this buffer
+            img[last] = self._noisy[k][last]
         img[roi] = self.background[roi]
+        self._drawn[k] = roi
         return img
 
     def finish(self, img: np.ndarray, frame_index: int, roi: tuple[slice, slice] | None = None) -> np.ndarray:
@@ -169,13 +177,12 @@ class Renderer:
         ``new_frame(k, roi)``, drawing inside ``roi`` and ``finish(img, k, roi)`` give exactly the pixels
         that a full clean frame, the same drawing and a full-frame ``finish`` give.
         """
-        pos, neg = self._noise[frame_index % _NOISE_BANK]
+        noise = self._noise[frame_index % _NOISE_BANK]
         if roi is None:
-            cv2.add(img, pos, dst=img)
-            cv2.subtract(img, neg, dst=img)
+            cv2.add(img, noise, dst=img, dtype=cv2.CV_8U)
         else:
             view = img[roi]
-            cv2.subtract(cv2.add(view, pos[roi]), neg[roi], dst=view)
+            cv2.add(view, noise[roi], dst=view, dtype=cv2.CV_8U)
         return img
 
     def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
