@@ -430,11 +430,17 @@ def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
     the tape; the tape's centroid lies on the rope one or two widths in from its
     end, so compare it with the path a couple of widths in from each end.
     """
+    head, tail = _tip_distances(path, tip, width)
+    return tail < head
+
+
+def _tip_distances(path: np.ndarray, tip: np.ndarray, width: float) -> tuple[float, float]:
+    """Distance (px) from the tape's centroid to the path's first and to its last stretch (3 widths)."""
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     stretch = min(3.0 * width, arc[-1] / 4)
     head = path[arc <= stretch]
     tail = path[arc >= arc[-1] - stretch]
-    return float(np.linalg.norm(tail - tip, axis=1).min()) < float(np.linalg.norm(head - tip, axis=1).min())
+    return float(np.linalg.norm(head - tip, axis=1).min()), float(np.linalg.norm(tail - tip, axis=1).min())
 
 
 def _refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray:
@@ -492,12 +498,13 @@ def to_world(calibration, uv_px: np.ndarray):
     return calibration.pixel_to_world(uv_px, extrapolate_px=EXTRAPOLATE_CELLS * calibration.spacing_px)
 
 
-def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndarray | None:
-    """Nodes evenly spaced in world arc length (what the rope's physical nodes are).
+def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np.ndarray, float] | None:
+    """Nodes evenly spaced in world arc length (what the rope's physical nodes are), and that length (m).
 
-    Where the path leaves the calibrated region (against the walls) the local
-    scale of the nearest calibrated stretch is carried on; None when no part
-    of the path is calibrated.
+    The length is the dense path's, not the nodes' polyline's: a curled rope's
+    chords between nodes are several per cent shorter than the rope. Where the
+    path leaves the calibrated region (against the walls) the local scale of the
+    nearest calibrated stretch is carried on; None when no part of the path is calibrated.
     """
     # the local scale changes slowly along the rope: look it up at every 4th point of the dense path
     dense = path_px
@@ -517,7 +524,7 @@ def _respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> np.ndar
     # world arc length at the looked-up points, carried onto the dense path by its own arc length
     arc = np.interp(dense_arc, dense_arc[sub], np.concatenate([[0.0], np.cumsum(step_px * scale)]))
     targets = np.linspace(0.0, arc[-1], n_nodes)
-    return np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)])
+    return np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)]), float(arc[-1])
 
 
 def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | None = None,
@@ -540,6 +547,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     """
     mask, areas, score = _segment(image_bgr, params)
     reasons = []
+    world_length_m = None
     large = [a for a in areas if a >= 0.2 * max(areas, default=0)]
     if len(large) > 1:
         reasons.append(f"{len(large)} large components")
@@ -555,7 +563,14 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         if spaced is None:
             reasons.append("rope outside the calibrated region")
         else:
-            nodes = RopeNodes(spaced, nodes.length_px, True, "", nodes.width_px, nodes.path_px)
+            nodes = RopeNodes(spaced[0], nodes.length_px, True, "", nodes.width_px, nodes.path_px)
+            world_length_m = spaced[1]
+    if tip is not None and nodes.ok and nodes.path_px is not None:
+        head, tail = _tip_distances(nodes.path_px, np.asarray(tip, float), nodes.width_px)
+        if min(head, tail) > 1.5 * nodes.width_px:
+            reasons.append("tape not at an end of the traced rope")
+        elif max(head, tail) < 1.5 * nodes.width_px:
+            reasons.append("both rope ends lie at the tape: the order is a guess")
     if tip is None:
         reasons.append("no visible tip")
         if nodes.ok and prev is not None and np.all(np.isfinite(prev.nodes_px)):
@@ -564,13 +579,11 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             if flip < keep:
                 nodes = RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason,
                                   nodes.width_px, nodes.path_px[::-1].copy())
-    if nodes.ok and calibration is not None and params.length_m:
-        world = np.asarray(to_world(calibration, nodes.nodes_px))
-        if np.all(np.isfinite(world)):
-            ratio = polyline_length(world) / params.length_m
-            lo_w, hi_w = params.world_length_band
-            if not lo_w <= ratio <= hi_w:
-                reasons.append(f"world length {ratio:.2f} of the rope's, outside [{lo_w:.2f}, {hi_w:.2f}]")
+    if nodes.ok and calibration is not None and params.length_m and world_length_m is not None:
+        ratio = world_length_m / params.length_m
+        lo_w, hi_w = params.world_length_band
+        if not lo_w <= ratio <= hi_w:
+            reasons.append(f"world length {ratio:.2f} of the rope's, outside [{lo_w:.2f}, {hi_w:.2f}]")
     if nodes.ok and prev is not None and prev.ok:  # prev is the previous frame's label
         jump = float(np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).mean())
         if jump > params.max_jump_px:

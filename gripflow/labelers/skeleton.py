@@ -36,6 +36,7 @@ class SkeletonGraph:
 
     node_rc: list[np.ndarray] = field(default_factory=list)  # (row, col) of each node
     branches: list[Branch] = field(default_factory=list)
+    node_radius: dict[int, float] = field(default_factory=dict)  # a merged crossing's reach from its centre, px
 
     def degree(self, node: int) -> int:
         return sum((br.a == node) + (br.b == node) for br in self.branches)
@@ -160,6 +161,8 @@ def _merge_close_junctions(g: SkeletonGraph, max_gap_px: float) -> None:
         i = min(short, key=lambda k: g.branches[k].length)
         br = g.branches.pop(i)
         keep, gone = br.a, br.b
+        # the merged crossing reaches from the new centre out past both old junctions
+        g.node_radius[keep] = br.length / 2 + max(g.node_radius.get(keep, 0.0), g.node_radius.pop(gone, 0.0))
         g.node_rc[keep] = (g.node_rc[keep] + g.node_rc[gone]) / 2
         for other in g.branches:
             if other.a == gone:
@@ -253,8 +256,9 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         for n, k in zip(crossings, choice):
             ps, table = ports[n], {}
             for i, j in _PAIRINGS[k]:
-                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach, g.node_rc[n], skip)
-                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach, g.node_rc[n], skip)
+                out = skip + g.node_radius.get(n, 0.0)
+                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach, g.node_rc[n], out)
+                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach, g.node_rc[n], out)
                 bend = 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
                 cost += bend
                 turn = max(turn, bend)
