@@ -160,3 +160,39 @@ def test_a_crossing_the_rope_would_have_to_turn_sharply_through_is_flagged_ambig
     g.branches = [Branch(line((50, 10), (50, 50)), 1, 0), Branch(loop, 0, 0), Branch(line((50, 50), (90, 90)), 0, 2)]
     path, reason = trace_path(g, width_px=4.0, start_rc=np.array([50.0, 10.0]))
     assert "ambiguous crossing" in reason and len(path) == 0
+
+
+def _scale_calibration(px_per_m=2000.0):
+    """A calibration of a plain scale camera: world (m) = pixel / px_per_m, over the whole image."""
+    from gripflow.labelers import build_calibration
+
+    gx, gy = np.meshgrid(np.linspace(0, 0.32, 9), np.linspace(0, 0.24, 7))
+    world = np.column_stack([gx.ravel(), gy.ravel()])
+    return build_calibration(world, world * px_per_m)
+
+
+def test_world_length_is_the_ropes_not_its_node_chords():
+    """A tightly curled rope: the 16 nodes' chords are well short of the rope, its own length is not."""
+    t = np.linspace(0, 1, 200)
+    centre = np.column_stack([150 + 300 * t, 240 + 40 * np.sin(6 * np.pi * t)])  # three tight waves
+    length_px = polyline_length(centre)
+    img = np.full((480, 640, 3), 50, np.uint8)
+    pts = np.round(centre * 16).astype(np.int32)
+    cv2.polylines(img, [pts], False, (150, 190, 215), 8, cv2.LINE_AA, 4)
+    cv2.polylines(img, [pts[:6]], False, (36, 32, 205), 8, cv2.LINE_AA, 4)
+    calib = _scale_calibration()
+    params = RopeParams(min_ropeness=200, n_nodes=16, length_m=length_px / 2000.0)
+    lab = label_frame(img, params, calibration=calib)
+    chords = polyline_length(lab.nodes_px) / length_px
+    assert chords < 0.95  # the old measure would have flagged this rope
+    assert "world length" not in lab.reason, lab.reason
+
+
+def test_tape_away_from_the_ropes_ends_is_flagged():
+    centre = _wave()
+    img = np.full((480, 640, 3), 50, np.uint8)
+    pts = np.round(centre * 16).astype(np.int32)
+    cv2.polylines(img, [pts], False, (150, 190, 215), 12, cv2.LINE_AA, 4)
+    cv2.polylines(img, [pts[13:16]], False, (36, 32, 205), 12, cv2.LINE_AA, 4)  # red in the middle
+    lab = label_frame(img, RopeParams(min_ropeness=200, n_nodes=10))
+    assert not lab.ok and "tape not at an end" in lab.reason
