@@ -68,6 +68,8 @@ def main() -> None:
     parser.add_argument("--head", choices=("node", "flat"), default="node", help="MLP head (default node)")
     parser.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
     parser.add_argument("--batch-size", type=int, default=256, help="windows per step (default 256)")
+    parser.add_argument("--no-opening", action="store_true", help="leave the gripper's opening out of the actions "
+                        "(the paper's inputs, for comparison)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
     from gripflow.models.evaluate import evaluate_graphdlo
@@ -76,7 +78,7 @@ def main() -> None:
 
     ds = make_dataset(BASE)
     run = BASE / "run"
-    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head),
+    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head, opening=not args.no_opening),
                        TrainSettings(minutes=args.minutes, lr=args.lr, batch_size=args.batch_size), overwrite=True)
     ev = evaluate_graphdlo(run, ds)
     print(f"trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) in {r.train_minutes:.2f} min; "
@@ -84,7 +86,7 @@ def main() -> None:
     print(ev.table())
     summary = {"h10_error_ratio": ev.ratio(10), "h1_error_ratio": ev.ratio(1), "train_minutes": r.train_minutes,
                "best_baseline_h10": min(("static", "rigid_follow"), key=lambda m: ev.errors["norm"][m][9]),
-               "hidden": args.hidden, "head": args.head, "lr": args.lr, "batch_size": args.batch_size, "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
+               "hidden": args.hidden, "head": args.head, "opening": not args.no_opening, "lr": args.lr, "batch_size": args.batch_size, "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
                "errors": ev.errors}
     print(f"h10_error_ratio {summary['h10_error_ratio']:.3f}  h1_error_ratio {summary['h1_error_ratio']:.3f}  "
           f"train_minutes {r.train_minutes:.2f}")

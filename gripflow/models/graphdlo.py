@@ -26,8 +26,8 @@ from torch import nn
 
 from gripflow.errors import GripflowError
 
-__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint", "predict",
-           "normalized_adjacency", "read_run_config", "run_features", "save_checkpoint"]
+__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint",
+           "normalized_adjacency", "predict", "read_run_config", "run_features", "save_checkpoint"]
 
 WEIGHTS = "model.pt"
 CONFIG = "config.json"
