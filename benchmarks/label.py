@@ -114,7 +114,7 @@ def evaluate(root: Path, episodes: int) -> dict:
                 world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None
                 err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
                 rows.append({"card": name, "episode": path.stem, "frame": len(rows), "reason": lab.reason,
-                             "ok": lab.ok, "err": err, "err_mm": err_mm, "flipped": flip < err,
+                             "ok": lab.ok, "err": err, "err_flip": flip, "err_mm": err_mm, "flipped": flip < err,
                              "tip": tip is not None, "crossing": self_crossing(gt_px),
                              "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
     return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera)}
@@ -151,6 +151,7 @@ def main(argv=None) -> int:
     err_mm = np.array([r["err_mm"] for r in ok])
     cross = np.array([r["err"] for r in ok if r["crossing"]])
     tipped = [r for r in rows if r["tip"] and np.isfinite(r["err"])]
+    traced = [r for r in tipped if min(r["err"], r["err_flip"]) <= BAD_PX]
     bad = np.array([not np.isfinite(r["err"]) or r["err"] > BAD_PX or r["flipped"] for r in rows])
     flagged = np.array([not r["ok"] for r in rows])
     precision = float((bad & flagged).sum() / max(flagged.sum(), 1))
@@ -165,6 +166,10 @@ def main(argv=None) -> int:
         "crossing_frames": int(sum(r["crossing"] for r in rows)),
         "crossing_node_error_px_mean": float(cross.mean()) if len(cross) else float("nan"),
         "order_correct_share": float(np.mean([not r["flipped"] for r in tipped])) if tipped else float("nan"),
+        # the same where the nodes trace the rope (either way round within BAD_PX): order means something there
+        "order_correct_share_traced": float(np.mean([not r["flipped"] for r in traced])) if traced else float("nan"),
+        "order_correct_share_unflagged": float(np.mean([not r["flipped"] for r in tipped if r["ok"]]))
+        if any(r["ok"] for r in tipped) else float("nan"),
         "qa_precision": precision, "qa_recall": recall,
         "frames_per_s_per_core": len(rows) / res["label_s"],
         "baseline_node_error_px_mean": float(np.mean(base[np.isfinite(base)])),
@@ -179,7 +184,9 @@ def main(argv=None) -> int:
           f"-> ratio {summary['node_error_px_mean'] / summary['baseline_node_error_px_mean']:.2f}")
     print(f"crossing frames {summary['crossing_frames']}: unflagged mean {summary['crossing_node_error_px_mean']:.2f} px "
           f"(target <= 2.0)")
-    print(f"order correct {summary['order_correct_share']:.1%} of frames with a visible tip (target 100%)")
+    print(f"order correct {summary['order_correct_share']:.1%} of frames with a visible tip (target 100%); "
+          f"{summary['order_correct_share_traced']:.1%} of those whose nodes trace the rope, "
+          f"{summary['order_correct_share_unflagged']:.1%} of the unflagged")
     print(f"QA precision {precision:.2f} recall {recall:.2f} (targets >= 0.95)")
     print(f"{summary['frames_per_s_per_core']:.0f} frames/s per core (target >= 300)")
     print(f"calibration {calib_mm:.3f} mm RMS vs homography {hom_mm:.3f} mm (target <= 0.3)")
