@@ -15,7 +15,8 @@ import numpy as np
 
 from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
-from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame, to_world
+from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
+from gripflow.labelers.world import to_world
 
 __all__ = ["EpisodeLabels", "Normaliser", "label_episode"]
 

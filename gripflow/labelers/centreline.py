@@ -1,0 +1,174 @@
+"""Sub-pixel geometry of a rope's centreline on its mask and image (pure functions).
+
+The skeleton gives a rope's topology and a first path; these put that path where
+the rope is: on the middle of the mask's cross-sections, its ends on their round
+caps and at half contrast in the image. Coordinates are (u, v) = (column, row).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+__all__ = ["cap_end", "centre_on_mask", "extend_end", "refine_ends", "sample"]
+
+
+def sample(image: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a float32 image at (..., 2) (u, v) points; 0 outside."""
+    shape = pts.shape[:-1]
+    grid = pts.reshape(-1 if len(shape) < 2 else shape[0], 1 if len(shape) < 2 else -1, 2).astype(np.float32)
+    vals = cv2.remap(image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return vals.reshape(shape)
+
+
+def _normals(uv: np.ndarray, sigma: float) -> np.ndarray:
+    """Unit normals (K, 2) of a dense polyline, from its tangent smoothed over ``sigma`` points."""
+    t = ndimage.gaussian_filter1d(np.gradient(uv, axis=0), max(sigma, 1.0), axis=0, mode="nearest")
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    return np.column_stack([-t[:, 1], t[:, 0]])
+
+
+def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np.ndarray, float]:
+    """Move each point of a dense centreline (K, 2) to the middle of the mask's cross-section through it.
+
+    Each point's cross-section is sampled along its normal (bilinear on the 0/1 mask, so the
+    edges are found to a fraction of a pixel where the mask crosses 0.5). Where the section is
+    not one clean run of about the rope's width (a crossing, where the other strand widens it;
+    the image border) the point takes its neighbours' offset instead.
+
+    Returns the moved points and the median cross-section width (px).
+    """
+    reach = 0.8 * width + 2.0
+    s = np.arange(-np.ceil(reach), np.ceil(reach) + 1e-9, 1.0)
+    c = len(s) // 2
+    n = _normals(uv, width / 4)
+    vals = sample(inside, uv[:, None, :] + s[None, :, None] * n[:, None, :])
+    out = vals < 0.5
+    idx = np.arange(len(s))
+    lo = np.where(out[:, :c + 1], idx[:c + 1], -1).max(axis=1)  # last outside sample left of the point
+    hi = np.where(out[:, c:], idx[c:], len(s)).min(axis=1)  # first outside sample right of it
+    ok = ~out[:, c] & (lo >= 0) & (hi < len(s))
+    rows = np.flatnonzero(ok)
+    s_lo = np.full(len(uv), np.nan)
+    s_hi = np.full(len(uv), np.nan)
+    a, b = vals[rows, lo[rows]], vals[rows, lo[rows] + 1]
+    s_lo[rows] = s[lo[rows]] + (0.5 - a) / np.maximum(b - a, 1e-6)
+    a, b = vals[rows, hi[rows] - 1], vals[rows, hi[rows]]
+    s_hi[rows] = s[hi[rows] - 1] + (a - 0.5) / np.maximum(a - b, 1e-6)
+    section = s_hi - s_lo
+    ok &= (section > 0.3 * width) & (section < 1.3 * width)
+    if not ok.any():
+        return uv, width
+    mid = np.where(ok, 0.5 * (s_lo + s_hi), np.nan)
+    k = np.arange(len(uv))
+    offset = np.interp(k, k[ok], mid[ok])
+    offset = ndimage.gaussian_filter1d(offset, 1.5, mode="nearest")
+    return uv + offset[:, None] * n, float(np.median(section[ok]))
+
+
+def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius: float) -> np.ndarray:
+    """The tip of a rope end's round cap: a circle fitted to the mask's outline around ``end``.
+
+    The cap's centre lies on the rope's axis one radius in from the end, and the arc's
+    centroid lies on the axis beyond it, so the fit gives the end and its direction without
+    the path's last, bent stretch. Keeps ``end`` when the fit is not a plausible cap.
+
+    Parameters
+    ----------
+    end : (2,) first guess (u, v); direction : (2,) outward, roughly
+    boundary : (M, 2) outline pixel centres (u, v)
+    radius : float
+        Half the rope's width, px.
+    """
+    n = math.hypot(*direction)
+    if n == 0 or radius < 2:
+        return end
+    d0 = direction / n
+    c0 = end - radius * d0
+    rel = boundary - c0
+    near = (np.hypot(rel[:, 0], rel[:, 1]) < 1.6 * radius) & (rel @ d0 > -0.25 * radius)
+    if near.sum() < 8:
+        return end
+    p = boundary[near]
+    a = np.column_stack([p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)
+    c = sol[:2] / 2
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    if not (0.6 * radius < r < 1.5 * radius) or np.hypot(*(c - c0)) > 0.8 * radius:
+        return end
+    arc = p.mean(axis=0) - c
+    m = math.hypot(*arc)
+    if m == 0:
+        return end
+    return c + (r + 0.5) * arc / m  # outline pixel centres lie half a pixel inside the mask's edge
+
+
+def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray:
+    """Carry the path's last point along its end direction to the mask's edge (ends skeletonise short).
+
+    The direction is the path's over its last ``reach`` pixels; the edge is where the
+    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel.
+    """
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    j = int(np.searchsorted(arc, arc[-1] - reach))
+    j = min(max(j, 0), len(path) - 2)
+    d = path[-1] - path[j]
+    n = math.hypot(*d)
+    if n == 0:
+        return path
+    d = d / n
+    t = np.arange(0.0, 4.0 * reach + 0.25, 0.25)
+    vals = sample(inside, path[-1] + t[:, None] * d)
+    out = np.flatnonzero(vals < 0.5)
+    if not len(out) or out[0] == 0:
+        return path
+    k = int(out[0])
+    a, b = vals[k - 1], vals[k]
+    end = t[k - 1] + 0.25 * (a - 0.5) / max(a - b, 1e-6)
+    return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
+
+
+def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray:
+    """Move both ends of a centreline (K, 2) to where the image itself says the rope ends.
+
+    A colour threshold set for every shade of a rope cuts its edge below half contrast, so a
+    mask ends a pixel or so past the rope. Along the end direction the score is sampled (a
+    3 px wide band, 0.1 px steps) and the end put where it crosses halfway between the rope
+    just inside the mask's end and the background just beyond it; the move is bounded to
+    [-2.5, +1] px, and an end with no clear edge (contrast below a quarter of the
+    rope's own) keeps the mask's answer.
+    """
+    out = path.copy()
+    img = score.astype(np.float32)
+    s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
+    for end in (0, -1):
+        p = path if end == -1 else path[::-1]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, 0.75 * width))), 0), len(p) - 2)
+        d = p[-1] - p[j]
+        n = math.hypot(*d)
+        if n == 0:
+            continue
+        d = d / n
+        side = np.array([-d[1], d[0]])
+        band = [p[-1] + s[:, None] * d + o * side for o in (-1.0, 0.0, 1.0)]
+        prof = np.mean([sample(img, b) for b in band], axis=0)
+        inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
+        outside = float(np.median(prof[s >= 3.5]))
+        if inside - outside < 0.25 * max(abs(inside), 1.0):
+            continue
+        half = 0.5 * (inside + outside)
+        above = np.flatnonzero((prof >= half) & (s <= 1.0))
+        if not len(above):
+            continue
+        k = int(above.max())
+        if k + 1 >= len(s):
+            continue
+        a, b = prof[k], prof[k + 1]
+        t = s[k] + 0.1 * (a - half) / max(a - b, 1e-6)
+        t = min(max(t, -2.5), 1.0)
+        out[end] = p[-1] + t * d
+    return out

@@ -1,0 +1,48 @@
+"""Rope nodes from image pixels to the plate, through a lookup-table calibration (pure functions)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["EXTRAPOLATE_CELLS", "respace_in_world", "to_world"]
+
+
+EXTRAPOLATE_CELLS = 2.0  # nodes up to two calibration-grid spacings past the grid still get world coordinates
+
+
+def to_world(calibration, uv_px: np.ndarray):
+    """``calibration.pixel_to_world`` reaching ``EXTRAPOLATE_CELLS`` grid spacings past the calibrated region.
+
+    The cube cannot go as close to a wall as the rope can; this bounded, counted
+    reach (``Lookup.n_extrapolated``) keeps a rope lying along a wall labelled.
+    """
+    return calibration.pixel_to_world(uv_px, extrapolate_px=EXTRAPOLATE_CELLS * calibration.spacing_px)
+
+
+def respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np.ndarray, float] | None:
+    """Nodes evenly spaced in world arc length (what the rope's physical nodes are), and that length (m).
+
+    The length is the dense path's, not the nodes' polyline's: a curled rope's
+    chords between nodes are several per cent shorter than the rope. Where the
+    path leaves the calibrated region (against the walls) the local scale of the
+    nearest calibrated stretch is carried on; None when no part of the path is calibrated.
+    """
+    # the local scale changes slowly along the rope: look it up at every 4th point of the dense path
+    dense = path_px
+    dense_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    sub = np.unique(np.r_[np.arange(0, len(dense), 4), len(dense) - 1])
+    path_px = dense[sub]
+    world = np.asarray(to_world(calibration, path_px))
+    step_px = np.linalg.norm(np.diff(path_px, axis=0), axis=1)
+    step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
+    good = np.isfinite(step_m) & (step_px > 0)
+    if not good.any():
+        return None
+    scale = np.full(len(step_px), np.nan)
+    scale[good] = step_m[good] / step_px[good]
+    idx = np.arange(len(scale))
+    scale = np.interp(idx, idx[good], scale[good])  # nearest calibrated scale beyond the ends
+    # world arc length at the looked-up points, carried onto the dense path by its own arc length
+    arc = np.interp(dense_arc, dense_arc[sub], np.concatenate([[0.0], np.cumsum(step_px * scale)]))
+    targets = np.linspace(0.0, arc[-1], n_nodes)
+    return np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)]), float(arc[-1])
