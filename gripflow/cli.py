@@ -218,6 +218,9 @@ def _cmd_stats(args) -> int:
     return 0
 
 
+_DEMO_TRAIN_CARD = "rope-standard"  # the rope the demo trains GraphDLO on
+
+
 def _cmd_demo(args) -> int:
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
@@ -230,6 +233,8 @@ def _cmd_demo(args) -> int:
     for name in known_cards():
         card = load_card(name)
         n = 1 if card.kind == "calibration" else args.episodes
+        if name == _DEMO_TRAIN_CARD:  # GraphDLO needs more than a couple of episodes to learn anything
+            n = max(n, args.train_episodes)
         s = collect(card, out / name, episodes=n, workers=args.workers, progress=_progress_bar(name, False))
         rows.append(s)
     wall = time.perf_counter() - t0
@@ -260,7 +265,7 @@ def _cmd_demo(args) -> int:
     from gripflow.viz.rerun_view import view
     from gripflow.viz.stats import compute_stats, merge_stats, write_report
 
-    dataset, run = out / "rope-standard-lerobot", out / "graphdlo-run"
+    dataset, run = out / f"{_DEMO_TRAIN_CARD}-lerobot", out / "graphdlo-run"
     print(f"\ntraining GraphDLO on {dataset} for {args.train_minutes:g} min ...")
     r = train_graphdlo(dataset, run, GraphDLOConfig(horizon=10), TrainSettings(minutes=args.train_minutes),
                        overwrite=True)

@@ -166,4 +166,6 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
     d.add_argument("--train-minutes", type=float, default=2.0, metavar="M",
                    help="GraphDLO training budget on the rope-standard dataset (default 2)")
+    d.add_argument("--train-episodes", type=_positive, default=10, metavar="N",
+                   help="rope-standard episodes to collect for GraphDLO, a fifth held out (default 10)")
     return parser
