@@ -224,9 +224,10 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
 
     Skeletonises the mask, builds the skeleton graph, prunes spurs shorter than
     1.2 rope widths, passes self-crossings straight through (least bending),
-    recovers the ends that skeletonisation shortens, smooths to sub-pixel and
-    places ``n_nodes`` nodes evenly by arc length. Works on any such mask,
-    whatever made it.
+    centres the path on the mask's cross-sections (sub-pixel), carries the ends
+    that skeletonisation shortens out to the mask's edge and onto their round
+    caps, and places ``n_nodes`` nodes evenly by arc length. Works on any such
+    mask, whatever made it.
 
     Parameters
     ----------
@@ -240,8 +241,8 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     -------
     RopeNodes
         ``ok`` False with a reason for an empty mask, an unresolvable crossing,
-        more or fewer than two ends, or branches off the path; ``nodes_px`` is
-        then NaN.
+        an ambiguous crossing, more or fewer than two ends, or branches off the
+        path; ``nodes_px`` is then NaN.
     """
     from skimage.morphology import skeletonize
 
@@ -290,7 +291,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     sigma = max(1.0, width / 4)
     uv = ndimage.gaussian_filter1d(uv, sigma, axis=0, mode="nearest")
     # centre the line on the mask's cross-sections (the skeleton wanders off it at bends and ends)
-    inside = crop.astype(np.float32)
+    inside = crop8.astype(np.float32)
     for _ in range(2):  # on points 2 px apart, then back to 1 px
         uv = resample_polyline(uv, max(3, int(round(polyline_length(uv) / 2)) + 1))
         uv, section = centre_on_mask(uv, inside, width)
@@ -299,7 +300,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     reach = max(3.0, 0.75 * width)
     uv = extend_end(extend_end(uv[::-1], inside, reach)[::-1], inside, reach)
     # the ends' last stretch bends with the skeleton: put each end on its round cap instead
-    contours, _ = cv2.findContours(crop.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours, _ = cv2.findContours(crop8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if contours:
         boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
         uv[0] = cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
