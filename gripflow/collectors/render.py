@@ -74,6 +74,31 @@ def _fixed(px: np.ndarray) -> np.ndarray:
     return np.round(px * (1 << _SHIFT)).astype(np.int32)
 
 
+# Where OpenCV's anti-aliased thick lines (LINE_AA) put their half-contrast edge, measured over
+# thicknesses 2-28 px, sub-pixel offsets and angles: the sides 0.69 ± 0.11 px and the round caps
+# 0.55 ± 0.10 px beyond half the thickness (``tests/collectors/test_render.py`` checks it).
+_AA_SIDE_BIAS_PX = 0.69
+_AA_CAP_BIAS_PX = 0.55
+
+
+def _aa_thickness(width_px: np.ndarray) -> np.ndarray:
+    """The even LINE_AA thickness whose drawn width is nearest ``width_px`` (odd ones draw a pixel wider)."""
+    return np.maximum(2, 2 * np.round((np.asarray(width_px) - 2 * _AA_SIDE_BIAS_PX) / 2)).astype(int)
+
+
+def _pull_in(px: np.ndarray, reach_px: float) -> None:
+    """Move a polyline's first point (K, 2) along it by ``reach_px`` of arc (at most half its length), in place.
+
+    Points it passes collapse onto its new place, so the points keep their count (and their widths).
+    """
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(px, axis=0).T))])
+    reach = min(reach_px, 0.5 * arc[-1])
+    k = min(int(np.searchsorted(arc, reach, side="right")), len(px) - 1)  # first point beyond the new end
+    seg = arc[k] - arc[k - 1]
+    q = px[k - 1] + (px[k] - px[k - 1]) * ((reach - arc[k - 1]) / seg if seg > 0 else 0.0)
+    px[:k] = q
+
+
 class Renderer:
     """Draws frames for one episode.
 
@@ -188,9 +213,8 @@ class Renderer:
     def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
         """The points the rope is drawn through and how many of them the tape spans.
 
-        The centreline gets a vertex exactly where the tape ends, and its two ends are pulled in by the
-        radius: OpenCV's thick lines have round caps reaching half the thickness past the end points,
-        while the capsules end exactly at the centreline's ends.
+        The centreline gets a vertex exactly where the tape ends. Its ends stay where the
+        capsules end: :meth:`draw_rope_px` pulls them in by the drawn cap's reach.
 
         Parameters
         ----------
@@ -210,13 +234,7 @@ class Renderer:
         k = min(max(cut, 1), len(pts) - 1)  # the tape ends inside segment k-1 → k
         f = (tape_length_m - arc[k - 1]) / seg[k - 1] if seg[k - 1] > 0 else 0.0
         end = pts[k - 1] + (pts[k] - pts[k - 1]) * min(max(f, 0.0), 1.0)
-        pts = np.concatenate([pts[:cut], end[None], pts[cut:]])
-        for i, j in ((0, 1), (-1, -2)):
-            d = pts[j] - pts[i]
-            n = float(np.sqrt(d @ d))
-            if n > 0:
-                pts[i] = pts[i] + d / n * min(radius_m, 0.5 * n)
-        return pts, cut + 1
+        return np.concatenate([pts[:cut], end[None], pts[cut:]]), cut + 1
 
     def draw_rope(self, img: np.ndarray, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> None:
         """Draw the rope as its chain of capsules, the first ``tape_length_m`` in tape colour.
@@ -230,16 +248,20 @@ class Renderer:
         self.draw_rope_px(img, self.camera.project(pts), 2.0 * radius_m * self.px_per_m(pts[:, :2]), tape)
 
     def draw_rope_px(self, img: np.ndarray, px: np.ndarray, width_px: np.ndarray, tape: int) -> None:
-        """Draw the rope through projected points (K, 2) with local widths (K,) in px, the tape over the first ``tape``."""
+        """Draw the rope through projected points (K, 2) with local widths (K,) in px, the tape over the first ``tape``.
+
+        ``px`` runs from the rope's true ends (where its capsules end). OpenCV's round caps reach
+        past a polyline's end points, so the ends are pulled in by exactly that reach and the
+        drawn rope ends where the simulated one does; the tape's last point likewise.
+        """
         shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
         tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
-        # the whole rope, then the tape over its first stretch; the tape's last point is pulled back by
-        # its radius so that its round cap ends exactly where the tape does
+        reach = 0.5 * _aa_thickness(width_px[:-1]) + _AA_CAP_BIAS_PX  # per segment
+        px = np.array(px, dtype=np.float64)
+        _pull_in(px, reach[0])
+        _pull_in(px[::-1], reach[-1])
         tape_px = px[:tape].copy()
-        d = tape_px[-2] - tape_px[-1]
-        n = float(np.hypot(*d))
-        if n > 0:
-            tape_px[-1] += d / n * min(0.5 * width_px[tape - 1], 0.5 * n)
+        _pull_in(tape_px[::-1], reach[tape - 2])
         for pts_px, w_px, colour, dark in ((px, width_px, self.look.rope_bgr, shade),
                                            (tape_px, width_px[:tape], self.look.tape_bgr, tape_shade)):
             self._thick_polyline(img, pts_px, w_px, dark, 1.0, cv2.LINE_AA)
@@ -249,13 +271,11 @@ class Renderer:
     def _thick_polyline(self, img, px, width_px, colour, scale: float, line_type: int) -> None:
         """Polyline whose thickness follows the local image scale (runs of equal thickness).
 
-        OpenCV's anti-aliased thick lines come out ``ceil(thickness / 2)`` px either side of
-        the centre line, so an odd thickness draws a pixel wider than asked: anti-aliased
-        lines get the even thickness nearest to the width.
+        Anti-aliased lines get the thickness :func:`_aa_thickness` gives: their half-contrast
+        edge then lies within half a pixel of the width asked, on average on it.
         """
         w = width_px[:-1] * scale
-        thick = np.maximum(2, 2 * np.round(w / 2)) if line_type == cv2.LINE_AA else np.maximum(1, np.round(w))
-        thick = thick.astype(int)
+        thick = _aa_thickness(w) if line_type == cv2.LINE_AA else np.maximum(1, np.round(w)).astype(int)
         breaks = np.flatnonzero(np.diff(thick)) + 1
         starts = np.concatenate([[0], breaks])
         ends = np.concatenate([breaks, [len(thick)]])

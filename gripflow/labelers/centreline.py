@@ -72,9 +72,11 @@ def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np
 def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius: float) -> np.ndarray:
     """The tip of a rope end's round cap: a circle fitted to the mask's outline around ``end``.
 
-    The cap's centre lies on the rope's axis one radius in from the end, and the arc's
-    centroid lies on the axis beyond it, so the fit gives the end and its direction without
-    the path's last, bent stretch. Keeps ``end`` when the fit is not a plausible cap.
+    The cap's centre lies on the rope's axis one radius in from the end. The axis leaves it
+    through the middle of the outline's stretch that keeps to the circle (on a narrow rope,
+    whose outline is too coarse for that, through the arc's centroid), so the fit gives the
+    end and its direction without the path's last, bent stretch. Keeps ``end`` when the fit
+    is not a plausible cap.
 
     Parameters
     ----------
@@ -100,6 +102,19 @@ def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius
     if not (0.6 * radius < r < 1.5 * radius) or np.hypot(*(c - c0)) > 0.8 * radius:
         return end
     arc = p.mean(axis=0) - c
+    # A round cap has no apex of its own: the end is where the rope's axis leaves it, in the
+    # middle of the outline's stretch that keeps to the circle (the last link's straight sides
+    # leave it symmetrically about that link's axis, however the rope bends further in).
+    rel = boundary - c
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    on = np.abs(dist - r) < 0.8
+    if r >= 10.0 and on.sum() >= 8:  # (a narrow cap's outline is too coarse to say where it leaves the circle)
+        base = math.atan2(arc[1], arc[0])
+        ang = (np.arctan2(rel[on, 1], rel[on, 0]) - base + np.pi) % (2 * np.pi) - np.pi
+        ang = ang[np.abs(ang) < 0.75 * np.pi]
+        if len(ang) >= 8:
+            mid = base + 0.5 * (ang.min() + ang.max())
+            arc = np.array([math.cos(mid), math.sin(mid)])
     m = math.hypot(*arc)
     if m == 0:
         return end

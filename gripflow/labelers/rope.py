@@ -345,7 +345,8 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     order that best matches the previous frame's nodes is kept, so the order
     never flips between frames. Flags (``ok`` False, all reasons joined): no
     visible tip, several large components, touching the image border, an
-    unresolvable crossing, a length outside ``params.length_band_px`` (and, with a
+    unresolvable crossing, the tape away from both ends of the traced line (nodes NaN then:
+    its order is unknown), a length outside ``params.length_band_px`` (and, with a
     calibration, a world length outside ``params.world_length_band`` of the rope's),
     nodes that jump more than ``params.max_jump_px`` from the previous good frame.
     """
@@ -372,7 +373,11 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     if tip is not None and nodes.ok and nodes.path_px is not None:
         head, tail = _tip_distances(nodes.path_px, np.asarray(tip, float), nodes.width_px)
         if min(head, tail) > 1.5 * nodes.width_px:
+            # the taped end is buried (it lies on another part of the rope): the traced line is not
+            # the rope from end to end, so it gets no nodes rather than nodes in an unknown order
             reasons.append("tape not at an end of the traced rope")
+            nodes = RopeNodes(np.full_like(nodes.nodes_px, np.nan), nodes.length_px, False, reasons[-1],
+                              nodes.width_px)
         elif max(head, tail) < 1.5 * nodes.width_px:
             reasons.append("both rope ends lie at the tape: the order is a guess")
     if tip is None:
