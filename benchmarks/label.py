@@ -24,6 +24,7 @@ from _summary import write_summary  # noqa: E402
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
 from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
+from gripflow.runtime import frame_worker  # noqa: E402
 from gripflow.labelers.rope import RopeParams, find_tip, label_frame, segment  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
@@ -85,9 +86,7 @@ def self_crossing(px: np.ndarray) -> bool:
 
 
 def evaluate(root: Path, episodes: int) -> dict:
-    import cv2
-
-    cv2.setNumThreads(1)  # frames per second per core: OpenCV's own threads would use the other core
+    frame_worker()  # as a `gripflow label` worker: OpenCV on one thread (per core), frame buffers kept
     cal_card = load_card("calibration")
     collect(cal_card, root / "calib", episodes=1, seed=11)
     calib = calibrate_directory(root / "calib")

@@ -23,6 +23,7 @@ from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
 from gripflow.datasets.manifest import (EPISODES_DIR, MANIFEST_NAME, EpisodeEntry, Manifest, episode_filename,
                                         load_manifest, write_manifest)
+from gripflow.runtime import frame_worker
 from gripflow.errors import CollectError, EpisodeError, GripflowError, OutputError
 from gripflow.parallel import BACKENDS, run_tasks
 
@@ -58,9 +59,7 @@ def record_one(card_data: dict, seed: int, index: int, out_dir: str) -> EpisodeR
     from gripflow.collectors import make_workcell
     from gripflow.collectors.record import record_episode
 
-    import cv2
-
-    cv2.setNumThreads(1)  # one episode is one core's work; workers side by side would oversubscribe
+    frame_worker()  # one episode is one core's work, its frame buffers kept between frames
     card = card_from_dict(card_data)
     path = Path(out_dir) / episode_filename(index)
     try:

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["cap_end", "centre_on_mask", "extend_end", "refine_ends", "sample"]
+__all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 
 
 def sample(image: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -144,6 +144,22 @@ def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray
     a, b = vals[k - 1], vals[k]
     end = t[k - 1] + 0.25 * (a - 0.5) / max(a - b, 1e-6)
     return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
+
+
+def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: float) -> np.ndarray:
+    """Carry a centred centreline's (K, 2) ends out to the mask's edge (:func:`extend_end`) and
+    onto their round caps (:func:`cap_end`), whose last stretch the path bends with.
+
+    ``inside`` is the mask as float32 0/1, ``mask_u8`` as uint8; ``width`` the rope's, px.
+    """
+    reach = max(3.0, 0.75 * width)
+    uv = extend_end(extend_end(uv[::-1], inside, reach)[::-1], inside, reach)
+    contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if contours:
+        boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+        uv[0] = cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
+        uv[-1] = cap_end(uv[-1], uv[-1] - uv[max(len(uv) - 1 - int(reach), 0)], boundary, 0.5 * width)
+    return uv
 
 
 def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray:

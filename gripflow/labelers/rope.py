@@ -15,8 +15,9 @@ import numpy as np
 from scipy import ndimage
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
-from gripflow.labelers.centreline import cap_end, centre_on_mask, extend_end, refine_ends
+from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
+from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
 
 __all__ = ["RopeLabel", "RopeNodes", "RopeParams", "find_tip", "label_frame", "mask_to_nodes", "segment"]
@@ -105,7 +106,11 @@ class RopeNodes:
 
 @dataclass(frozen=True)
 class RopeLabel:
-    """The label of one frame: nodes, length, the tip, and the quality verdict."""
+    """The label of one frame: nodes, length, the tip, and the quality verdict.
+
+    ``path_px`` (the dense (K, 2) centreline, tip first) and ``width_px`` are kept on
+    labels that pass: the next frame follows that centreline (see :func:`label_frame`).
+    """
 
     nodes_px: np.ndarray
     length_px: float
@@ -113,6 +118,8 @@ class RopeLabel:
     reason: str
     tip_px: tuple[float, float] | None
     mask_area_px: int
+    path_px: np.ndarray | None = None
+    width_px: float = 0.0
 
 
 def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, np.ndarray]:
@@ -297,14 +304,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         uv, section = centre_on_mask(uv, inside, width)
     uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
     width = section
-    reach = max(3.0, 0.75 * width)
-    uv = extend_end(extend_end(uv[::-1], inside, reach)[::-1], inside, reach)
-    # the ends' last stretch bends with the skeleton: put each end on its round cap instead
-    contours, _ = cv2.findContours(crop8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if contours:
-        boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
-        uv[0] = cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
-        uv[-1] = cap_end(uv[-1], uv[-1] - uv[max(len(uv) - 1 - int(reach), 0)], boundary, 0.5 * width)
+    uv = close_ends(uv, inside, crop8, width)
     uv = uv + [c0, r0]
     if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
         uv = uv[::-1].copy()
@@ -329,6 +329,21 @@ def _tip_distances(path: np.ndarray, tip: np.ndarray, width: float) -> tuple[flo
     head = path[arc <= stretch]
     tail = path[arc >= arc[-1] - stretch]
     return float(np.linalg.norm(head - tip, axis=1).min()), float(np.linalg.norm(tail - tip, axis=1).min())
+
+
+def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px) -> RopeNodes | None:
+    """This frame's nodes from the previous label's centreline (:func:`track_path`), or None."""
+    c0, r0, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    pad = 2
+    r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
+    crop8 = np.ascontiguousarray(mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad], dtype=np.uint8)
+    uv, width, _ = track_path(crop8, prev.path_px - [c0, r0], prev.width_px)
+    if uv is None:
+        return None
+    uv = uv + [c0, r0]
+    if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
+        return None  # the tape says the order changed: label from scratch
+    return RopeNodes(resample_polyline(uv, n_nodes), polyline_length(uv), True, "", width, uv)
 
 
 def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | None = None,
@@ -357,7 +372,11 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     if len(large) > 1:
         reasons.append(f"{len(large)} large components")
     tip = find_tip(image_bgr, mask, params) if mask.any() else None
-    nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
+    nodes = None
+    if prev is not None and prev.ok and prev.path_px is not None and mask.any():
+        nodes = _follow(mask, prev, params.n_nodes, tip)
+    if nodes is None:
+        nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
     if nodes.ok:
         path = refine_ends(nodes.path_px, score, nodes.width_px)
         nodes = RopeNodes(resample_polyline(path, params.n_nodes), polyline_length(path), True, "", nodes.width_px, path)
@@ -403,4 +422,6 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     lo, hi = params.length_band_px
     if nodes.ok and not lo <= nodes.length_px <= hi:
         reasons.append(f"length {nodes.length_px:.0f} px outside [{lo:.0f}, {hi:.0f}]")
-    return RopeLabel(nodes.nodes_px, nodes.length_px, not reasons, "; ".join(reasons), tip, int(mask.sum()))
+    ok = not reasons
+    return RopeLabel(nodes.nodes_px, nodes.length_px, ok, "; ".join(reasons), tip, int(mask.sum()),
+                     nodes.path_px if ok else None, nodes.width_px if ok else 0.0)

@@ -18,6 +18,7 @@ import numpy as np
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.image_folder import find_images, images_to_episode
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
+from gripflow.runtime import frame_worker
 from gripflow.errors import EpisodeError, OutputError
 from gripflow.labelers.calibrate import episode_files
 from gripflow.labelers.calibration import load_calibration
@@ -84,7 +85,7 @@ def _load_calibration_version(path: str, mtime_ns: int, size: int):
 
 def _label_task(path: str, calibration_file: str, cache: str) -> tuple[str, str]:
     """Label one episode into ``cache`` (.npz); returns (path, error or "")."""
-    cv2.setNumThreads(1)  # one episode is one worker's, on one core
+    frame_worker()  # one episode is one worker's, on one core
     target = Path(cache)
     if target.exists():
         return path, ""
