@@ -45,28 +45,32 @@ def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np
     s = np.arange(-np.ceil(reach), np.ceil(reach) + 1e-9, 1.0)
     c = len(s) // 2
     n = _normals(uv, width / 4)
-    vals = sample(inside, uv[:, None, :] + s[None, :, None] * n[:, None, :])
+    # the sampling grid as remap's float32 maps, one row per point
+    s32 = s.astype(np.float32)
+    map_u = uv[:, :1].astype(np.float32) + n[:, :1].astype(np.float32) * s32
+    map_v = uv[:, 1:].astype(np.float32) + n[:, 1:].astype(np.float32) * s32
+    vals = cv2.remap(inside, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     out = vals < 0.5
-    idx = np.arange(len(s))
-    lo = np.where(out[:, :c + 1], idx[:c + 1], -1).max(axis=1)  # last outside sample left of the point
-    hi = np.where(out[:, c:], idx[c:], len(s)).min(axis=1)  # first outside sample right of it
-    ok = ~out[:, c] & (lo >= 0) & (hi < len(s))
+    left, right = out[:, c::-1], out[:, c:]
+    lo = c - np.argmax(left, axis=1)  # last outside sample left of the point
+    hi = c + np.argmax(right, axis=1)  # first outside sample right of it
+    ok = ~out[:, c] & left.any(axis=1) & right.any(axis=1)
     rows = np.flatnonzero(ok)
-    s_lo = np.full(len(uv), np.nan)
-    s_hi = np.full(len(uv), np.nan)
-    a, b = vals[rows, lo[rows]], vals[rows, lo[rows] + 1]
-    s_lo[rows] = s[lo[rows]] + (0.5 - a) / np.maximum(b - a, 1e-6)
-    a, b = vals[rows, hi[rows] - 1], vals[rows, hi[rows]]
-    s_hi[rows] = s[hi[rows] - 1] + (a - 0.5) / np.maximum(a - b, 1e-6)
-    section = s_hi - s_lo
-    ok &= (section > 0.3 * width) & (section < 1.3 * width)
-    if not ok.any():
+    if not len(rows):
         return uv, width
-    mid = np.where(ok, 0.5 * (s_lo + s_hi), np.nan)
-    k = np.arange(len(uv))
-    offset = np.interp(k, k[ok], mid[ok])
+    lo, hi = lo[rows], hi[rows]
+    a, b = vals[rows, lo], vals[rows, lo + 1]
+    s_lo = s[lo] + (0.5 - a) / np.maximum(b - a, 1e-6)
+    a, b = vals[rows, hi - 1], vals[rows, hi]
+    s_hi = s[hi - 1] + (a - 0.5) / np.maximum(a - b, 1e-6)
+    section = s_hi - s_lo
+    good = (section > 0.3 * width) & (section < 1.3 * width)
+    if not good.any():
+        return uv, width
+    rows, mid = rows[good], 0.5 * (s_lo[good] + s_hi[good])
+    offset = np.interp(np.arange(len(uv)), rows, mid)
     offset = ndimage.gaussian_filter1d(offset, 1.5, mode="nearest")
-    return uv + offset[:, None] * n, float(np.median(section[ok]))
+    return uv + offset[:, None] * n, float(np.median(section[good]))
 
 
 def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius: float) -> np.ndarray:
@@ -173,20 +177,26 @@ def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray
     rope's own) keeps the mask's answer.
     """
     out = path.copy()
-    img = score.astype(np.float32)
     s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
+    offsets = np.array([-1.0, 0.0, 1.0])
     for end in (0, -1):
         p = path if end == -1 else path[::-1]
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-        j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, 0.75 * width))), 0), len(p) - 2)
-        d = p[-1] - p[j]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[-4 * int(width + 4):], axis=0), axis=1))])
+        j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, 0.75 * width))), 0), len(arc) - 2)
+        d = p[-1] - p[len(p) - len(arc) + j]
         n = math.hypot(*d)
         if n == 0:
             continue
         d = d / n
         side = np.array([-d[1], d[0]])
-        band = [p[-1] + s[:, None] * d + o * side for o in (-1.0, 0.0, 1.0)]
-        prof = np.mean([sample(img, b) for b in band], axis=0)
+        # a 3 px wide band along the end direction, sampled from a small float copy of the score around it
+        band = p[-1] + s[None, :, None] * d + offsets[:, None, None] * side  # (3, S, 2)
+        lo = np.maximum(np.floor(band.reshape(-1, 2).min(axis=0)).astype(int) - 1, 0)
+        hi = np.ceil(band.reshape(-1, 2).max(axis=0)).astype(int) + 2
+        window = score[lo[1]:hi[1], lo[0]:hi[0]].astype(np.float32)
+        if window.size == 0:
+            continue
+        prof = sample(window, band - lo).mean(axis=0)
         inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
         outside = float(np.median(prof[s >= 3.5]))
         if inside - outside < 0.25 * max(abs(inside), 1.0):

@@ -75,7 +75,9 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
     uv = close_ends(uv, inside, mask_u8, width)
     # every rope pixel must lie near the path: a part the path misses means the rope changed shape
     covered = np.zeros_like(mask_u8)
-    cv2.polylines(covered, [np.round(uv * 16).astype(np.int32)], False, 1, int(np.ceil(width)) + 4, cv2.LINE_8, 4)
+    step = max(1, int(width / 3))  # a smooth line: vertices a third of a width apart draw the same band
+    band = np.vstack([uv[::step], uv[-1:]])
+    cv2.polylines(covered, [np.round(band * 16).astype(np.int32)], False, 1, int(np.ceil(width)) + 4, cv2.LINE_8, 4)
     missed = int(np.count_nonzero(mask_u8 > covered))
     area = int(np.count_nonzero(mask_u8))
     if missed > MAX_UNCOVERED_SHARE * area + 4:
