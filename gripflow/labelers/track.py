@@ -21,6 +21,7 @@ __all__ = ["track_path"]
 MAX_SHIFT_WIDTHS = 0.75  # a point moving more than this many rope widths across the rope is not tracked
 MAX_UNCOVERED_SHARE = 0.003  # mask pixels farther than half a width (+2 px) from the path
 MAX_OUTSIDE_SHARE = 0.01  # path points off the mask
+MAX_ITERATIONS = 4  # centring passes
 
 
 def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tuple[np.ndarray | None, float, str]:
@@ -57,8 +58,11 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
     uv = resample_polyline(prev_uv, max(3, int(round(polyline_length(prev_uv) / 2)) + 1))
     start = uv
     width = width_px
-    for _ in range(2):
+    for _ in range(MAX_ITERATIONS):  # until the points settle (a dragged stretch takes a few)
+        moved = uv
         uv, width = centre_on_mask(uv, inside, width)
+        if np.abs(uv - moved).max() < 0.5:
+            break
     shift = np.hypot(*(uv - start).T)
     if shift.max() > MAX_SHIFT_WIDTHS * width:
         return None, width, f"the rope moved {shift.max():.1f} px across itself"
