@@ -13,6 +13,9 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from gripflow.labelers.kernels import (arc_lengths, circle_span_middle, cross_sections, end_profile, fit_cap,
+                                       march_to_edge)
+
 __all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 
 
@@ -41,33 +44,15 @@ def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np
 
     Returns the moved points and the median cross-section width (px).
     """
-    reach = 0.8 * width + 2.0
-    s = np.arange(-np.ceil(reach), np.ceil(reach) + 1e-9, 1.0)
-    c = len(s) // 2
+    reach = int(np.ceil(0.8 * width + 2.0))
     n = _normals(uv, width / 4)
-    # the sampling grid as remap's float32 maps, one row per point
-    s32 = s.astype(np.float32)
-    map_u = uv[:, :1].astype(np.float32) + n[:, :1].astype(np.float32) * s32
-    map_v = uv[:, 1:].astype(np.float32) + n[:, 1:].astype(np.float32) * s32
-    vals = cv2.remap(inside, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    out = vals < 0.5
-    left, right = out[:, c::-1], out[:, c:]
-    lo = c - np.argmax(left, axis=1)  # last outside sample left of the point
-    hi = c + np.argmax(right, axis=1)  # first outside sample right of it
-    ok = ~out[:, c] & left.any(axis=1) & right.any(axis=1)
-    rows = np.flatnonzero(ok)
-    if not len(rows):
-        return uv, width
-    lo, hi = lo[rows], hi[rows]
-    a, b = vals[rows, lo], vals[rows, lo + 1]
-    s_lo = s[lo] + (0.5 - a) / np.maximum(b - a, 1e-6)
-    a, b = vals[rows, hi - 1], vals[rows, hi]
-    s_hi = s[hi - 1] + (a - 0.5) / np.maximum(a - b, 1e-6)
+    s_lo, s_hi = cross_sections(inside, np.ascontiguousarray(uv, dtype=np.float64), n, reach)
     section = s_hi - s_lo
-    good = (section > 0.3 * width) & (section < 1.3 * width)
+    good = np.isfinite(section) & (section > 0.3 * width) & (section < 1.3 * width)
     if not good.any():
         return uv, width
-    rows, mid = rows[good], 0.5 * (s_lo[good] + s_hi[good])
+    rows = np.flatnonzero(good)
+    mid = 0.5 * (s_lo[good] + s_hi[good])
     offset = np.interp(np.arange(len(uv)), rows, mid)
     offset = ndimage.gaussian_filter1d(offset, 1.5, mode="nearest")
     return uv + offset[:, None] * n, float(np.median(section[good]))
@@ -94,35 +79,21 @@ def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius
         return end
     d0 = direction / n
     c0 = end - radius * d0
-    rel = boundary - c0
-    near = (np.hypot(rel[:, 0], rel[:, 1]) < 1.6 * radius) & (rel @ d0 > -0.25 * radius)
-    if near.sum() < 8:
+    ok, cu, cv, r, au, av = fit_cap(boundary, c0[0], c0[1], d0[0], d0[1], radius)
+    if not ok or not (0.6 * radius < r < 1.5 * radius) or math.hypot(cu - c0[0], cv - c0[1]) > 0.8 * radius:
         return end
-    p = boundary[near]
-    a = np.column_stack([p, np.ones(len(p))])
-    sol, *_ = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)
-    c = sol[:2] / 2
-    r = math.sqrt(max(sol[2] + c @ c, 0.0))
-    if not (0.6 * radius < r < 1.5 * radius) or np.hypot(*(c - c0)) > 0.8 * radius:
-        return end
-    arc = p.mean(axis=0) - c
+    arc = np.array([au, av])
     # A round cap has no apex of its own: the end is where the rope's axis leaves it, in the
     # middle of the outline's stretch that keeps to the circle (the last link's straight sides
     # leave it symmetrically about that link's axis, however the rope bends further in).
-    rel = boundary - c
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    on = np.abs(dist - r) < 0.8
-    if r >= 10.0 and on.sum() >= 8:  # (a narrow cap's outline is too coarse to say where it leaves the circle)
-        base = math.atan2(arc[1], arc[0])
-        ang = (np.arctan2(rel[on, 1], rel[on, 0]) - base + np.pi) % (2 * np.pi) - np.pi
-        ang = ang[np.abs(ang) < 0.75 * np.pi]
-        if len(ang) >= 8:
-            mid = base + 0.5 * (ang.min() + ang.max())
+    if r >= 10.0:  # (a narrow cap's outline is too coarse to say where it leaves the circle)
+        mid = circle_span_middle(boundary, cu, cv, r, math.atan2(av, au), 0.8)
+        if np.isfinite(mid):
             arc = np.array([math.cos(mid), math.sin(mid)])
     m = math.hypot(*arc)
     if m == 0:
         return end
-    return c + (r + 0.5) * arc / m  # outline pixel centres lie half a pixel inside the mask's edge
+    return np.array([cu, cv]) + (r + 0.5) * arc / m  # outline pixel centres lie half a pixel inside the mask's edge
 
 
 def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray:
@@ -131,7 +102,7 @@ def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray
     The direction is the path's over its last ``reach`` pixels; the edge is where the
     bilinear 0/1 mask crosses 0.5, to a fraction of a pixel.
     """
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    arc = arc_lengths(path)
     j = int(np.searchsorted(arc, arc[-1] - reach))
     j = min(max(j, 0), len(path) - 2)
     d = path[-1] - path[j]
@@ -139,14 +110,7 @@ def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray
     if n == 0:
         return path
     d = d / n
-    t = np.arange(0.0, 4.0 * reach + 0.25, 0.25)
-    vals = sample(inside, path[-1] + t[:, None] * d)
-    out = np.flatnonzero(vals < 0.5)
-    if not len(out) or out[0] == 0:
-        return path
-    k = int(out[0])
-    a, b = vals[k - 1], vals[k]
-    end = t[k - 1] + 0.25 * (a - 0.5) / max(a - b, 1e-6)
+    end = march_to_edge(inside, path[-1, 0], path[-1, 1], d[0], d[1], 4.0 * reach, 0.25)
     return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
 
 
@@ -178,25 +142,17 @@ def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray
     """
     out = path.copy()
     s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
-    offsets = np.array([-1.0, 0.0, 1.0])
     for end in (0, -1):
         p = path if end == -1 else path[::-1]
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[-4 * int(width + 4):], axis=0), axis=1))])
+        tail = np.ascontiguousarray(p[-4 * int(width + 4):])
+        arc = arc_lengths(tail)
         j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, 0.75 * width))), 0), len(arc) - 2)
-        d = p[-1] - p[len(p) - len(arc) + j]
+        d = tail[-1] - tail[j]
         n = math.hypot(*d)
         if n == 0:
             continue
         d = d / n
-        side = np.array([-d[1], d[0]])
-        # a 3 px wide band along the end direction, sampled from a small float copy of the score around it
-        band = p[-1] + s[None, :, None] * d + offsets[:, None, None] * side  # (3, S, 2)
-        lo = np.maximum(np.floor(band.reshape(-1, 2).min(axis=0)).astype(int) - 1, 0)
-        hi = np.ceil(band.reshape(-1, 2).max(axis=0)).astype(int) + 2
-        window = score[lo[1]:hi[1], lo[0]:hi[0]].astype(np.float32)
-        if window.size == 0:
-            continue
-        prof = sample(window, band - lo).mean(axis=0)
+        prof = end_profile(score, tail[-1, 0], tail[-1, 1], d[0], d[1], s[0], 0.1, len(s))  # a 3 px wide band
         inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
         outside = float(np.median(prof[s >= 3.5]))
         if inside - outside < 0.25 * max(abs(inside), 1.0):

@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
+from gripflow.labelers.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
@@ -324,11 +325,10 @@ def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
 
 def _tip_distances(path: np.ndarray, tip: np.ndarray, width: float) -> tuple[float, float]:
     """Distance (px) from the tape's centroid to the path's first and to its last stretch (3 widths)."""
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    stretch = min(3.0 * width, arc[-1] / 4)
-    head = path[arc <= stretch]
-    tail = path[arc >= arc[-1] - stretch]
-    return float(np.linalg.norm(head - tip, axis=1).min()), float(np.linalg.norm(tail - tip, axis=1).min())
+    path = np.ascontiguousarray(path, dtype=np.float64)
+    stretch = min(3.0 * width, arc_lengths(path)[-1] / 4)
+    head, tail = end_distances(path, float(tip[0]), float(tip[1]), stretch)
+    return float(head), float(tail)
 
 
 def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px) -> RopeNodes | None:
@@ -343,7 +343,7 @@ def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px) -> RopeNode
     uv = uv + [c0, r0]
     if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
         return None  # the tape says the order changed: label from scratch
-    return RopeNodes(resample_polyline(uv, n_nodes), polyline_length(uv), True, "", width, uv)
+    return RopeNodes(resample(uv, n_nodes), float(arc_lengths(uv)[-1]), True, "", width, uv)
 
 
 def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | None = None,
@@ -379,7 +379,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
     if nodes.ok:
         path = refine_ends(nodes.path_px, score, nodes.width_px)
-        nodes = RopeNodes(resample_polyline(path, params.n_nodes), polyline_length(path), True, "", nodes.width_px, path)
+        nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px, path)
     if not nodes.ok:
         reasons.append(nodes.reason)
     elif calibration is not None:

@@ -13,8 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.datasets.geometry import polyline_length, resample_polyline
-from gripflow.labelers.centreline import centre_on_mask, close_ends, sample
+from gripflow.labelers.centreline import centre_on_mask, close_ends
+from gripflow.labelers.kernels import arc_lengths, bilinear, resample
 
 __all__ = ["track_path"]
 
@@ -49,13 +49,14 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
         return None, width_px, "no previous centreline"
     inside = mask_u8.astype(np.float32)
     # the ends' last stretch sits on the old caps: drop it, they are found again on this mask
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(prev_uv, axis=0).T))])
+    prev_uv = np.ascontiguousarray(prev_uv, dtype=np.float64)
+    arc = arc_lengths(prev_uv)
     cut = max(3.0, 0.5 * width_px)
     keep = (arc >= cut) & (arc <= arc[-1] - cut)
     if keep.sum() < 3:
         return None, width_px, "the previous centreline is too short to follow"
-    prev_uv = prev_uv[keep]
-    uv = resample_polyline(prev_uv, max(3, int(round(polyline_length(prev_uv) / 2)) + 1))
+    prev_uv = np.ascontiguousarray(prev_uv[keep])
+    uv = resample(prev_uv, max(3, int(round((arc[keep][-1] - arc[keep][0]) / 2)) + 1))
     start = uv
     width = width_px
     for _ in range(MAX_ITERATIONS):  # until the points settle (a dragged stretch takes a few)
@@ -67,13 +68,13 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
     if shift.max() > MAX_SHIFT_WIDTHS * width:
         return None, width, f"the rope moved {shift.max():.1f} px across itself"
     # the ends may have drawn back: drop the stretch past the mask, then carry them to its edge
-    on = sample(inside, uv) >= 0.5
+    on = bilinear(inside, uv) >= 0.5
     if on.sum() < 3:
         return None, width, "the previous centreline is off the mask"
     first, last = int(np.argmax(on)), len(on) - int(np.argmax(on[::-1]))
-    uv = uv[first:last]
-    uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
-    outside = 1.0 - float(np.mean(sample(inside, uv) >= 0.5))
+    uv = np.ascontiguousarray(uv[first:last])
+    uv = resample(uv, max(3, int(round(arc_lengths(uv)[-1])) + 1))
+    outside = 1.0 - float(np.mean(bilinear(inside, uv) >= 0.5))
     if outside > MAX_OUTSIDE_SHARE:
         return None, width, f"{outside:.1%} of the followed centreline is off the mask"
     uv = close_ends(uv, inside, mask_u8, width)

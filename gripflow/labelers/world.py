@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gripflow.labelers.kernels import arc_lengths
+
 __all__ = ["EXTRAPOLATE_CELLS", "respace_in_world", "to_world"]
 
 
@@ -29,7 +31,7 @@ def respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np
     """
     # the local scale changes slowly along the rope: look it up at every 4th point of the dense path
     dense = path_px
-    dense_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    dense_arc = arc_lengths(np.ascontiguousarray(dense, dtype=np.float64))
     sub = np.unique(np.r_[np.arange(0, len(dense), 4), len(dense) - 1])
     path_px = dense[sub]
     world = np.asarray(to_world(calibration, path_px))

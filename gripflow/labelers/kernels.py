@@ -1,0 +1,220 @@
+"""Compiled per-point loops of the labeller (numba), each a plain function of arrays.
+
+These replace chains of small NumPy calls whose overhead, not arithmetic,
+dominated a frame. Each is checked against its NumPy definition in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["bilinear", "cross_sections"]
+
+
+@njit(cache=True, inline="always")
+def _at(image, u, v):
+    """Bilinear sample of a float32 image at (u, v) = (column, row) pixel centres; 0 outside."""
+    h, w = image.shape
+    c0 = int(np.floor(u))
+    r0 = int(np.floor(v))
+    fu = u - c0
+    fv = v - r0
+    total = 0.0
+    for dr in range(2):
+        r = r0 + dr
+        if r < 0 or r >= h:
+            continue
+        wr = fv if dr else 1.0 - fv
+        for dc in range(2):
+            c = c0 + dc
+            if c < 0 or c >= w:
+                continue
+            total += wr * (fu if dc else 1.0 - fu) * image[r, c]
+    return total
+
+
+@njit(cache=True)
+def bilinear(image, uv):
+    """Bilinear samples (K,) of a float32 image at points (K, 2) = (u, v); 0 outside."""
+    out = np.empty(len(uv))
+    for k in range(len(uv)):
+        out[k] = _at(image, uv[k, 0], uv[k, 1])
+    return out
+
+
+@njit(cache=True)
+def cross_sections(inside, uv, normal, reach):
+    """The mask's cross-section through each point of a centreline, along its normal.
+
+    Parameters
+    ----------
+    inside : (H, W) float32 0/1 mask
+    uv : (K, 2) points (u, v); normal : (K, 2) unit normals
+    reach : int
+        Samples run from ``-reach`` to ``+reach`` px in 1 px steps.
+
+    Returns
+    -------
+    lo, hi : (K,) float
+        Where the section's edges cross 0.5 (px along the normal, sub-pixel); NaN where the
+        point is off the mask or an edge lies beyond the reach.
+    """
+    k_n = len(uv)
+    lo = np.full(k_n, np.nan)
+    hi = np.full(k_n, np.nan)
+    vals = np.empty(2 * reach + 1)
+    for k in range(k_n):
+        u, v, nu, nv = uv[k, 0], uv[k, 1], normal[k, 0], normal[k, 1]
+        for j in range(2 * reach + 1):
+            s = j - reach
+            vals[j] = _at(inside, u + s * nu, v + s * nv)
+        if vals[reach] < 0.5:
+            continue
+        j = reach
+        while j > 0 and vals[j - 1] >= 0.5:
+            j -= 1
+        if j > 0:  # vals[j - 1] < 0.5 <= vals[j]
+            a, b = vals[j - 1], vals[j]
+            lo[k] = (j - 1 - reach) + (0.5 - a) / max(b - a, 1e-6)
+        j = reach
+        while j < 2 * reach and vals[j + 1] >= 0.5:
+            j += 1
+        if j < 2 * reach:  # vals[j] >= 0.5 > vals[j + 1]
+            a, b = vals[j], vals[j + 1]
+            hi[k] = (j - reach) + (a - 0.5) / max(a - b, 1e-6)
+    return lo, hi
+
+
+@njit(cache=True)
+def arc_lengths(path):
+    """Cumulative arc length (K,) of a polyline (K, 2), from 0."""
+    arc = np.empty(len(path))
+    arc[0] = 0.0
+    for k in range(1, len(path)):
+        arc[k] = arc[k - 1] + np.hypot(path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1])
+    return arc
+
+
+@njit(cache=True)
+def resample(path, n):
+    """``n`` points evenly by arc length along a polyline (K, 2), ends included
+    (:func:`gripflow.datasets.geometry.resample_polyline`, compiled)."""
+    arc = arc_lengths(path)
+    out = np.empty((n, 2))
+    total = arc[-1]
+    j = 0
+    last = len(path) - 2
+    for i in range(n):
+        t = total * i / (n - 1) if n > 1 else 0.0
+        while j < last and arc[j + 1] <= t:
+            j += 1
+        span = arc[j + 1] - arc[j]
+        f = (t - arc[j]) / span if span > 0 else 0.0
+        f = min(max(f, 0.0), 1.0)
+        out[i, 0] = path[j, 0] + (path[j + 1, 0] - path[j, 0]) * f
+        out[i, 1] = path[j, 1] + (path[j + 1, 1] - path[j, 1]) * f
+    return out
+
+
+@njit(cache=True)
+def march_to_edge(inside, u, v, du, dv, t_max, step):
+    """Distance from (u, v) along the unit direction (du, dv) to where the mask falls below 0.5
+    (sub-pixel); -1 when it is below at the start or stays above up to ``t_max``."""
+    prev = _at(inside, u, v)
+    if prev < 0.5:
+        return -1.0
+    t = step
+    while t <= t_max + 1e-9:
+        val = _at(inside, u + t * du, v + t * dv)
+        if val < 0.5:
+            return t - step + step * (prev - 0.5) / max(prev - val, 1e-6)
+        prev = val
+        t += step
+    return -1.0
+
+
+@njit(cache=True)
+def fit_cap(boundary, cu, cv, du, dv, radius):
+    """A circle fitted to the outline points (M, 2) near a rope end's cap.
+
+    The points within 1.6 radii of the guessed cap centre (cu, cv) and not more than a
+    quarter radius behind it along the outward direction (du, dv) are fitted
+    (algebraic least squares). Returns (ok, centre u, centre v, radius, arc u, arc v):
+    the arc vector runs from the centre to those points' centroid.
+    """
+    sxx = sxy = sx = syy = sy = s1 = 0.0
+    bx = by = b1 = 0.0
+    mx = my = 0.0
+    for k in range(len(boundary)):
+        x, y = boundary[k, 0], boundary[k, 1]
+        rx, ry = x - cu, y - cv
+        if np.hypot(rx, ry) < 1.6 * radius and rx * du + ry * dv > -0.25 * radius:
+            q = x * x + y * y
+            sxx += x * x
+            sxy += x * y
+            sx += x
+            syy += y * y
+            sy += y
+            s1 += 1.0
+            bx += x * q
+            by += y * q
+            b1 += q
+            mx += x
+            my += y
+    if s1 < 8:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    a = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, s1]])
+    rhs = np.array([bx, by, b1])
+    if abs(np.linalg.det(a)) < 1e-9:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    sol = np.linalg.solve(a, rhs)
+    c_u, c_v = sol[0] / 2, sol[1] / 2
+    r = np.sqrt(max(sol[2] + c_u * c_u + c_v * c_v, 0.0))
+    return True, c_u, c_v, r, mx / s1 - c_u, my / s1 - c_v
+
+
+@njit(cache=True)
+def circle_span_middle(boundary, c_u, c_v, r, base, tol):
+    """The middle angle (rad) of the outline points lying on the circle (within ``tol`` px) within
+    135 degrees of the angle ``base``; NaN when fewer than 8 do."""
+    lo, hi, count = np.inf, -np.inf, 0
+    for k in range(len(boundary)):
+        rx, ry = boundary[k, 0] - c_u, boundary[k, 1] - c_v
+        if abs(np.hypot(rx, ry) - r) >= tol:
+            continue
+        a = (np.arctan2(ry, rx) - base + np.pi) % (2 * np.pi) - np.pi
+        if abs(a) < 0.75 * np.pi:
+            lo, hi, count = min(lo, a), max(hi, a), count + 1
+    if count < 8:
+        return np.nan
+    return base + 0.5 * (lo + hi)
+
+
+@njit(cache=True)
+def end_profile(score, u, v, du, dv, s0, step, n):
+    """A rope end's profile: ``score`` sampled along (du, dv) from (u, v) at ``s0 + i * step``,
+    averaged over three parallel lines 1 px apart (a 3 px wide band)."""
+    prof = np.empty(n)
+    su, sv = -dv, du
+    for i in range(n):
+        s = s0 + i * step
+        total = 0.0
+        for o in (-1.0, 0.0, 1.0):
+            total += _at(score, u + s * du + o * su, v + s * dv + o * sv)
+        prof[i] = total / 3.0
+    return prof
+
+
+@njit(cache=True)
+def end_distances(path, tu, tv, stretch):
+    """Distance (px) from the point (tu, tv) to a polyline's first and to its last ``stretch`` of arc."""
+    arc = arc_lengths(path)
+    head = tail = np.inf
+    for k in range(len(path)):
+        d = np.hypot(path[k, 0] - tu, path[k, 1] - tv)
+        if arc[k] <= stretch:
+            head = min(head, d)
+        if arc[k] >= arc[-1] - stretch:
+            tail = min(tail, d)
+    return head, tail

@@ -1,0 +1,76 @@
+"""The compiled loops agree with their NumPy definitions."""
+
+import numpy as np
+import pytest
+
+from gripflow.datasets.geometry import resample_polyline
+from gripflow.labelers import kernels as K
+
+
+def _wave(n=40):
+    t = np.linspace(0, 1, n)
+    return np.column_stack([100 + 300 * t, 200 + 50 * np.sin(6 * t)])
+
+
+@pytest.mark.parametrize("n", [2, 16, 333])
+def test_resample_and_arc_lengths_match_numpy(n):
+    path = _wave()
+    np.testing.assert_allclose(K.resample(path, n), resample_polyline(path, n), atol=1e-9)
+    d = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    np.testing.assert_allclose(K.arc_lengths(path), np.r_[0, np.cumsum(d)], atol=1e-9)
+
+
+def test_bilinear_is_exact_and_zero_outside():
+    rng = np.random.default_rng(0)
+    img = rng.random((30, 40)).astype(np.float32)
+    pts = np.array([[3.25, 4.5], [0.0, 0.0], [39.0, 29.0], [-5.0, 3.0], [10.7, 80.0]])
+    r, c = 4, 3
+    want = (img[r, c] * 0.75 * 0.5 + img[r, c + 1] * 0.25 * 0.5 + img[r + 1, c] * 0.75 * 0.5
+            + img[r + 1, c + 1] * 0.25 * 0.5)
+    got = K.bilinear(img, pts)
+    assert got[0] == pytest.approx(want, rel=1e-6)
+    assert got[1] == pytest.approx(img[0, 0]) and got[2] == pytest.approx(img[29, 39])
+    assert got[3] == 0 and got[4] == 0
+
+
+def test_cross_sections_find_a_bands_edges_to_a_fraction_of_a_pixel():
+    inside = np.zeros((60, 80), np.float32)
+    inside[20:31, :] = 1.0  # rows 20..30: edges half a pixel out, at 19.5 and 30.5
+    inside[19, :] = 0.5  # a half-covered row: the 0.5 crossing moves to row 19
+    uv = np.array([[40.0, 25.0], [40.0, 22.0], [40.0, 5.0]])
+    normal = np.array([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+    lo, hi = K.cross_sections(inside, uv, normal, 12)
+    assert 25 + lo[0] == pytest.approx(19.0, abs=1e-6) and 25 + hi[0] == pytest.approx(30.5, abs=1e-6)
+    assert 22 + lo[1] == pytest.approx(19.0, abs=1e-6)
+    assert np.isnan(lo[2]) and np.isnan(hi[2])  # off the mask
+
+
+def test_march_to_edge_and_fit_cap():
+    inside = np.zeros((100, 100), np.float32)
+    v, u = np.mgrid[:100, :100]
+    inside[np.hypot(u - 50, v - 50) <= 20] = 1.0
+    t = K.march_to_edge(inside, 50.0, 50.0, 1.0, 0.0, 40.0, 0.25)
+    assert 19.5 < t < 21.0
+    assert K.march_to_edge(inside, 5.0, 5.0, 1.0, 0.0, 40.0, 0.25) == -1.0
+    ang = np.linspace(-1.2, 1.2, 60)  # an arc of a circle of radius 12 about (30, 40), facing +u
+    boundary = np.column_stack([30 + 12 * np.cos(ang), 40 + 12 * np.sin(ang)])
+    ok, cu, cv, r, au, av = K.fit_cap(boundary, 31.0, 40.5, 1.0, 0.0, 12.0)
+    assert ok and cu == pytest.approx(30) and cv == pytest.approx(40) and r == pytest.approx(12)
+    assert av == pytest.approx(0, abs=1e-9) and au > 0
+    mid = K.circle_span_middle(boundary, cu, cv, r, 0.3, 0.5)
+    assert mid == pytest.approx(0.0, abs=1e-9)
+
+
+def test_end_distances_match_numpy():
+    path = _wave(300)
+    tip = np.array([105.0, 210.0])
+    head, tail = K.end_distances(path, *tip, 30.0)
+    arc = K.arc_lengths(path)
+    d = np.linalg.norm(path - tip, axis=1)
+    assert head == pytest.approx(d[arc <= 30].min()) and tail == pytest.approx(d[arc >= arc[-1] - 30].min())
+
+
+def test_end_profile_averages_three_lines():
+    score = np.tile(np.arange(50, dtype=np.int16), (40, 1))  # rises along u
+    prof = K.end_profile(score, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
+    np.testing.assert_allclose(prof, 10.0 + np.arange(-2.0, 2.5, 0.5))
