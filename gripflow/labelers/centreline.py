@@ -130,11 +130,12 @@ def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: f
     return uv
 
 
-def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray:
+def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width: float) -> np.ndarray:
     """Move both ends of a centreline (K, 2) to where the image itself says the rope ends.
 
     A colour threshold set for every shade of a rope cuts its edge below half contrast, so a
-    mask ends a pixel or so past the rope. Along the end direction the score is sampled (a
+    mask ends a pixel or so past the rope. Along the end direction the rope score
+    (``max(B, G, R) + 3 min(R - B, max_warm)`` of ``image_bgr``) is sampled (a
     3 px wide band, 0.1 px steps) and the end put where it crosses halfway between the rope
     just inside the mask's end and the background just beyond it; the move is bounded to
     [-2.5, +1] px, and an end with no clear edge (contrast below a quarter of the
@@ -152,7 +153,7 @@ def refine_ends(path: np.ndarray, score: np.ndarray, width: float) -> np.ndarray
         if n == 0:
             continue
         d = d / n
-        prof = end_profile(score, tail[-1, 0], tail[-1, 1], d[0], d[1], s[0], 0.1, len(s))  # a 3 px wide band
+        prof = end_profile(image_bgr, max_warm, tail[-1, 0], tail[-1, 1], d[0], d[1], s[0], 0.1, len(s))
         inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
         outside = float(np.median(prof[s >= 3.5]))
         if inside - outside < 0.25 * max(abs(inside), 1.0):

@@ -34,6 +34,12 @@ def _at(image, u, v):
     return total
 
 
+@njit(cache=True, inline="always")
+def _ropeness(b, g, r, max_warm):
+    warm = min(r - b, max_warm)
+    return max(b, g, r) + 3 * warm
+
+
 @njit(cache=True)
 def bilinear(image, uv):
     """Bilinear samples (K,) of a float32 image at points (K, 2) = (u, v); 0 outside."""
@@ -191,17 +197,41 @@ def circle_span_middle(boundary, c_u, c_v, r, base, tol):
     return base + 0.5 * (lo + hi)
 
 
+@njit(cache=True, inline="always")
+def _score_at(image_bgr, max_warm, u, v):
+    """Bilinear sample of the rope score (see :func:`rope_scores`) at (u, v); 0 outside."""
+    h, w = image_bgr.shape[:2]
+    c0 = int(np.floor(u))
+    r0 = int(np.floor(v))
+    fu = u - c0
+    fv = v - r0
+    total = 0.0
+    for dr in range(2):
+        r = r0 + dr
+        if r < 0 or r >= h:
+            continue
+        wr = fv if dr else 1.0 - fv
+        for dc in range(2):
+            c = c0 + dc
+            if c < 0 or c >= w:
+                continue
+            b, g, red = np.int32(image_bgr[r, c, 0]), np.int32(image_bgr[r, c, 1]), np.int32(image_bgr[r, c, 2])
+            total += wr * (fu if dc else 1.0 - fu) * _ropeness(b, g, red, max_warm)
+    return total
+
+
 @njit(cache=True)
-def end_profile(score, u, v, du, dv, s0, step, n):
-    """A rope end's profile: ``score`` sampled along (du, dv) from (u, v) at ``s0 + i * step``,
-    averaged over three parallel lines 1 px apart (a 3 px wide band)."""
+def end_profile(image_bgr, max_warm, u, v, du, dv, s0, step, n):
+    """A rope end's profile: the rope score of a (H, W, 3) image sampled along (du, dv) from (u, v)
+    at ``s0 + i * step``, averaged over three parallel lines 1 px apart (a 3 px wide band)."""
     prof = np.empty(n)
     su, sv = -dv, du
+    mw = np.int32(int(max_warm))
     for i in range(n):
         s = s0 + i * step
         total = 0.0
         for o in (-1.0, 0.0, 1.0):
-            total += _at(score, u + s * du + o * su, v + s * dv + o * sv)
+            total += _score_at(image_bgr, mw, u + s * du + o * su, v + s * dv + o * sv)
         prof[i] = total / 3.0
     return prof
 
@@ -218,3 +248,29 @@ def end_distances(path, tu, tv, stretch):
         if arc[k] >= arc[-1] - stretch:
             tail = min(tail, d)
     return head, tail
+
+
+@njit(cache=True)
+def rope_scores(image_bgr, max_warm):
+    """``max(B, G, R) + 3 min(R - B, max_warm)`` per pixel of a (H, W, 3) uint8 image, as int16."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.int16)
+    mw = np.int32(int(max_warm))
+    for i in range(h):
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            out[i, j] = _ropeness(b, g, r, mw)
+    return out
+
+
+@njit(cache=True)
+def rope_pixels(image_bgr, max_warm, threshold):
+    """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.uint8)
+    mw = np.int32(int(max_warm))
+    for i in range(h):
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            out[i, j] = 1 if _ropeness(b, g, r, mw) >= threshold else 0
+    return out

@@ -16,7 +16,7 @@ from scipy import ndimage
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
-from gripflow.labelers.kernels import arc_lengths, end_distances, resample
+from gripflow.labelers.kernels import arc_lengths, end_distances, resample, rope_pixels, rope_scores
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
@@ -123,29 +123,25 @@ class RopeLabel:
     width_px: float = 0.0
 
 
-def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, np.ndarray]:
-    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) bool mask (OpenCV SIMD kernels).
+def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
+    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass).
 
     The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
     bright background), it moves halfway between the median (the background) and
-    the top of the image's scores (the rope).
+    the top of the image's scores (the rope), both read on every 4th pixel.
 
     Clipping the warmth keeps the anti-aliased edge of the far redder tape from
     passing at a lower coverage than the rope's own edge.
     """
-    b, g, r = cv2.split(image_bgr)
-    brightest = cv2.max(cv2.max(b, g), r)
-    warm = cv2.min(cv2.subtract(r, b, dtype=cv2.CV_16S), np.full(r.shape, int(params.max_warm), np.int16))
-    score = cv2.scaleAdd(warm, 3.0, brightest.astype(np.int16))
     threshold = params.min_ropeness
     if params.rope_ropeness is not None:
         # The background fills most of the view (the rope a few per cent): when a tenth of it already
         # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
-        sample = score[::8, ::8].ravel()
-        if np.count_nonzero(sample >= threshold) >= 0.1 * sample.size:
-            p50, p99 = np.percentile(score[::4, ::4], (50, 99.5))
+        sample = rope_scores(np.ascontiguousarray(image_bgr[::4, ::4]), params.max_warm)
+        if np.count_nonzero(sample[::2, ::2] >= threshold) >= 0.1 * sample[::2, ::2].size:
+            p50, p99 = np.percentile(sample, (50, 99.5))
             threshold = (p50 + max(params.rope_ropeness, p99)) / 2
-    return score >= threshold, score
+    return rope_pixels(np.ascontiguousarray(image_bgr), params.max_warm, float(threshold))
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
@@ -154,13 +150,11 @@ def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
     return labels, areas
 
 
-def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, list[int], np.ndarray]:
-    """The rope mask, the areas of every large candidate component (for the quality flags) and the
-    per-pixel rope score (int16, for sub-pixel edges)."""
+def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, list[int]]:
+    """The rope mask and the areas of every large candidate component (for the quality flags)."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw, score = _rope_pixels(image_bgr, params)
-    raw = raw.astype(np.uint8)
+    raw = _rope_pixels(image_bgr, params)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
@@ -171,7 +165,7 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
-        return np.zeros(raw.shape, bool), [], score
+        return np.zeros(raw.shape, bool), []
     best = 1 + int(np.argmax(areas))
     x, y, w, h = (int(v) for v in stats[best, :4])
     ys0, ys1, xs0, xs1 = max(y - 1, 0), min(y + h + 1, small.shape[0]), max(x - 1, 0), min(x + w + 1, small.shape[1])
@@ -184,7 +178,7 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     mask[y0:y1, x0:x1] = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
-    return mask, large, score
+    return mask, large
 
 
 def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
@@ -365,7 +359,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     calibration, a world length outside ``params.world_length_band`` of the rope's),
     nodes that jump more than ``params.max_jump_px`` from the previous good frame.
     """
-    mask, areas, score = _segment(image_bgr, params)
+    mask, areas = _segment(image_bgr, params)
     reasons = []
     world_length_m = None
     large = [a for a in areas if a >= 0.2 * max(areas, default=0)]
@@ -378,7 +372,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     if nodes is None:
         nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
     if nodes.ok:
-        path = refine_ends(nodes.path_px, score, nodes.width_px)
+        path = refine_ends(nodes.path_px, image_bgr, params.max_warm, nodes.width_px)
         nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px, path)
     if not nodes.ok:
         reasons.append(nodes.reason)

@@ -70,7 +70,17 @@ def test_end_distances_match_numpy():
     assert head == pytest.approx(d[arc <= 30].min()) and tail == pytest.approx(d[arc >= arc[-1] - 30].min())
 
 
-def test_end_profile_averages_three_lines():
-    score = np.tile(np.arange(50, dtype=np.int16), (40, 1))  # rises along u
-    prof = K.end_profile(score, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
+def test_rope_scores_and_pixels_match_their_formula():
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    b, g, r = (img[..., i].astype(int) for i in range(3))
+    want = np.maximum(np.maximum(b, g), r) + 3 * np.minimum(r - b, 60)
+    np.testing.assert_array_equal(K.rope_scores(img, 60.7), want)
+    np.testing.assert_array_equal(K.rope_pixels(img, 60.7, 200.5), (want >= 200.5).astype(np.uint8))
+
+
+def test_end_profile_averages_three_lines_of_the_score():
+    img = np.zeros((40, 50, 3), np.uint8)
+    img[..., 1] = np.arange(50, dtype=np.uint8)  # green rises along u: the score is its value
+    prof = K.end_profile(img, 255.0, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
     np.testing.assert_allclose(prof, 10.0 + np.arange(-2.0, 2.5, 0.5))
