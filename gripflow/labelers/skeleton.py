@@ -9,9 +9,13 @@ through by pairing its branches with the least bending.
 from __future__ import annotations
 
 import itertools
+from collections import defaultdict
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
+
+from gripflow.labelers.kernels import skeleton_graph
 
 __all__ = ["Branch", "SkeletonGraph", "build_graph", "prune_spurs", "trace_path"]
 
@@ -24,7 +28,7 @@ class Branch:
     a: int
     b: int
 
-    @property
+    @cached_property
     def length(self) -> float:
         d = np.diff(self.pixels, axis=0)
         return float(np.hypot(d[:, 0], d[:, 1]).sum())
@@ -58,8 +62,8 @@ def _neighbour_table(skel: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
     return rc, [[j for j in row if j >= 0] for row in table.tolist()]
 
 
-def build_graph(skel: np.ndarray) -> SkeletonGraph:
-    """The graph of a one-pixel-wide skeleton (bool (H, W))."""
+def _build_graph_python(skel: np.ndarray) -> SkeletonGraph:
+    """The graph of a one-pixel-wide skeleton (bool (H, W)): the reference for :func:`build_graph`."""
     rc, nbrs = _neighbour_table(np.asarray(skel, dtype=bool))
     degree = [len(n) for n in nbrs]
     node_of = [-1] * len(rc)
@@ -115,34 +119,69 @@ def build_graph(skel: np.ndarray) -> SkeletonGraph:
     return g
 
 
+def build_graph(skel: np.ndarray) -> SkeletonGraph:
+    """The graph of a one-pixel-wide skeleton (bool (H, W)).
+
+    Nodes are clusters of touching pixels with three or more neighbours (junctions),
+    numbered by their first pixel, then the pixels with at most one (ends). Branches
+    are the chains walked from a node's pixel to the next node's pixel (4-neighbours
+    first); touching pixels of two nodes make a zero-length branch. The walk is compiled
+    (:func:`gripflow.labelers.kernels.skeleton_graph`).
+    """
+    rc, node_rc, pixels, starts, a, b = skeleton_graph(np.ascontiguousarray(skel, dtype=np.bool_), _OFFSETS)
+    g = SkeletonGraph(node_rc=[r for r in node_rc])
+    rcf = rc.astype(float)
+    for i in range(len(a)):
+        g.branches.append(Branch(rcf[pixels[starts[i]:starts[i + 1]]], int(a[i]), int(b[i])))
+    return g
+
+
+def _incidence(g: SkeletonGraph) -> dict[int, list[int]]:
+    """Node → the branches at it, in branch order (a loop counted once)."""
+    inc: dict[int, list[int]] = defaultdict(list)
+    for i, br in enumerate(g.branches):
+        inc[br.a].append(i)
+        if br.b != br.a:
+            inc[br.b].append(i)
+    return inc
+
+
+def _degrees(g: SkeletonGraph) -> dict[int, int]:
+    """Node → its degree (a loop counts twice)."""
+    deg: dict[int, int] = defaultdict(int)
+    for br in g.branches:
+        deg[br.a] += 1
+        deg[br.b] += 1
+    return deg
+
+
 def _merge_degree_two(g: SkeletonGraph) -> None:
-    """Join the two branches at every node left with degree 2."""
-    changed = True
-    while changed:
-        changed = False
-        for node in range(len(g.node_rc)):
-            inc = g.incident(node)
-            if len(inc) != 2 or inc[0] == inc[1]:
-                continue
-            b1, b2 = g.branches[inc[0]], g.branches[inc[1]]
-            p1 = b1.pixels if b1.b == node else b1.pixels[::-1]
-            p2 = b2.pixels if b2.a == node else b2.pixels[::-1]
-            end1 = b1.a if b1.b == node else b1.b
-            end2 = b2.b if b2.a == node else b2.a
-            merged = Branch(np.vstack([p1, p2[1:]]), end1, end2)
-            for i in sorted(inc, reverse=True):
-                g.branches.pop(i)
-            g.branches.append(merged)
-            changed = True
-            break
+    """Join the two branches at every node left with degree 2 (lowest node first, repeatedly)."""
+    while True:
+        inc = _incidence(g)
+        twos = [n for n, ids in inc.items() if 0 <= n < len(g.node_rc) and len(ids) == 2]
+        if not twos:
+            return
+        node = min(twos)
+        i1, i2 = inc[node]
+        b1, b2 = g.branches[i1], g.branches[i2]
+        p1 = b1.pixels if b1.b == node else b1.pixels[::-1]
+        p2 = b2.pixels if b2.a == node else b2.pixels[::-1]
+        end1 = b1.a if b1.b == node else b1.b
+        end2 = b2.b if b2.a == node else b2.a
+        merged = Branch(np.vstack([p1, p2[1:]]), end1, end2)
+        for i in sorted((i1, i2), reverse=True):
+            g.branches.pop(i)
+        g.branches.append(merged)
 
 
 def prune_spurs(g: SkeletonGraph, min_length_px: float) -> SkeletonGraph:
-    """Remove branches from an endpoint to a junction shorter than ``min_length_px``, repeatedly."""
+    """Remove branches from an endpoint to a junction shorter than ``min_length_px``, shortest first, repeatedly."""
     while True:
+        deg = _degrees(g)
         spurs = [i for i, br in enumerate(g.branches) if br.length < min_length_px and
-                 ((g.degree(br.a) == 1 and br.b >= 0 and g.degree(br.b) >= 3) or
-                  (br.b >= 0 and g.degree(br.b) == 1 and g.degree(br.a) >= 3))]
+                 ((deg[br.a] == 1 and br.b >= 0 and deg[br.b] >= 3) or
+                  (br.b >= 0 and deg[br.b] == 1 and deg[br.a] >= 3))]
         if not spurs:
             break
         shortest = min(spurs, key=lambda i: g.branches[i].length)
@@ -154,8 +193,9 @@ def prune_spurs(g: SkeletonGraph, min_length_px: float) -> SkeletonGraph:
 def _merge_close_junctions(g: SkeletonGraph, max_gap_px: float) -> None:
     """A crossing often skeletonises to two Y-junctions joined by a short branch: make it one node."""
     while True:
+        deg = _degrees(g)
         short = [i for i, br in enumerate(g.branches) if br.b >= 0 and br.a != br.b and br.length < max_gap_px
-                 and g.degree(br.a) >= 3 and g.degree(br.b) >= 3]
+                 and deg[br.a] >= 3 and deg[br.b] >= 3]
         if not short:
             return
         i = min(short, key=lambda k: g.branches[k].length)
@@ -227,9 +267,10 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     """
     _merge_close_junctions(g, max_gap_px=_MERGE_WIDTHS * width_px)
     _merge_degree_two(g)
-    ends = [n for n in range(len(g.node_rc)) if g.degree(n) == 1]
+    deg = _degrees(g)
+    ends = [n for n in range(len(g.node_rc)) if deg[n] == 1]
     for n in range(len(g.node_rc)):
-        d = g.degree(n)
+        d = deg[n]
         if d >= 3 and d != 4:
             return np.empty((0, 2)), f"unresolvable crossing (a junction of {d} branches)"
     if len(ends) != 2:
@@ -242,7 +283,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         ends.sort(key=lambda n: tuple(g.node_rc[n]))
     reach = max(3, int(round(width_px)))
     skip = 0.75 * width_px  # the crossing blob: a strand's direction is read where it leaves it
-    crossings = [n for n in range(len(g.node_rc)) if g.degree(n) == 4]
+    crossings = [n for n in range(len(g.node_rc)) if deg[n] == 4]
     if 3 ** len(crossings) > _MAX_COMBINATIONS:
         return np.empty((0, 2)), f"unresolvable crossing ({len(crossings)} crossings in one rope)"
     ports = {}
