@@ -423,3 +423,42 @@ def skeleton_graph(skel, offsets):
     offsets_out = np.array(starts, np.int64)
     return rc, node_rc[:n_nodes].copy(), pixels[:used].copy(), offsets_out, np.array(a_list, np.int64), \
         np.array(b_list, np.int64)
+
+
+@njit(cache=True)
+def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
+    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.uint8)
+    mw = np.int32(int(max_warm))
+    n_grid = 0
+    n_pass = 0
+    for i in range(h):
+        on_row = i % every == 0
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            hit = _ropeness(b, g, r, mw) >= threshold
+            out[i, j] = 1 if hit else 0
+            if on_row and j % every == 0:
+                n_grid += 1
+                n_pass += hit
+    return out, n_grid, n_pass
+
+
+@njit(cache=True)
+def block_fill(mask, k, min_count):
+    """(H // k, W // k) uint8: 1 where at least ``min_count`` pixels of the k×k block are set
+    (trailing rows and columns left out)."""
+    h, w = mask.shape[0] // k, mask.shape[1] // k
+    counts = np.zeros((h, w), np.int32)
+    for i in range(h * k):
+        bi = i // k
+        for j in range(w * k):
+            if mask[i, j]:
+                counts[bi, j // k] += 1
+    out = np.zeros((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            if counts[i, j] >= min_count:
+                out[i, j] = 1
+    return out

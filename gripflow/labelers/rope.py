@@ -16,7 +16,8 @@ from scipy import ndimage
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
-from gripflow.labelers.kernels import arc_lengths, end_distances, resample, rope_pixels, rope_scores
+from gripflow.labelers.kernels import (arc_lengths, block_fill, end_distances, resample, rope_pixels,
+                                       rope_pixels_sampled, rope_scores)
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
@@ -133,15 +134,15 @@ def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     Clipping the warmth keeps the anti-aliased edge of the far redder tape from
     passing at a lower coverage than the rope's own edge.
     """
-    threshold = params.min_ropeness
-    if params.rope_ropeness is not None:
+    image_bgr = np.ascontiguousarray(image_bgr)
+    raw, n_grid, n_pass = rope_pixels_sampled(image_bgr, params.max_warm, float(params.min_ropeness), 8)
+    if params.rope_ropeness is not None and n_pass >= 0.1 * n_grid:
         # The background fills most of the view (the rope a few per cent): when a tenth of it already
         # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
         sample = rope_scores(np.ascontiguousarray(image_bgr[::4, ::4]), params.max_warm)
-        if np.count_nonzero(sample[::2, ::2] >= threshold) >= 0.1 * sample[::2, ::2].size:
-            p50, p99 = np.percentile(sample, (50, 99.5))
-            threshold = (p50 + max(params.rope_ropeness, p99)) / 2
-    return rope_pixels(np.ascontiguousarray(image_bgr), params.max_warm, float(threshold))
+        p50, p99 = np.percentile(sample, (50, 99.5))
+        raw = rope_pixels(image_bgr, params.max_warm, float((p50 + max(params.rope_ropeness, p99)) / 2))
+    return raw
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
@@ -158,10 +159,11 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
-    # Find the components on a 4x smaller copy (cheap); the largest one, grown by a small pixel (its
-    # half-covered edge) and scaled back up, selects the rope's own full-size pixels.
-    small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
-    n, labels_s, stats, _ = cv2.connectedComponentsWithStats((small > 0).astype(np.uint8), connectivity=8)
+    # Find the components on a 4x smaller copy (cheap: a block counts when more than half of it is
+    # rope); the largest one, grown by a small pixel (its half-covered edge) and scaled back up,
+    # selects the rope's own full-size pixels.
+    small = block_fill(raw, 4, 9)
+    n, labels_s, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
