@@ -462,3 +462,41 @@ def block_fill(mask, k, min_count):
             if counts[i, j] >= min_count:
                 out[i, j] = 1
     return out
+
+
+@njit(cache=True)
+def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
+    """uint8 0/1 mask over ``near``'s box (top-left ``r0, c0`` in the image): pixels where ``near`` is
+    set whose OpenCV 8-bit HSV (hue 0-179) lies within ``hue_tol`` of red with saturation and
+    value at least ``s_min`` and ``v_min`` (``cv2.cvtColor`` then ``cv2.inRange``, per pixel)."""
+    h, w = near.shape
+    out = np.zeros((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            if not near[i, j]:
+                continue
+            b = np.int32(image_bgr[r0 + i, c0 + j, 0])
+            g = np.int32(image_bgr[r0 + i, c0 + j, 1])
+            r = np.int32(image_bgr[r0 + i, c0 + j, 2])
+            v = max(b, g, r)
+            if v < v_min:
+                continue
+            diff = v - min(b, g, r)
+            # OpenCV's fixed-point tables: sdiv = round(255·2^12 / v), hdiv = round(180·2^12 / (6·diff))
+            sdiv = int(np.floor((255 << 12) / v + 0.5)) if v else 0
+            s = (diff * sdiv + (1 << 11)) >> 12
+            if s < s_min:
+                continue
+            if v == r:
+                hh = g - b
+            elif v == g:
+                hh = b - r + 2 * diff
+            else:
+                hh = r - g + 4 * diff
+            hdiv = int(np.floor((180 << 12) / (6 * diff) + 0.5)) if diff else 0
+            hue = (hh * hdiv + (1 << 11)) >> 12
+            if hue < 0:
+                hue += 180
+            if hue <= hue_tol or hue >= 180 - hue_tol:
+                out[i, j] = 1
+    return out

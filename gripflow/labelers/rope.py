@@ -17,7 +17,7 @@ from scipy import ndimage
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.kernels import (arc_lengths, block_fill, end_distances, resample, rope_pixels,
-                                       rope_pixels_sampled, rope_scores)
+                                       red_pixels, rope_pixels_sampled, rope_scores)
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
@@ -205,12 +205,10 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tup
     if w == 0:
         return None
     r0, c0, r1, c1 = max(r0 - 3, 0), max(c0 - 3, 0), r0 + h + 3, c0 + w + 3  # only look around the rope
-    hsv = cv2.cvtColor(image_bgr[r0:r1, c0:c1], cv2.COLOR_BGR2HSV)
-    tol, s_min, v_min = params.tape_hue_tolerance, params.tape_min_saturation, params.tape_min_value
-    red = cv2.bitwise_or(cv2.inRange(hsv, (0, s_min, v_min), (tol, 255, 255)),
-                         cv2.inRange(hsv, (180 - tol, s_min, v_min), (180, 255, 255)))
     near = cv2.dilate(mask[r0:r1, c0:c1].astype(np.uint8), np.ones((5, 5), np.uint8))
-    tape = cv2.bitwise_and(red, near)
+    # red in OpenCV's 8-bit HSV (hue within the tolerance of 0/180), tested only next to the rope
+    tape = red_pixels(np.ascontiguousarray(image_bgr), near, r0, c0, params.tape_hue_tolerance,
+                      params.tape_min_saturation, params.tape_min_value)
     # the tape is a few hundred pixels of a box a hundred times larger: label only its points' box
     pts = cv2.findNonZero(tape)
     if pts is None or len(pts) < params.min_tape_area_px:

@@ -84,3 +84,26 @@ def test_end_profile_averages_three_lines_of_the_score():
     img[..., 1] = np.arange(50, dtype=np.uint8)  # green rises along u: the score is its value
     prof = K.end_profile(img, 255.0, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
     np.testing.assert_allclose(prof, 10.0 + np.arange(-2.0, 2.5, 0.5))
+
+
+def test_red_pixels_match_opencvs_hsv_test_on_the_colour_cube():
+    import cv2
+
+    b, g, r = np.meshgrid(*(np.arange(0, 256, 5),) * 3, indexing="ij")
+    colours = np.stack([b, g, r], -1).reshape(-1, 1, 3).astype(np.uint8)
+    hsv = cv2.cvtColor(colours, cv2.COLOR_BGR2HSV)
+    tol, s_min, v_min = 12, 120, 60
+    want = cv2.bitwise_or(cv2.inRange(hsv, (0, s_min, v_min), (tol, 255, 255)),
+                          cv2.inRange(hsv, (180 - tol, s_min, v_min), (180, 255, 255))) > 0
+    got = K.red_pixels(colours, np.ones(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min) > 0
+    assert want.sum() > 1000
+    np.testing.assert_array_equal(got, want)
+    assert not K.red_pixels(colours, np.zeros(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min).any()
+
+
+def test_block_fill_counts_pixels_per_block():
+    mask = np.zeros((8, 12), np.uint8)
+    mask[0:3, 0:3] = 1  # 9 of the first block's 16
+    mask[4, 4:8] = 1  # 4 of another's
+    np.testing.assert_array_equal(K.block_fill(mask, 4, 9), [[1, 0, 0], [0, 0, 0]])
+    np.testing.assert_array_equal(K.block_fill(mask, 4, 1), [[1, 0, 0], [0, 1, 0]])
