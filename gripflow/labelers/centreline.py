@@ -11,10 +11,8 @@ import math
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
-from gripflow.labelers.kernels import (arc_lengths, circle_span_middle, cross_sections, end_profile, fit_cap,
-                                       march_to_edge)
+from gripflow.labelers.kernels import arc_lengths, centre_step, circle_span_middle, end_profile, fit_cap, march_to_edge
 
 __all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 
@@ -27,13 +25,6 @@ def sample(image: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return vals.reshape(shape)
 
 
-def _normals(uv: np.ndarray, sigma: float) -> np.ndarray:
-    """Unit normals (K, 2) of a dense polyline, from its tangent smoothed over ``sigma`` points."""
-    t = ndimage.gaussian_filter1d(np.gradient(uv, axis=0), max(sigma, 1.0), axis=0, mode="nearest")
-    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
-    return np.column_stack([-t[:, 1], t[:, 0]])
-
-
 def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np.ndarray, float]:
     """Move each point of a dense centreline (K, 2) to the middle of the mask's cross-section through it.
 
@@ -42,20 +33,12 @@ def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np
     not one clean run of about the rope's width (a crossing, where the other strand widens it;
     the image border) the point takes its neighbours' offset instead.
 
-    Returns the moved points and the median cross-section width (px).
+    Returns the moved points and the median cross-section width (px). The tangent is
+    smoothed over a quarter width, the offsets over 1.5 points (compiled:
+    :func:`gripflow.labelers.kernels.centre_step`).
     """
-    reach = int(np.ceil(0.8 * width + 2.0))
-    n = _normals(uv, width / 4)
-    s_lo, s_hi = cross_sections(inside, np.ascontiguousarray(uv, dtype=np.float64), n, reach)
-    section = s_hi - s_lo
-    good = np.isfinite(section) & (section > 0.3 * width) & (section < 1.3 * width)
-    if not good.any():
-        return uv, width
-    rows = np.flatnonzero(good)
-    mid = 0.5 * (s_lo[good] + s_hi[good])
-    offset = np.interp(np.arange(len(uv)), rows, mid)
-    offset = ndimage.gaussian_filter1d(offset, 1.5, mode="nearest")
-    return uv + offset[:, None] * n, float(np.median(section[good]))
+    moved, section, ok = centre_step(inside, np.ascontiguousarray(uv, dtype=np.float64), float(width))
+    return (moved, float(section)) if ok else (uv, width)
 
 
 def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius: float) -> np.ndarray:

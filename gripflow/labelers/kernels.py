@@ -500,3 +500,85 @@ def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
             if hue <= hue_tol or hue >= 180 - hue_tol:
                 out[i, j] = 1
     return out
+
+
+@njit(cache=True)
+def _gaussian_weights(sigma):
+    radius = int(4.0 * sigma + 0.5)
+    weights = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    return weights / weights.sum(), radius
+
+
+@njit(cache=True)
+def gaussian_smooth(x, sigma):
+    """``scipy.ndimage.gaussian_filter1d(x, sigma, mode="nearest")`` of a (K,) array."""
+    weights, radius = _gaussian_weights(sigma)
+    n = len(x)
+    out = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for t in range(2 * radius + 1):
+            acc += weights[t] * x[min(max(i + t - radius, 0), n - 1)]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def gaussian_smooth2(x, sigma):
+    """``scipy.ndimage.gaussian_filter1d(x, sigma, axis=0, mode="nearest")`` of a (K, 2) array."""
+    weights, radius = _gaussian_weights(sigma)
+    n = len(x)
+    out = np.zeros((n, 2))
+    for i in range(n):
+        a0 = 0.0
+        a1 = 0.0
+        for t in range(2 * radius + 1):
+            j = min(max(i + t - radius, 0), n - 1)
+            a0 += weights[t] * x[j, 0]
+            a1 += weights[t] * x[j, 1]
+        out[i, 0], out[i, 1] = a0, a1
+    return out
+
+
+@njit(cache=True)
+def centre_step(inside, uv, width):
+    """One pass of :func:`gripflow.labelers.centreline.centre_on_mask`, compiled: (moved points, median
+    section width, whether any section was clean)."""
+    k_n = len(uv)
+    grad = np.empty((k_n, 2))
+    for i in range(k_n):
+        lo, hi = max(i - 1, 0), min(i + 1, k_n - 1)
+        span = hi - lo
+        grad[i, 0] = (uv[hi, 0] - uv[lo, 0]) / span if span else 0.0
+        grad[i, 1] = (uv[hi, 1] - uv[lo, 1]) / span if span else 0.0
+    t = gaussian_smooth2(grad, max(width / 4, 1.0))
+    normal = np.empty((k_n, 2))
+    for i in range(k_n):
+        m = max(np.hypot(t[i, 0], t[i, 1]), 1e-12)
+        normal[i, 0], normal[i, 1] = -t[i, 1] / m, t[i, 0] / m
+    reach = int(np.ceil(0.8 * width + 2.0))
+    lo_s, hi_s = cross_sections(inside, uv, normal, reach)
+    good = np.zeros(k_n, np.bool_)
+    n_good = 0
+    for i in range(k_n):
+        sec = hi_s[i] - lo_s[i]
+        if np.isfinite(sec) and 0.3 * width < sec < 1.3 * width:
+            good[i] = True
+            n_good += 1
+    if n_good == 0:
+        return uv.copy(), width, False
+    rows = np.empty(n_good, np.int64)
+    mids = np.empty(n_good)
+    secs = np.empty(n_good)
+    m = 0
+    for i in range(k_n):
+        if good[i]:
+            rows[m], mids[m], secs[m] = i, 0.5 * (lo_s[i] + hi_s[i]), hi_s[i] - lo_s[i]
+            m += 1
+    offset = np.interp(np.arange(k_n).astype(np.float64), rows.astype(np.float64), mids)
+    offset = gaussian_smooth(offset, 1.5)
+    out = np.empty((k_n, 2))
+    for i in range(k_n):
+        out[i, 0] = uv[i, 0] + offset[i] * normal[i, 0]
+        out[i, 1] = uv[i, 1] + offset[i] * normal[i, 1]
+    return out, np.median(secs), True

@@ -107,3 +107,17 @@ def test_block_fill_counts_pixels_per_block():
     mask[4, 4:8] = 1  # 4 of another's
     np.testing.assert_array_equal(K.block_fill(mask, 4, 9), [[1, 0, 0], [0, 0, 0]])
     np.testing.assert_array_equal(K.block_fill(mask, 4, 1), [[1, 0, 0], [0, 1, 0]])
+
+
+def test_gaussian_smoothing_and_a_centring_pass_match_scipy():
+    from scipy import ndimage
+
+    x = np.random.default_rng(2).random((50, 2))
+    np.testing.assert_allclose(K.gaussian_smooth2(x, 3.2), ndimage.gaussian_filter1d(x, 3.2, axis=0, mode="nearest"))
+    np.testing.assert_allclose(K.gaussian_smooth(x[:, 0], 1.5), ndimage.gaussian_filter1d(x[:, 0], 1.5, mode="nearest"))
+    inside = np.zeros((60, 120), np.float32)
+    inside[20:32, :] = 1.0  # a straight band whose middle is row 25.5
+    uv = np.column_stack([np.arange(10.0, 110.0, 2.0), np.full(50, 23.0)])
+    moved, width, ok = K.centre_step(inside, uv, 12.0)
+    assert ok and width == pytest.approx(12.0, abs=1e-6)
+    np.testing.assert_allclose(moved[:, 1], 25.5, atol=1e-6)
