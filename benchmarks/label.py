@@ -92,6 +92,7 @@ def evaluate(root: Path, episodes: int) -> dict:
     calib = calibrate_directory(root / "calib")
     rows = []
     label_s = 0.0
+    warm = False
     for name in ROPES:
         card = load_card(name)
         collect(card, root / name, episodes=episodes, seed=0)
@@ -100,6 +101,9 @@ def evaluate(root: Path, episodes: int) -> dict:
             prev = None
             for frame in read_episode(path):
                 img = frame.image.decode()
+                if not warm:  # a worker's one-off start (imports, loading the compiled kernels) is not a frame's
+                    label_frame(img, params, calibration=calib)
+                    warm = True
                 t0 = time.perf_counter()
                 lab = label_frame(img, params, prev=prev, calibration=calib)
                 label_s += time.perf_counter() - t0

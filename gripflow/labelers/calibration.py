@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.errors import GripflowError
+from gripflow.labelers.kernels import table_bilinear
 
 __all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "load_calibration"]
 
@@ -112,19 +113,8 @@ class Calibration:
             table = (u0, v0, grid.reshape(uu.shape + (2,)))
             object.__setattr__(self, "_p2w_grid", table)
         u0, v0, grid = table
-        h, w = grid.shape[:2]
-        out = np.full((len(q), 2), np.nan)
         finite = np.isfinite(q).all(axis=1)
-        fu = np.where(finite, (q[:, 0] - u0) / _TABLE_STEP_PX, -1.0)
-        fv = np.where(finite, (q[:, 1] - v0) / _TABLE_STEP_PX, -1.0)
-        iu, iv = np.floor(fu).astype(np.int64), np.floor(fv).astype(np.int64)
-        inside = (iu >= 0) & (iv >= 0) & (iu < w - 1) & (iv < h - 1)
-        rows = np.flatnonzero(inside)
-        a, b = iu[rows], iv[rows]
-        tu, tv = (fu[rows] - a)[:, None], (fv[rows] - b)[:, None]
-        val = (grid[b, a] * (1 - tu) * (1 - tv) + grid[b, a + 1] * tu * (1 - tv)
-               + grid[b + 1, a] * (1 - tu) * tv + grid[b + 1, a + 1] * tu * tv)
-        out[rows] = val
+        out = table_bilinear(grid, float(u0), float(v0), float(_TABLE_STEP_PX), np.ascontiguousarray(q))
         exact = np.flatnonzero(finite & ~np.isfinite(out).all(axis=1))
         if len(exact):
             out[exact], _ = _query(self._p2w(), q[exact])

@@ -14,7 +14,6 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.kernels import (arc_lengths, block_fill, end_distances, resample, rope_pixels,
                                        red_pixels, rope_pixels_sampled, rope_scores)
@@ -221,6 +220,10 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tup
     return float(rc[:, 1].mean() + c0 + bx), float(rc[:, 0].mean() + r0 + by)
 
 
+def _length(uv: np.ndarray) -> float:
+    return float(arc_lengths(np.ascontiguousarray(uv, dtype=np.float64))[-1])
+
+
 def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None) -> RopeNodes:
     """Ordered, evenly spaced nodes along a binary mask of one linear object.
 
@@ -285,25 +288,25 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     if reason:
         return bad(reason, width)
     path_rc = path_rc * f + 0.5 * (f - 1)
-    uv = path_rc[:, ::-1].astype(np.float64)
+    uv = np.ascontiguousarray(path_rc[:, ::-1], dtype=np.float64)
     if len(uv) < 3:
         return bad("rope too short to label", width)
     # even 1 px spacing, then smooth away the skeleton's pixel staircase
-    uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
+    uv = resample(uv, max(3, int(round(_length(uv))) + 1))
     sigma = max(1.0, width / 4)
     uv = ndimage.gaussian_filter1d(uv, sigma, axis=0, mode="nearest")
     # centre the line on the mask's cross-sections (the skeleton wanders off it at bends and ends)
     inside = crop8.astype(np.float32)
     for _ in range(2):  # on points 2 px apart, then back to 1 px
-        uv = resample_polyline(uv, max(3, int(round(polyline_length(uv) / 2)) + 1))
+        uv = resample(uv, max(3, int(round(_length(uv) / 2)) + 1))
         uv, section = centre_on_mask(uv, inside, width)
-    uv = resample_polyline(uv, max(3, int(round(polyline_length(uv))) + 1))
+    uv = resample(uv, max(3, int(round(_length(uv))) + 1))
     width = section
     uv = close_ends(uv, inside, crop8, width)
     uv = uv + [c0, r0]
     if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
         uv = uv[::-1].copy()
-    return RopeNodes(resample_polyline(uv, n_nodes), polyline_length(uv), True, "", width, uv)
+    return RopeNodes(resample(uv, n_nodes), _length(uv), True, "", width, uv)
 
 
 def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
