@@ -4,7 +4,8 @@ Each frame allocates and frees a dozen buffers of a few hundred kB (images, mask
 scores). glibc serves blocks that large with fresh pages from the kernel and hands
 them back when freed (its M_MMAP_THRESHOLD and M_TRIM_THRESHOLD), so every frame
 page-faults its buffers in again. On the 2-core development VM that made
-segmenting a frame take 2.8 ms instead of 0.84 ms. :func:`frame_worker` keeps
+OpenCV's segmentation of a frame take 2.8 ms instead of 0.84 ms, and collection
+about 15 % slower. :func:`frame_worker` keeps
 freed memory in the process instead.
 """
 

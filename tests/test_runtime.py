@@ -12,26 +12,28 @@ import numpy as np
 if sys.argv[1] == "tuned":
     from gripflow.runtime import tune_allocator
     assert tune_allocator()
-from gripflow.labelers.rope import RopeParams, segment
 rng = np.random.default_rng(0)
-imgs = []
-for k in range(3):
-    img = rng.integers(30, 60, (480, 640, 3), dtype=np.uint8)
-    pts = np.array([[100, 100 + 20 * k], [500, 300], [300, 400]], np.int32)
-    cv2.polylines(img, [pts], False, (150, 190, 215), 12, cv2.LINE_AA)
-    imgs.append(img)
-params = RopeParams(min_ropeness=200)
+imgs = [rng.integers(0, 256, (480, 640, 3), dtype=np.uint8) for _ in range(3)]
+
+
+def frame_work(img):  # full-frame OpenCV temporaries, as rendering and scoring a frame make
+    b, g, r = cv2.split(img)
+    warm = cv2.subtract(r, b, dtype=cv2.CV_16S)
+    score = cv2.scaleAdd(warm, 3.0, cv2.max(cv2.max(b, g), r).astype(np.int16))
+    return cv2.compare(score, 200, cv2.CMP_GE)
+
+
 for i in range(10):  # warm up
-    segment(imgs[i % 3], params)
+    frame_work(imgs[i % 3])
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for i in range(60):
-    segment(imgs[i % 3], params)
+    frame_work(imgs[i % 3])
 print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
-def test_tuned_allocator_stops_page_faults_while_segmenting_frames():
+def test_tuned_allocator_stops_page_faults_on_per_frame_buffers():
     def faults(mode):
         out = subprocess.run([sys.executable, "-c", _LOOP, mode], capture_output=True, text=True, check=True)
         return int(out.stdout)

@@ -446,25 +446,6 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
 
 
 @njit(cache=True)
-def block_fill(mask, k, min_count):
-    """(H // k, W // k) uint8: 1 where at least ``min_count`` pixels of the k×k block are set
-    (trailing rows and columns left out)."""
-    h, w = mask.shape[0] // k, mask.shape[1] // k
-    counts = np.zeros((h, w), np.int32)
-    for i in range(h * k):
-        bi = i // k
-        for j in range(w * k):
-            if mask[i, j]:
-                counts[bi, j // k] += 1
-    out = np.zeros((h, w), np.uint8)
-    for i in range(h):
-        for j in range(w):
-            if counts[i, j] >= min_count:
-                out[i, j] = 1
-    return out
-
-
-@njit(cache=True)
 def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
     """uint8 0/1 mask over ``near``'s box (top-left ``r0, c0`` in the image): pixels where ``near`` is
     set whose OpenCV 8-bit HSV (hue 0-179) lies within ``hue_tol`` of red with saturation and

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
-from gripflow.labelers.kernels import (arc_lengths, block_fill, end_distances, resample, rope_pixels,
+from gripflow.labelers.kernels import (arc_lengths, end_distances, resample, rope_pixels,
                                        red_pixels, rope_pixels_sampled, rope_scores)
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
@@ -158,10 +158,10 @@ def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, lis
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
-    # Find the components on a 4x smaller copy (cheap: a block counts when more than half of it is
-    # rope); the largest one, grown by a small pixel (its half-covered edge) and scaled back up,
-    # selects the rope's own full-size pixels.
-    small = block_fill(raw, 4, 9)
+    # Find the components on a 4x smaller copy (cheap: the 0/1 mask's block means round to 1 where
+    # more than half of a block is rope); the largest one, grown by a small pixel (its half-covered
+    # edge) and scaled back up, selects the rope's own full-size pixels.
+    small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
     n, labels_s, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]

@@ -101,14 +101,6 @@ def test_red_pixels_match_opencvs_hsv_test_on_the_colour_cube():
     assert not K.red_pixels(colours, np.zeros(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min).any()
 
 
-def test_block_fill_counts_pixels_per_block():
-    mask = np.zeros((8, 12), np.uint8)
-    mask[0:3, 0:3] = 1  # 9 of the first block's 16
-    mask[4, 4:8] = 1  # 4 of another's
-    np.testing.assert_array_equal(K.block_fill(mask, 4, 9), [[1, 0, 0], [0, 0, 0]])
-    np.testing.assert_array_equal(K.block_fill(mask, 4, 1), [[1, 0, 0], [0, 1, 0]])
-
-
 def test_gaussian_smoothing_and_a_centring_pass_match_scipy():
     from scipy import ndimage
 
