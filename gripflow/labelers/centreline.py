@@ -12,7 +12,8 @@ import math
 import cv2
 import numpy as np
 
-from gripflow.labelers.kernels import arc_lengths, centre_step, circle_span_middle, end_profile, fit_cap, march_to_edge
+from gripflow.labelers.kernels import arc_lengths, centre_step, circle_span_middle, fit_cap, march_to_edge
+from gripflow.labelers.pixel_kernels import end_profile
 
 __all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 

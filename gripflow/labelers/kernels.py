@@ -1,7 +1,9 @@
-"""Compiled per-point loops of the labeller (numba), each a plain function of arrays.
+"""Compiled per-point loops of the labeller along a centreline (numba), each a plain function of arrays.
 
 These replace chains of small NumPy calls whose overhead, not arithmetic,
 dominated a frame. Each is checked against its NumPy definition in the tests.
+Colour tests per pixel live in :mod:`gripflow.labelers.pixel_kernels`, the
+skeleton walk in :mod:`gripflow.labelers.graph_kernel`.
 """
 
 from __future__ import annotations
@@ -9,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["bilinear", "cross_sections"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "table_bilinear"]
 
 
 @njit(cache=True, inline="always")
@@ -33,13 +35,6 @@ def _at(image, u, v):
             total += wr * (fu if dc else 1.0 - fu) * image[r, c]
     return total
 
-
-@njit(cache=True, inline="always")
-def _ropeness(b, g, r, max_warm):
-    warm = min(r - b, max_warm)
-    return max(b, g, r) + 3 * warm
-
-
 @njit(cache=True)
 def bilinear(image, uv):
     """Bilinear samples (K,) of a float32 image at points (K, 2) = (u, v); 0 outside."""
@@ -47,7 +42,6 @@ def bilinear(image, uv):
     for k in range(len(uv)):
         out[k] = _at(image, uv[k, 0], uv[k, 1])
     return out
-
 
 @njit(cache=True)
 def cross_sections(inside, uv, normal, reach):
@@ -91,7 +85,6 @@ def cross_sections(inside, uv, normal, reach):
             hi[k] = (j - reach) + (a - 0.5) / max(a - b, 1e-6)
     return lo, hi
 
-
 @njit(cache=True)
 def arc_lengths(path):
     """Cumulative arc length (K,) of a polyline (K, 2), from 0."""
@@ -100,7 +93,6 @@ def arc_lengths(path):
     for k in range(1, len(path)):
         arc[k] = arc[k - 1] + np.hypot(path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1])
     return arc
-
 
 @njit(cache=True)
 def resample(path, n):
@@ -122,7 +114,6 @@ def resample(path, n):
         out[i, 1] = path[j, 1] + (path[j + 1, 1] - path[j, 1]) * f
     return out
 
-
 @njit(cache=True)
 def march_to_edge(inside, u, v, du, dv, t_max, step):
     """Distance from (u, v) along the unit direction (du, dv) to where the mask falls below 0.5
@@ -138,7 +129,6 @@ def march_to_edge(inside, u, v, du, dv, t_max, step):
         prev = val
         t += step
     return -1.0
-
 
 @njit(cache=True)
 def fit_cap(boundary, cu, cv, du, dv, radius):
@@ -179,7 +169,6 @@ def fit_cap(boundary, cu, cv, du, dv, radius):
     r = np.sqrt(max(sol[2] + c_u * c_u + c_v * c_v, 0.0))
     return True, c_u, c_v, r, mx / s1 - c_u, my / s1 - c_v
 
-
 @njit(cache=True)
 def circle_span_middle(boundary, c_u, c_v, r, base, tol):
     """The middle angle (rad) of the outline points lying on the circle (within ``tol`` px) within
@@ -196,46 +185,6 @@ def circle_span_middle(boundary, c_u, c_v, r, base, tol):
         return np.nan
     return base + 0.5 * (lo + hi)
 
-
-@njit(cache=True, inline="always")
-def _score_at(image_bgr, max_warm, u, v):
-    """Bilinear sample of the rope score (see :func:`rope_scores`) at (u, v); 0 outside."""
-    h, w = image_bgr.shape[:2]
-    c0 = int(np.floor(u))
-    r0 = int(np.floor(v))
-    fu = u - c0
-    fv = v - r0
-    total = 0.0
-    for dr in range(2):
-        r = r0 + dr
-        if r < 0 or r >= h:
-            continue
-        wr = fv if dr else 1.0 - fv
-        for dc in range(2):
-            c = c0 + dc
-            if c < 0 or c >= w:
-                continue
-            b, g, red = np.int32(image_bgr[r, c, 0]), np.int32(image_bgr[r, c, 1]), np.int32(image_bgr[r, c, 2])
-            total += wr * (fu if dc else 1.0 - fu) * _ropeness(b, g, red, max_warm)
-    return total
-
-
-@njit(cache=True)
-def end_profile(image_bgr, max_warm, u, v, du, dv, s0, step, n):
-    """A rope end's profile: the rope score of a (H, W, 3) image sampled along (du, dv) from (u, v)
-    at ``s0 + i * step``, averaged over three parallel lines 1 px apart (a 3 px wide band)."""
-    prof = np.empty(n)
-    su, sv = -dv, du
-    mw = np.int32(int(max_warm))
-    for i in range(n):
-        s = s0 + i * step
-        total = 0.0
-        for o in (-1.0, 0.0, 1.0):
-            total += _score_at(image_bgr, mw, u + s * du + o * su, v + s * dv + o * sv)
-        prof[i] = total / 3.0
-    return prof
-
-
 @njit(cache=True)
 def end_distances(path, tu, tv, stretch):
     """Distance (px) from the point (tu, tv) to a polyline's first and to its last ``stretch`` of arc."""
@@ -249,246 +198,11 @@ def end_distances(path, tu, tv, stretch):
             tail = min(tail, d)
     return head, tail
 
-
-@njit(cache=True)
-def rope_scores(image_bgr, max_warm):
-    """``max(B, G, R) + 3 min(R - B, max_warm)`` per pixel of a (H, W, 3) uint8 image, as int16."""
-    h, w = image_bgr.shape[:2]
-    out = np.empty((h, w), np.int16)
-    mw = np.int32(int(max_warm))
-    for i in range(h):
-        for j in range(w):
-            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
-            out[i, j] = _ropeness(b, g, r, mw)
-    return out
-
-
-@njit(cache=True)
-def rope_pixels(image_bgr, max_warm, threshold):
-    """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass."""
-    h, w = image_bgr.shape[:2]
-    out = np.empty((h, w), np.uint8)
-    mw = np.int32(int(max_warm))
-    for i in range(h):
-        for j in range(w):
-            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
-            out[i, j] = 1 if _ropeness(b, g, r, mw) >= threshold else 0
-    return out
-
-
-
-_OFFSETS = np.array([(-1, 0), (0, -1), (0, 1), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)], np.int64)
-
-
-@njit(cache=True)
-def skeleton_graph(skel, offsets):
-    """The graph of a one-pixel-wide skeleton as arrays (see :func:`gripflow.labelers.skeleton.build_graph`).
-
-    Returns
-    -------
-    rc : (K, 2) int64 pixel (row, col), row-major
-    node_rc : (N, 2) float node positions (junction clusters, numbered by first pixel, then ends)
-    pixels : (T,) int64 indices into ``rc``, the branches one after another
-    offsets_out : (B + 1,) int64 where each branch starts in ``pixels``
-    a, b : (B,) int64 the nodes each branch joins (-1: none)
-    """
-    h, w = skel.shape
-    k_n = 0
-    for i in range(h):
-        for j in range(w):
-            if skel[i, j]:
-                k_n += 1
-    rc = np.empty((k_n, 2), np.int64)
-    index = np.full((h + 2, w + 2), -1, np.int64)
-    k = 0
-    for i in range(h):
-        for j in range(w):
-            if skel[i, j]:
-                rc[k, 0], rc[k, 1] = i, j
-                index[i + 1, j + 1] = k
-                k += 1
-    nbrs = np.full((k_n, 8), -1, np.int64)
-    degree = np.zeros(k_n, np.int64)
-    for p in range(k_n):
-        for t in range(8):
-            q = index[rc[p, 0] + 1 + offsets[t, 0], rc[p, 1] + 1 + offsets[t, 1]]
-            if q >= 0:
-                nbrs[p, degree[p]] = q
-                degree[p] += 1
-    node_of = np.full(k_n, -1, np.int64)
-    node_rc = np.zeros((k_n + 1, 2))
-    n_nodes = 0
-    stack = np.empty(k_n, np.int64)
-    for start in range(k_n):  # touching junction pixels (>= 3 neighbours) form one node
-        if degree[start] >= 3 and node_of[start] < 0:
-            node_of[start] = n_nodes
-            top = 0
-            stack[top] = start
-            top += 1
-            su = 0.0
-            sv = 0.0
-            m = 0
-            while top > 0:
-                top -= 1
-                p = stack[top]
-                su += rc[p, 0]
-                sv += rc[p, 1]
-                m += 1
-                for t in range(degree[p]):
-                    q = nbrs[p, t]
-                    if degree[q] >= 3 and node_of[q] < 0:
-                        node_of[q] = n_nodes
-                        stack[top] = q
-                        top += 1
-            node_rc[n_nodes, 0], node_rc[n_nodes, 1] = su / m, sv / m
-            n_nodes += 1
-    for p in range(k_n):
-        if degree[p] <= 1 and node_of[p] < 0:
-            node_of[p] = n_nodes
-            node_rc[n_nodes, 0], node_rc[n_nodes, 1] = rc[p, 0], rc[p, 1]
-            n_nodes += 1
-    visited = np.zeros(k_n, np.bool_)
-    pixels = np.empty(2 * k_n + 16, np.int64)
-    starts = [0]
-    a_list = [0]
-    b_list = [0]
-    a_list.pop()
-    b_list.pop()
-    path = np.empty(k_n + 2, np.int64)
-    used = 0
-    closed = n_nodes == 0 and k_n > 0
-    if closed:
-        node_of[0] = 0
-        node_rc[0, 0], node_rc[0, 1] = rc[0, 0], rc[0, 1]
-        n_nodes = 1
-    for p0 in range(k_n):
-        node = node_of[p0]
-        if node < 0:
-            continue
-        n_first = degree[p0]
-        if closed:
-            n_first = min(n_first, 1)
-        for t in range(n_first):
-            q0 = nbrs[p0, t]
-            if not closed and (node_of[q0] == node or visited[q0]):
-                continue
-            if node_of[q0] >= 0 and not closed:
-                if node < node_of[q0]:
-                    pixels[used], pixels[used + 1] = p0, q0
-                    used += 2
-                    starts.append(used)
-                    a_list.append(node)
-                    b_list.append(node_of[q0])
-                continue
-            # walk from node pixel p0 through q0 until a node pixel (or a dead end)
-            length = 2
-            path[0], path[1] = p0, q0
-            p = q0
-            end_node = -1
-            while node_of[p] < 0:
-                visited[p] = True
-                nxt = -1
-                for s in range(degree[p]):
-                    q = nbrs[p, s]
-                    if q == path[length - 2]:
-                        continue
-                    if visited[q] and node_of[q] < 0:
-                        continue
-                    recent = False
-                    for r in range(max(length - 3, 0), length):
-                        if path[r] == q:
-                            recent = True
-                    if recent:
-                        continue
-                    nxt = q
-                    break
-                if nxt < 0:
-                    break
-                p = nxt
-                path[length] = p
-                length += 1
-            if node_of[p] >= 0:
-                end_node = node_of[p]
-            if used + length > len(pixels):
-                grown = np.empty(2 * (used + length), np.int64)
-                grown[:used] = pixels[:used]
-                pixels = grown
-            pixels[used:used + length] = path[:length]
-            used += length
-            starts.append(used)
-            a_list.append(node)
-            b_list.append(end_node)
-        if closed:
-            break
-    offsets_out = np.array(starts, np.int64)
-    return rc, node_rc[:n_nodes].copy(), pixels[:used].copy(), offsets_out, np.array(a_list, np.int64), \
-        np.array(b_list, np.int64)
-
-
-@njit(cache=True)
-def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
-    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass."""
-    h, w = image_bgr.shape[:2]
-    out = np.empty((h, w), np.uint8)
-    mw = np.int32(int(max_warm))
-    n_grid = 0
-    n_pass = 0
-    for i in range(h):
-        on_row = i % every == 0
-        for j in range(w):
-            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
-            hit = _ropeness(b, g, r, mw) >= threshold
-            out[i, j] = 1 if hit else 0
-            if on_row and j % every == 0:
-                n_grid += 1
-                n_pass += hit
-    return out, n_grid, n_pass
-
-
-@njit(cache=True)
-def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
-    """uint8 0/1 mask over ``near``'s box (top-left ``r0, c0`` in the image): pixels where ``near`` is
-    set whose OpenCV 8-bit HSV (hue 0-179) lies within ``hue_tol`` of red with saturation and
-    value at least ``s_min`` and ``v_min`` (``cv2.cvtColor`` then ``cv2.inRange``, per pixel)."""
-    h, w = near.shape
-    out = np.zeros((h, w), np.uint8)
-    for i in range(h):
-        for j in range(w):
-            if not near[i, j]:
-                continue
-            b = np.int32(image_bgr[r0 + i, c0 + j, 0])
-            g = np.int32(image_bgr[r0 + i, c0 + j, 1])
-            r = np.int32(image_bgr[r0 + i, c0 + j, 2])
-            v = max(b, g, r)
-            if v < v_min:
-                continue
-            diff = v - min(b, g, r)
-            # OpenCV's fixed-point tables: sdiv = round(255·2^12 / v), hdiv = round(180·2^12 / (6·diff))
-            sdiv = int(np.floor((255 << 12) / v + 0.5)) if v else 0
-            s = (diff * sdiv + (1 << 11)) >> 12
-            if s < s_min:
-                continue
-            if v == r:
-                hh = g - b
-            elif v == g:
-                hh = b - r + 2 * diff
-            else:
-                hh = r - g + 4 * diff
-            hdiv = int(np.floor((180 << 12) / (6 * diff) + 0.5)) if diff else 0
-            hue = (hh * hdiv + (1 << 11)) >> 12
-            if hue < 0:
-                hue += 180
-            if hue <= hue_tol or hue >= 180 - hue_tol:
-                out[i, j] = 1
-    return out
-
-
 @njit(cache=True)
 def _gaussian_weights(sigma):
     radius = int(4.0 * sigma + 0.5)
     weights = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     return weights / weights.sum(), radius
-
 
 @njit(cache=True)
 def gaussian_smooth(x, sigma):
@@ -502,7 +216,6 @@ def gaussian_smooth(x, sigma):
             acc += weights[t] * x[min(max(i + t - radius, 0), n - 1)]
         out[i] = acc
     return out
-
 
 @njit(cache=True)
 def gaussian_smooth2(x, sigma):
@@ -519,7 +232,6 @@ def gaussian_smooth2(x, sigma):
             a1 += weights[t] * x[j, 1]
         out[i, 0], out[i, 1] = a0, a1
     return out
-
 
 @njit(cache=True)
 def centre_step(inside, uv, width):
@@ -563,7 +275,6 @@ def centre_step(inside, uv, width):
         out[i, 0] = uv[i, 0] + offset[i] * normal[i, 0]
         out[i, 1] = uv[i, 1] + offset[i] * normal[i, 1]
     return out, np.median(secs), True
-
 
 @njit(cache=True)
 def table_bilinear(grid, u0, v0, step, q):

@@ -15,8 +15,8 @@ import numpy as np
 from scipy import ndimage
 
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
-from gripflow.labelers.kernels import (arc_lengths, end_distances, resample, rope_pixels,
-                                       red_pixels, rope_pixels_sampled, rope_scores)
+from gripflow.labelers.kernels import arc_lengths, end_distances, resample
+from gripflow.labelers.pixel_kernels import red_pixels, rope_pixels, rope_pixels_sampled, rope_scores
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world

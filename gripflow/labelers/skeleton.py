@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from gripflow.labelers.kernels import skeleton_graph
+from gripflow.labelers.graph_kernel import skeleton_graph
 
 __all__ = ["Branch", "SkeletonGraph", "build_graph", "prune_spurs", "trace_path"]
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from gripflow.datasets.geometry import resample_polyline
+from gripflow.labelers import pixel_kernels
 from gripflow.labelers import kernels as K
 
 
@@ -75,14 +76,14 @@ def test_rope_scores_and_pixels_match_their_formula():
     img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
     b, g, r = (img[..., i].astype(int) for i in range(3))
     want = np.maximum(np.maximum(b, g), r) + 3 * np.minimum(r - b, 60)
-    np.testing.assert_array_equal(K.rope_scores(img, 60.7), want)
-    np.testing.assert_array_equal(K.rope_pixels(img, 60.7, 200.5), (want >= 200.5).astype(np.uint8))
+    np.testing.assert_array_equal(pixel_kernels.rope_scores(img, 60.7), want)
+    np.testing.assert_array_equal(pixel_kernels.rope_pixels(img, 60.7, 200.5), (want >= 200.5).astype(np.uint8))
 
 
 def test_end_profile_averages_three_lines_of_the_score():
     img = np.zeros((40, 50, 3), np.uint8)
     img[..., 1] = np.arange(50, dtype=np.uint8)  # green rises along u: the score is its value
-    prof = K.end_profile(img, 255.0, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
+    prof = pixel_kernels.end_profile(img, 255.0, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
     np.testing.assert_allclose(prof, 10.0 + np.arange(-2.0, 2.5, 0.5))
 
 
@@ -95,10 +96,10 @@ def test_red_pixels_match_opencvs_hsv_test_on_the_colour_cube():
     tol, s_min, v_min = 12, 120, 60
     want = cv2.bitwise_or(cv2.inRange(hsv, (0, s_min, v_min), (tol, 255, 255)),
                           cv2.inRange(hsv, (180 - tol, s_min, v_min), (180, 255, 255))) > 0
-    got = K.red_pixels(colours, np.ones(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min) > 0
+    got = pixel_kernels.red_pixels(colours, np.ones(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min) > 0
     assert want.sum() > 1000
     np.testing.assert_array_equal(got, want)
-    assert not K.red_pixels(colours, np.zeros(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min).any()
+    assert not pixel_kernels.red_pixels(colours, np.zeros(colours.shape[:2], np.uint8), 0, 0, tol, s_min, v_min).any()
 
 
 def test_gaussian_smoothing_and_a_centring_pass_match_scipy():

@@ -1,0 +1,134 @@
+"""Compiled per-pixel colour tests of the labeller (numba): the rope score and the red tape.
+
+Each is checked against its OpenCV or NumPy definition in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["end_profile", "red_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
+
+
+@njit(cache=True, inline="always")
+def _ropeness(b, g, r, max_warm):
+    warm = min(r - b, max_warm)
+    return max(b, g, r) + 3 * warm
+
+@njit(cache=True, inline="always")
+def _score_at(image_bgr, max_warm, u, v):
+    """Bilinear sample of the rope score (see :func:`rope_scores`) at (u, v); 0 outside."""
+    h, w = image_bgr.shape[:2]
+    c0 = int(np.floor(u))
+    r0 = int(np.floor(v))
+    fu = u - c0
+    fv = v - r0
+    total = 0.0
+    for dr in range(2):
+        r = r0 + dr
+        if r < 0 or r >= h:
+            continue
+        wr = fv if dr else 1.0 - fv
+        for dc in range(2):
+            c = c0 + dc
+            if c < 0 or c >= w:
+                continue
+            b, g, red = np.int32(image_bgr[r, c, 0]), np.int32(image_bgr[r, c, 1]), np.int32(image_bgr[r, c, 2])
+            total += wr * (fu if dc else 1.0 - fu) * _ropeness(b, g, red, max_warm)
+    return total
+
+@njit(cache=True)
+def end_profile(image_bgr, max_warm, u, v, du, dv, s0, step, n):
+    """A rope end's profile: the rope score of a (H, W, 3) image sampled along (du, dv) from (u, v)
+    at ``s0 + i * step``, averaged over three parallel lines 1 px apart (a 3 px wide band)."""
+    prof = np.empty(n)
+    su, sv = -dv, du
+    mw = np.int32(int(max_warm))
+    for i in range(n):
+        s = s0 + i * step
+        total = 0.0
+        for o in (-1.0, 0.0, 1.0):
+            total += _score_at(image_bgr, mw, u + s * du + o * su, v + s * dv + o * sv)
+        prof[i] = total / 3.0
+    return prof
+
+@njit(cache=True)
+def rope_scores(image_bgr, max_warm):
+    """``max(B, G, R) + 3 min(R - B, max_warm)`` per pixel of a (H, W, 3) uint8 image, as int16."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.int16)
+    mw = np.int32(int(max_warm))
+    for i in range(h):
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            out[i, j] = _ropeness(b, g, r, mw)
+    return out
+
+@njit(cache=True)
+def rope_pixels(image_bgr, max_warm, threshold):
+    """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.uint8)
+    mw = np.int32(int(max_warm))
+    for i in range(h):
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            out[i, j] = 1 if _ropeness(b, g, r, mw) >= threshold else 0
+    return out
+
+@njit(cache=True)
+def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
+    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass."""
+    h, w = image_bgr.shape[:2]
+    out = np.empty((h, w), np.uint8)
+    mw = np.int32(int(max_warm))
+    n_grid = 0
+    n_pass = 0
+    for i in range(h):
+        on_row = i % every == 0
+        for j in range(w):
+            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
+            hit = _ropeness(b, g, r, mw) >= threshold
+            out[i, j] = 1 if hit else 0
+            if on_row and j % every == 0:
+                n_grid += 1
+                n_pass += hit
+    return out, n_grid, n_pass
+
+@njit(cache=True)
+def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
+    """uint8 0/1 mask over ``near``'s box (top-left ``r0, c0`` in the image): pixels where ``near`` is
+    set whose OpenCV 8-bit HSV (hue 0-179) lies within ``hue_tol`` of red with saturation and
+    value at least ``s_min`` and ``v_min`` (``cv2.cvtColor`` then ``cv2.inRange``, per pixel)."""
+    h, w = near.shape
+    out = np.zeros((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            if not near[i, j]:
+                continue
+            b = np.int32(image_bgr[r0 + i, c0 + j, 0])
+            g = np.int32(image_bgr[r0 + i, c0 + j, 1])
+            r = np.int32(image_bgr[r0 + i, c0 + j, 2])
+            v = max(b, g, r)
+            if v < v_min:
+                continue
+            diff = v - min(b, g, r)
+            # OpenCV's fixed-point tables: sdiv = round(255·2^12 / v), hdiv = round(180·2^12 / (6·diff))
+            sdiv = int(np.floor((255 << 12) / v + 0.5)) if v else 0
+            s = (diff * sdiv + (1 << 11)) >> 12
+            if s < s_min:
+                continue
+            if v == r:
+                hh = g - b
+            elif v == g:
+                hh = b - r + 2 * diff
+            else:
+                hh = r - g + 4 * diff
+            hdiv = int(np.floor((180 << 12) / (6 * diff) + 0.5)) if diff else 0
+            hue = (hh * hdiv + (1 << 11)) >> 12
+            if hue < 0:
+                hue += 180
+            if hue <= hue_tol or hue >= 180 - hue_tol:
+                out[i, j] = 1
+    return out
