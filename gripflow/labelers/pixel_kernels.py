@@ -68,33 +68,31 @@ def rope_scores(image_bgr, max_warm):
 @njit(cache=True)
 def rope_pixels(image_bgr, max_warm, threshold):
     """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass."""
-    h, w = image_bgr.shape[:2]
-    out = np.empty((h, w), np.uint8)
-    mw = np.int32(int(max_warm))
-    for i in range(h):
-        for j in range(w):
-            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
-            out[i, j] = 1 if _ropeness(b, g, r, mw) >= threshold else 0
-    return out
+    return rope_pixels_sampled(image_bgr, max_warm, threshold, 8)[0]
+
 
 @njit(cache=True)
 def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
-    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass."""
+    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass.
+
+    ``image_bgr`` must be C-contiguous.
+    """
     h, w = image_bgr.shape[:2]
-    out = np.empty((h, w), np.uint8)
+    flat = image_bgr.reshape(h * w, 3)
+    out = np.empty(h * w, np.uint8)
     mw = np.int32(int(max_warm))
+    least = np.int32(np.ceil(threshold))  # the scores are integers
+    for k in range(h * w):
+        b, g, r = np.int32(flat[k, 0]), np.int32(flat[k, 1]), np.int32(flat[k, 2])
+        out[k] = max(max(b, g), r) + 3 * min(r - b, mw) >= least
     n_grid = 0
     n_pass = 0
-    for i in range(h):
-        on_row = i % every == 0
-        for j in range(w):
-            b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
-            hit = _ropeness(b, g, r, mw) >= threshold
-            out[i, j] = 1 if hit else 0
-            if on_row and j % every == 0:
-                n_grid += 1
-                n_pass += hit
-    return out, n_grid, n_pass
+    for i in range(0, h, every):
+        for j in range(0, w, every):
+            n_grid += 1
+            n_pass += out[i * w + j]
+    return out.reshape(h, w), n_grid, n_pass
+
 
 @njit(cache=True)
 def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
