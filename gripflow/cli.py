@@ -110,9 +110,13 @@ def _cmd_label(args) -> int:
         from gripflow.datasets.card import load_card
 
         card = load_card(args.card)
+    def notice(message):
+        if not args.quiet:
+            print(message, file=sys.stderr, flush=True)
+
     s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
                         address=args.address, overwrite=args.overwrite, progress=progress, card=card,
-                        states_csv=args.states)
+                        states_csv=args.states, notice=notice)
     print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
     for reason, share in s.reasons.items():
         print(f"  {share:6.1%}  {reason}")

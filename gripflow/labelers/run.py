@@ -15,16 +15,17 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.image_folder import find_images, images_to_episode
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
-from gripflow.runtime import frame_worker
 from gripflow.errors import EpisodeError, OutputError
 from gripflow.labelers.calibrate import episode_files
 from gripflow.labelers.calibration import load_calibration
-from gripflow.datasets.card import card_from_dict
 from gripflow.labelers.episode import EpisodeLabels, Normaliser, label_episode
+from gripflow.labelers.warm import kernels_cached, warm_up
 from gripflow.parallel import run_tasks
+from gripflow.runtime import frame_worker
 
 __all__ = ["LabelSummary", "label_directory"]
 
@@ -131,7 +132,7 @@ def _frames_rgb(path: str, shape: tuple[int, int]):
 
 def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str | Path, *, workers: int = 1,
                     backend: str = "local", address: str | None = None, overwrite: bool = False,
-                    progress=None, card=None, states_csv: str | Path | None = None) -> LabelSummary:
+                    progress=None, card=None, states_csv: str | Path | None = None, notice=None) -> LabelSummary:
     """Label every episode under ``raw_dir`` and write a LeRobot v3.0 dataset to ``out``.
 
     ``raw_dir`` is a collection (or a folder of ``.mcap`` episodes), or a plain
@@ -139,7 +140,8 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     rope (and takes an optional ``states_csv`` of gripper states). Labels are
     cached per episode in ``<out>.labels/`` until the dataset is written, so an
     interrupted run resumes. A torn or foreign episode file is reported in the
-    summary, by name, and the others go on.
+    summary, by name, and the others go on. ``notice(message)``, when given, hears
+    of one-off waits (the first run compiles the labeller's kernels).
     """
     out = Path(out)
     if out.exists() and not overwrite:
@@ -151,6 +153,9 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     cache.mkdir(parents=True, exist_ok=True)
     files = _sources(Path(raw_dir), cache, card, states_csv)
     calls = [(str(f), str(calibration_file), str(cache / f"{i:06d}_{f.stem}.npz")) for i, f in enumerate(files)]
+    if notice is not None and not kernels_cached():
+        notice("compiling the labeller's kernels (once per installation, about 15 s)")
+    warm_up()  # compiled once here, not in every worker
     failed = {}
     for done, (path, error) in enumerate(run_tasks(_label_task, calls, workers=workers, backend=backend,
                                                    address=address), start=1):

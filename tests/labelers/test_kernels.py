@@ -114,3 +114,10 @@ def test_gaussian_smoothing_and_a_centring_pass_match_scipy():
     moved, width, ok = K.centre_step(inside, uv, 12.0)
     assert ok and width == pytest.approx(12.0, abs=1e-6)
     np.testing.assert_allclose(moved[:, 1], 25.5, atol=1e-6)
+
+
+def test_warm_up_leaves_every_kernel_cached():
+    from gripflow.labelers.warm import kernels_cached, warm_up
+
+    assert warm_up() < 60.0
+    assert kernels_cached()
