@@ -16,7 +16,8 @@ from scipy import ndimage
 
 from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.kernels import arc_lengths, end_distances, resample
-from gripflow.labelers.pixel_kernels import red_pixels, rope_pixels, rope_pixels_sampled, rope_scores
+from gripflow.labelers.pixel_kernels import red_pixels
+from gripflow.labelers.segmentation import rope_mask
 from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.track import track_path
 from gripflow.labelers.world import respace_in_world
@@ -123,63 +124,10 @@ class RopeLabel:
     width_px: float = 0.0
 
 
-def _rope_pixels(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
-    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass).
-
-    The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
-    bright background), it moves halfway between the median (the background) and
-    the top of the image's scores (the rope), both read on every 4th pixel.
-
-    Clipping the warmth keeps the anti-aliased edge of the far redder tape from
-    passing at a lower coverage than the rope's own edge.
-    """
-    image_bgr = np.ascontiguousarray(image_bgr)
-    raw, n_grid, n_pass = rope_pixels_sampled(image_bgr, params.max_warm, float(params.min_ropeness), 8)
-    if params.rope_ropeness is not None and n_pass >= 0.1 * n_grid:
-        # The background fills most of the view (the rope a few per cent): when a tenth of it already
-        # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
-        sample = rope_scores(np.ascontiguousarray(image_bgr[::4, ::4]), params.max_warm)
-        p50, p99 = np.percentile(sample, (50, 99.5))
-        raw = rope_pixels(image_bgr, params.max_warm, float((p50 + max(params.rope_ropeness, p99)) / 2))
-    return raw
-
-
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
     n, labels, stats, _ = cv2.connectedComponentsWithStats(raw.astype(np.uint8), connectivity=8)
     areas = [int(a) for a in stats[1:, cv2.CC_STAT_AREA]]
     return labels, areas
-
-
-def _segment(image_bgr: np.ndarray, params: RopeParams) -> tuple[np.ndarray, list[int]]:
-    """The rope mask and the areas of every large candidate component (for the quality flags)."""
-    if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
-        raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw = _rope_pixels(image_bgr, params)
-    if params.open_px > 1:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
-        raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
-    # Find the components on a 4x smaller copy (cheap: the 0/1 mask's block means round to 1 where
-    # more than half of a block is rope); the largest one, grown by a small pixel (its half-covered
-    # edge) and scaled back up, selects the rope's own full-size pixels.
-    small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
-    n, labels_s, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
-    areas = stats[1:, cv2.CC_STAT_AREA] * 16
-    large = [int(a) for a in areas if a >= params.min_area_px]
-    if not large:
-        return np.zeros(raw.shape, bool), []
-    best = 1 + int(np.argmax(areas))
-    x, y, w, h = (int(v) for v in stats[best, :4])
-    ys0, ys1, xs0, xs1 = max(y - 1, 0), min(y + h + 1, small.shape[0]), max(x - 1, 0), min(x + w + 1, small.shape[1])
-    sel = cv2.dilate((labels_s[ys0:ys1, xs0:xs1] == best).astype(np.uint8), np.ones((3, 3), np.uint8))
-    y0, x0 = ys0 * 4, xs0 * 4
-    y1, x1 = raw.shape[0] if ys1 == small.shape[0] else ys1 * 4, raw.shape[1] if xs1 == small.shape[1] else xs1 * 4
-    up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
-    up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
-    mask = np.zeros(raw.shape, bool)
-    mask[y0:y1, x0:x1] = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
-    if params.refiner is not None:
-        mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
-    return mask, large
 
 
 def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
@@ -195,7 +143,7 @@ def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     (H, W) bool ndarray
         Empty when no component reaches ``params.min_area_px``.
     """
-    return _segment(image_bgr, params)[0]
+    return rope_mask(image_bgr, params)[0]
 
 
 def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tuple[float, float] | None:
@@ -362,7 +310,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     calibration, a world length outside ``params.world_length_band`` of the rope's),
     nodes that jump more than ``params.max_jump_px`` from the previous good frame.
     """
-    mask, areas = _segment(image_bgr, params)
+    mask, areas = rope_mask(image_bgr, params)
     reasons = []
     world_length_m = None
     large = [a for a in areas if a >= 0.2 * max(areas, default=0)]

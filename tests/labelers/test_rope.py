@@ -7,6 +7,8 @@ import pytest
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.rope import RopeParams, find_tip, label_frame, mask_to_nodes, segment
 
+from .shapes import capsule_mask
+
 
 def _draw(centre: np.ndarray, width: int, shape=(480, 640)) -> np.ndarray:
     """An anti-aliased rope mask whose capsule ends lie exactly on the centreline's ends."""
@@ -199,17 +201,6 @@ def test_tape_away_from_the_ropes_ends_is_flagged_and_gives_no_order():
     assert np.isnan(lab.nodes_px).all()  # nodes in an unknown order would be worse than none
 
 
-def _capsule_mask(centre: np.ndarray, radius: float, shape=(480, 640)) -> np.ndarray:
-    """Pixels whose centre lies within ``radius`` of the polyline: a chain of capsules, exactly."""
-    v, u = np.mgrid[: shape[0], : shape[1]].astype(float)
-    best = np.full(shape, np.inf)
-    for a, b in zip(centre[:-1], centre[1:]):
-        d = b - a
-        t = np.clip(((u - a[0]) * d[0] + (v - a[1]) * d[1]) / (d @ d), 0, 1)
-        best = np.minimum(best, np.hypot(u - a[0] - t * d[0], v - a[1] - t * d[1]))
-    return best <= radius
-
-
 @pytest.mark.parametrize("turn_deg", [-35, 25])
 def test_an_end_on_a_bent_last_link_lies_on_that_links_axis(turn_deg):
     """A round cap has no apex of its own: the end is where the last link's axis leaves it, even when
@@ -218,6 +209,6 @@ def test_an_end_on_a_bent_last_link_lies_on_that_links_axis(turn_deg):
     body = np.column_stack([np.linspace(200, 480, 12), np.full(12, 240.0)])
     inward = np.array([np.cos(a), np.sin(a)])
     end = body[0] - 25.0 * inward  # the rope's end: its last capsule's tip
-    res = mask_to_nodes(_capsule_mask(np.vstack([end + 13.0 * inward, body]), 13.0), 16, tip_px=tuple(end))
+    res = mask_to_nodes(capsule_mask(np.vstack([end + 13.0 * inward, body]), 13.0), 16, tip_px=tuple(end))
     assert res.ok, res.reason
     assert np.linalg.norm(res.nodes_px[0] - end) < 0.8, (res.nodes_px[0], end)

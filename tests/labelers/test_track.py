@@ -7,21 +7,12 @@ from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.rope import RopeParams, label_frame
 from gripflow.labelers.track import track_path
 
+from .shapes import capsule_mask
 
-def _capsules(centre: np.ndarray, radius: float, shape=(480, 640)) -> np.ndarray:
-    """uint8 mask of pixels within ``radius`` of the polyline, whose ends are pulled in by the radius
-    so that the mask ends exactly at the centreline's ends."""
-    pts = centre.astype(float).copy()
-    for i, j in ((0, 1), (-1, -2)):
-        d = pts[j] - pts[i]
-        pts[i] += d / np.linalg.norm(d) * radius
-    v, u = np.mgrid[: shape[0], : shape[1]].astype(float)
-    best = np.full(shape, np.inf)
-    for a, b in zip(pts[:-1], pts[1:]):
-        d = b - a
-        t = np.clip(((u - a[0]) * d[0] + (v - a[1]) * d[1]) / (d @ d), 0, 1)
-        best = np.minimum(best, np.hypot(u - a[0] - t * d[0], v - a[1] - t * d[1]))
-    return (best <= radius).astype(np.uint8)
+
+def _capsules(centre: np.ndarray, radius: float) -> np.ndarray:
+    """uint8 mask of a rope whose ends lie exactly on the centreline's ends."""
+    return capsule_mask(centre, radius, ends_on_centreline=True).astype(np.uint8)
 
 
 def _dense(centre):
