@@ -35,6 +35,7 @@ def _at(image, u, v):
             total += wr * (fu if dc else 1.0 - fu) * image[r, c]
     return total
 
+
 @njit(cache=True)
 def bilinear(image, uv):
     """Bilinear samples (K,) of a float32 image at points (K, 2) = (u, v); 0 outside."""
@@ -42,6 +43,7 @@ def bilinear(image, uv):
     for k in range(len(uv)):
         out[k] = _at(image, uv[k, 0], uv[k, 1])
     return out
+
 
 @njit(cache=True)
 def cross_sections(inside, uv, normal, reach):
@@ -85,6 +87,7 @@ def cross_sections(inside, uv, normal, reach):
             hi[k] = (j - reach) + (a - 0.5) / max(a - b, 1e-6)
     return lo, hi
 
+
 @njit(cache=True)
 def arc_lengths(path):
     """Cumulative arc length (K,) of a polyline (K, 2), from 0."""
@@ -93,6 +96,7 @@ def arc_lengths(path):
     for k in range(1, len(path)):
         arc[k] = arc[k - 1] + np.hypot(path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1])
     return arc
+
 
 @njit(cache=True)
 def resample(path, n):
@@ -114,6 +118,7 @@ def resample(path, n):
         out[i, 1] = path[j, 1] + (path[j + 1, 1] - path[j, 1]) * f
     return out
 
+
 @njit(cache=True)
 def march_to_edge(inside, u, v, du, dv, t_max, step):
     """Distance from (u, v) along the unit direction (du, dv) to where the mask falls below 0.5
@@ -129,6 +134,7 @@ def march_to_edge(inside, u, v, du, dv, t_max, step):
         prev = val
         t += step
     return -1.0
+
 
 @njit(cache=True)
 def fit_cap(boundary, cu, cv, du, dv, radius):
@@ -169,6 +175,7 @@ def fit_cap(boundary, cu, cv, du, dv, radius):
     r = np.sqrt(max(sol[2] + c_u * c_u + c_v * c_v, 0.0))
     return True, c_u, c_v, r, mx / s1 - c_u, my / s1 - c_v
 
+
 @njit(cache=True)
 def circle_span_middle(boundary, c_u, c_v, r, base, tol):
     """The middle angle (rad) of the outline points lying on the circle (within ``tol`` px) within
@@ -185,6 +192,7 @@ def circle_span_middle(boundary, c_u, c_v, r, base, tol):
         return np.nan
     return base + 0.5 * (lo + hi)
 
+
 @njit(cache=True)
 def end_distances(path, tu, tv, stretch):
     """Distance (px) from the point (tu, tv) to a polyline's first and to its last ``stretch`` of arc."""
@@ -198,11 +206,13 @@ def end_distances(path, tu, tv, stretch):
             tail = min(tail, d)
     return head, tail
 
+
 @njit(cache=True)
 def _gaussian_weights(sigma):
     radius = int(4.0 * sigma + 0.5)
     weights = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     return weights / weights.sum(), radius
+
 
 @njit(cache=True)
 def gaussian_smooth(x, sigma):
@@ -216,6 +226,7 @@ def gaussian_smooth(x, sigma):
             acc += weights[t] * x[min(max(i + t - radius, 0), n - 1)]
         out[i] = acc
     return out
+
 
 @njit(cache=True)
 def gaussian_smooth2(x, sigma):
@@ -232,6 +243,7 @@ def gaussian_smooth2(x, sigma):
             a1 += weights[t] * x[j, 1]
         out[i, 0], out[i, 1] = a0, a1
     return out
+
 
 @njit(cache=True)
 def centre_step(inside, uv, width):
@@ -275,6 +287,7 @@ def centre_step(inside, uv, width):
         out[i, 0] = uv[i, 0] + offset[i] * normal[i, 0]
         out[i, 1] = uv[i, 1] + offset[i] * normal[i, 1]
     return out, np.median(secs), True
+
 
 @njit(cache=True)
 def table_bilinear(grid, u0, v0, step, q):

@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from gripflow.labelers.kernels import _at
+
 __all__ = ["end_profile", "red_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
 
 
@@ -16,42 +18,32 @@ def _ropeness(b, g, r, max_warm):
     warm = min(r - b, max_warm)
     return max(b, g, r) + 3 * warm
 
-@njit(cache=True, inline="always")
-def _score_at(image_bgr, max_warm, u, v):
-    """Bilinear sample of the rope score (see :func:`rope_scores`) at (u, v); 0 outside."""
-    h, w = image_bgr.shape[:2]
-    c0 = int(np.floor(u))
-    r0 = int(np.floor(v))
-    fu = u - c0
-    fv = v - r0
-    total = 0.0
-    for dr in range(2):
-        r = r0 + dr
-        if r < 0 or r >= h:
-            continue
-        wr = fv if dr else 1.0 - fv
-        for dc in range(2):
-            c = c0 + dc
-            if c < 0 or c >= w:
-                continue
-            b, g, red = np.int32(image_bgr[r, c, 0]), np.int32(image_bgr[r, c, 1]), np.int32(image_bgr[r, c, 2])
-            total += wr * (fu if dc else 1.0 - fu) * _ropeness(b, g, red, max_warm)
-    return total
 
 @njit(cache=True)
 def end_profile(image_bgr, max_warm, u, v, du, dv, s0, step, n):
     """A rope end's profile: the rope score of a (H, W, 3) image sampled along (du, dv) from (u, v)
-    at ``s0 + i * step``, averaged over three parallel lines 1 px apart (a 3 px wide band)."""
-    prof = np.empty(n)
+    at ``s0 + i * step``, averaged over three parallel lines 1 px apart (a 3 px wide band); 0 outside
+    the image. The score is computed only in the band's box."""
     su, sv = -dv, du
-    mw = np.int32(int(max_warm))
+    ends_u = (u + s0 * du, u + (s0 + (n - 1) * step) * du)
+    ends_v = (v + s0 * dv, v + (s0 + (n - 1) * step) * dv)
+    h, w = image_bgr.shape[:2]
+    c0 = max(int(np.floor(min(ends_u))) - 2, 0)
+    r0 = max(int(np.floor(min(ends_v))) - 2, 0)
+    c1 = min(int(np.ceil(max(ends_u))) + 3, w)
+    r1 = min(int(np.ceil(max(ends_v))) + 3, h)
+    prof = np.zeros(n)
+    if c1 <= c0 or r1 <= r0:
+        return prof
+    window = rope_scores(image_bgr[r0:r1, c0:c1], max_warm).astype(np.float64)
     for i in range(n):
         s = s0 + i * step
         total = 0.0
         for o in (-1.0, 0.0, 1.0):
-            total += _score_at(image_bgr, mw, u + s * du + o * su, v + s * dv + o * sv)
+            total += _at(window, u + s * du + o * su - c0, v + s * dv + o * sv - r0)
         prof[i] = total / 3.0
     return prof
+
 
 @njit(cache=True)
 def rope_scores(image_bgr, max_warm):
@@ -64,6 +56,7 @@ def rope_scores(image_bgr, max_warm):
             b, g, r = np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2])
             out[i, j] = _ropeness(b, g, r, mw)
     return out
+
 
 @njit(cache=True)
 def rope_pixels(image_bgr, max_warm, threshold):

@@ -85,6 +85,8 @@ def test_end_profile_averages_three_lines_of_the_score():
     img[..., 1] = np.arange(50, dtype=np.uint8)  # green rises along u: the score is its value
     prof = pixel_kernels.end_profile(img, 255.0, 10.0, 20.0, 1.0, 0.0, -2.0, 0.5, 9)
     np.testing.assert_allclose(prof, 10.0 + np.arange(-2.0, 2.5, 0.5))
+    off = pixel_kernels.end_profile(img, 255.0, 1.0, 20.0, -1.0, 0.0, 0.0, 1.0, 5)  # runs off the left edge
+    np.testing.assert_allclose(off, [1.0, 0.0, 0.0, 0.0, 0.0])
 
 
 def test_red_pixels_match_opencvs_hsv_test_on_the_colour_cube():
