@@ -16,7 +16,8 @@ $(STAMP): pyproject.toml
 	# the CPU wheel of torch on this machine; a bare `torch` would pull a CUDA build
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e '.[test]'
-	# compile the labeller's numba kernels once (cached beside them; about 15 s)
+	# compile the collector's and the labeller's numba kernels once (cached beside them; about 20 s)
+	$(BIN)/python -c "from gripflow.collectors.warm import warm_up; warm_up()"
 	$(BIN)/python -c "from gripflow.labelers.warm import warm_up; warm_up()"
 	touch $(STAMP)
 

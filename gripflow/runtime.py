@@ -47,3 +47,23 @@ def frame_worker() -> None:
 
     cv2.setNumThreads(1)  # one episode is one core's work; workers side by side would oversubscribe
     tune_allocator()
+
+
+def numba_cached(modules) -> bool:
+    """Whether numba's cache beside each of ``modules`` holds all their compiled kernels (then loading is quick).
+
+    Kernels marked ``inline="always"`` are compiled into their callers and have no cache entry.
+    """
+    from pathlib import Path
+
+    from numba.core.registry import CPUDispatcher
+
+    for module in modules:
+        cache = Path(module.__file__).parent / "__pycache__"
+        stem = module.__name__.rsplit(".", 1)[-1]
+        for name, obj in vars(module).items():
+            if not isinstance(obj, CPUDispatcher) or obj.targetoptions.get("inline") == "always":
+                continue
+            if not any(cache.glob(f"{stem}.{name}-*.nbi")):
+                return False
+    return True

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cv2
 
+from gripflow.collectors.jpeg import encode_jpeg
 from gripflow.collectors.workcell import Workcell
 from gripflow.datasets.card import card_to_dict
 from gripflow.datasets.episode_writer import EpisodeWriter
@@ -62,8 +63,7 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     header = EpisodeHeader(workcell=workcell.name, card_name=card.name, card=card_to_dict(card), seed=seed,
                            episode_index=workcell.episode_index, fps=card.fps, camera=workcell.camera,
                            versions=versions())
-    quality = [cv2.IMWRITE_JPEG_QUALITY, card.camera.jpeg_quality, cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
-               cv2.IMWRITE_JPEG_SAMPLING_FACTOR_420]
+    quality = card.camera.jpeg_quality
     period_ns = 1_000_000_000 // card.fps
     encode_s = write_s = 0.0
     status, reason, bad = "ok", "", -1
@@ -71,9 +71,9 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     with EpisodeWriter(path, header) as writer:
         for i, frame in enumerate(workcell.frames()):
             t0 = time.perf_counter()
-            ok, jpeg = cv2.imencode(".jpg", frame.image_bgr, quality)
+            jpeg = encode_jpeg(frame.image_bgr, quality, frame.image_changes)
             t1 = time.perf_counter()
-            writer.write_frame(i * period_ns, jpeg.tobytes(), gripper=frame.gripper, command=frame.command,
+            writer.write_frame(i * period_ns, jpeg, gripper=frame.gripper, command=frame.command,
                                sim=frame.sim, annotations_px=frame.annotations_px)
             t2 = time.perf_counter()
             encode_s += t1 - t0

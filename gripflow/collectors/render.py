@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from gripflow.collectors.jpeg import JpegBase, TileChanges, tile_grid
+from gripflow.collectors.tile_kernels import TILE_H, TILE_W, finish_tiles
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
@@ -128,9 +130,12 @@ class Renderer:
             n = np.roll(field, (int(dy), int(dx)), axis=(0, 1))
             self._noise.append(n)
             self._noisy.append(cv2.add(self.background, n, dtype=cv2.CV_8U))
+        self._canvas = self.background.copy()  # clean except while a frame is being drawn on it
         # one frame buffer per bank entry, reused: a frame is valid until that entry's next frame is drawn
         self._frames = [b.copy() for b in self._noisy]
-        self._drawn: list[tuple[slice, slice] | None] = [None] * _NOISE_BANK
+        grid = tile_grid(h, w)
+        self._drawn = [np.zeros(grid, bool) for _ in range(_NOISE_BANK)]  # tiles each buffer got last
+        self._jpeg = [JpegBase(b, card.camera.jpeg_quality) for b in self._noisy]
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace
@@ -179,36 +184,48 @@ class Renderer:
         hi = np.ceil(px.max(axis=0) + pad_px).astype(int) + 1
         return slice(min(max(lo[1], 0), h), min(max(hi[1], 0), h)), slice(min(max(lo[0], 0), w), min(max(hi[0], 0), w))
 
-    def new_frame(self, frame_index: int = 0, roi: tuple[slice, slice] | None = None) -> np.ndarray:
-        """A fresh frame: the clean background inside ``roi`` (where things will be drawn), finished outside.
+    def new_frame(self) -> np.ndarray:
+        """A new array holding the clean background (for :meth:`finish`; :meth:`canvas` is the fast path)."""
+        return self.background.copy()
 
-        With ``roi`` the frame is one of the renderer's reused buffers, valid until frame
-        ``frame_index + 4`` is drawn (copy it to keep it). With ``roi=None`` it is a new
-        array holding the clean background.
+    def finish(self, img: np.ndarray, frame_index: int) -> np.ndarray:
+        """Add frame ``frame_index``'s sensor noise (from the seeded bank) to the whole of ``img``, in place."""
+        cv2.add(img, self._noise[frame_index % _NOISE_BANK], dst=img, dtype=cv2.CV_8U)
+        return img
+
+    def canvas(self) -> np.ndarray:
+        """The clean background to draw the next frame on; :meth:`finish_canvas` then finishes it.
+
+        Everything drawn must lie inside the box passed to :meth:`finish_canvas`.
         """
-        if roi is None:
-            return self.background.copy()
+        return self._canvas
+
+    def finish_canvas(self, frame_index: int, roi: tuple[slice, slice]) -> tuple[np.ndarray, TileChanges]:
+        """Frame ``frame_index`` from what was drawn on :meth:`canvas` inside ``roi``, and where it changed.
+
+        Only the tiles drawn on get the sensor noise; the rest of the frame is the background with
+        the same noise, kept finished in the bank. The pixels are exactly those of drawing on
+        :meth:`new_frame` and calling :meth:`finish`. The frame is one of the renderer's reused
+        buffers, valid until frame ``frame_index + 4`` is drawn (copy it to keep it); the canvas is
+        clean again afterwards.
+
+        Returns
+        -------
+        image_bgr : (H, W, 3) uint8 ndarray
+        changes : TileChanges
+            The tiles where the frame differs from its noisy background, for :func:`encode_jpeg`.
+        """
         k = frame_index % _NOISE_BANK
-        img, last = self._frames[k], self._drawn[k]
-        if last is not None:  # undo what the previous frame drew into this buffer
-            img[last] = self._noisy[k][last]
-        img[roi] = self.background[roi]
-        self._drawn[k] = roi
-        return img
-
-    def finish(self, img: np.ndarray, frame_index: int, roi: tuple[slice, slice] | None = None) -> np.ndarray:
-        """Add this frame's sensor noise (from the seeded bank) inside ``roi`` (the whole frame by default).
-
-        ``new_frame(k, roi)``, drawing inside ``roi`` and ``finish(img, k, roi)`` give exactly the pixels
-        that a full clean frame, the same drawing and a full-frame ``finish`` give.
-        """
-        noise = self._noise[frame_index % _NOISE_BANK]
-        if roi is None:
-            cv2.add(img, noise, dst=img, dtype=cv2.CV_8U)
-        else:
-            view = img[roi]
-            cv2.add(view, noise[roi], dst=view, dtype=cv2.CV_8U)
-        return img
+        rows, cols = roi
+        r0, c0 = rows.start // TILE_H, cols.start // TILE_W
+        r1, c1 = -(-rows.stop // TILE_H), -(-cols.stop // TILE_W)
+        changed = np.empty_like(self._drawn[k])
+        h = self.background.shape[0]
+        finish_tiles(self._canvas.reshape(h, -1), self.background.reshape(h, -1), self._noise[k].reshape(h, -1),
+                     self._frames[k].reshape(h, -1), self._noisy[k].reshape(h, -1), r0, r1, c0, c1,
+                     self._drawn[k], changed)
+        self._drawn[k] = changed
+        return self._frames[k], TileChanges(self._jpeg[k], changed)
 
     def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
         """The points the rope is drawn through and how many of them the tape spans.

@@ -224,15 +224,15 @@ class RopeWorkcell(Workcell):
         width_px = 2.0 * rope.radius_m * r.px_per_m(rope_m[:, :2])
         # noise is added only where something is drawn; the rest comes finished from the renderer's bank
         roi = r.roi(px[:k + 8], 0.5 * float(width_px.max()) + 3.0)
-        img = r.new_frame(self._index, roi)
-        r.draw_fingers_px(img, fingers_px.reshape(2, 4, 2), pose.z_m)
-        r.draw_rope_px(img, rope_px, width_px, tape)
-        r.finish(img, self._index, roi)
+        canvas = r.canvas()
+        r.draw_fingers_px(canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
+        r.draw_rope_px(canvas, rope_px, width_px, tape)
+        img, changes = r.finish_canvas(self._index, roi)
         angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
                "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),
                "gripper/pose_px": np.array([g_px[0, 0], g_px[0, 1], angle_px])}
-        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation)
+        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation, changes)
 
     def close(self) -> None:
         self.sim.close()

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gripflow.collectors.record import EpisodeResult
+from gripflow.collectors.warm import warm_up
 from gripflow.datasets.card import card_digest, card_from_dict, card_to_dict
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.episode_reader import open_episode
@@ -167,6 +168,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     write_manifest(out, manifest)
     pending = [i for i in range(episodes) if i not in entries]
     card_data = card_to_dict(card)
+    if pending:
+        warm_up()  # numba compiles the kernels once, here, and the workers load them from its cache
     if progress is not None:
         progress(None, 0, len(pending))
     t0 = time.perf_counter()

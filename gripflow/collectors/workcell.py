@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gripflow.collectors.jpeg import TileChanges
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.frames import GripperCommand, GripperState
@@ -37,6 +38,9 @@ class SimFrame:
         Truth point sets also drawn as image annotations.
     violation : str
         Empty, or why this frame breaks physical validity (ends the episode).
+    image_changes : TileChanges or None
+        Where the image differs from a base image whose JPEG is cached, so that only those
+        tiles are encoded (see :mod:`gripflow.collectors.jpeg`); None encodes the whole image.
     """
 
     image_bgr: np.ndarray
@@ -45,6 +49,7 @@ class SimFrame:
     sim: Mapping[str, np.ndarray]
     annotations_px: Mapping[str, np.ndarray] = field(default_factory=dict)
     violation: str = ""
+    image_changes: TileChanges | None = None
 
 
 def episode_rng(seed: int, episode_index: int, stream: int = 0) -> np.random.Generator:

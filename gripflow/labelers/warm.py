@@ -10,8 +10,6 @@ message, rather than silently in every worker at the start of a run.
 from __future__ import annotations
 
 import time
-from pathlib import Path
-
 import cv2
 import numpy as np
 
@@ -43,15 +41,7 @@ def warm_up() -> float:
 
 def kernels_cached() -> bool:
     """Whether numba's cache beside the kernel modules already holds every kernel (then no compiling)."""
-    from numba.core.registry import CPUDispatcher
-
     from gripflow.labelers import graph_kernel, kernels, pixel_kernels
+    from gripflow.runtime import numba_cached
 
-    for module in (kernels, pixel_kernels, graph_kernel):
-        cache = Path(module.__file__).parent / "__pycache__"
-        stem = module.__name__.rsplit(".", 1)[-1]
-        for name, obj in vars(module).items():
-            inline = isinstance(obj, CPUDispatcher) and obj.targetoptions.get("inline") == "always"
-            if isinstance(obj, CPUDispatcher) and not inline and not any(cache.glob(f"{stem}.{name}-*.nbi")):
-                return False
-    return True
+    return numba_cached((kernels, pixel_kernels, graph_kernel))

@@ -1,0 +1,42 @@
+"""Compiling the collector's kernels once, before the workers start.
+
+The renderer's tile finishing and the JPEG splicing are numba kernels
+(:mod:`gripflow.collectors.tile_kernels`). numba compiles them on first use
+(about 3 s) and caches the result beside the module; :func:`warm_up` does that
+in the parent process, so that workers load them from the cache.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["kernels_cached", "warm_up"]
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every collector kernel; returns the seconds it took."""
+    from gripflow.collectors.jpeg import JpegBase, TileChanges, encode_jpeg, tile_grid
+    from gripflow.collectors.tile_kernels import TILE_H, TILE_W, finish_tiles
+
+    t0 = time.perf_counter()
+    h, w = 2 * TILE_H, 2 * TILE_W
+    base = np.zeros((h, w, 3), np.uint8)
+    changed = np.zeros(tile_grid(h, w), bool)
+    changed[0, 1] = True
+    img = base.copy()
+    img[:TILE_H, TILE_W:] = 200
+    encode_jpeg(img, 90, TileChanges(JpegBase(base, 90), changed))  # restart offsets, packing, splicing
+    flat = base.reshape(h, -1)
+    finish_tiles(img.reshape(h, -1), flat, np.zeros_like(flat, np.int16), flat.copy(), flat, 0, 2, 0, 2,
+                 changed.copy(), changed)
+    return time.perf_counter() - t0
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache already holds every collector kernel."""
+    from gripflow.collectors import tile_kernels
+    from gripflow.runtime import numba_cached
+
+    return numba_cached((tile_kernels,))
