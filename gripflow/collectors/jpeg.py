@@ -16,14 +16,12 @@ baseline JPEG; every decoder reads them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W, pack_tiles, restart_offsets, splice_segments
+from gripflow.collectors.tile_kernels import TILE_H, TILE_W, restart_offsets, splice_segments, unpack_tiles
 
-__all__ = ["JpegBase", "TileChanges", "encode_jpeg", "jpeg_params", "tile_grid"]
+__all__ = ["JpegBase", "TiledImage", "encode_jpeg", "jpeg_params", "tile_grid"]
 
 RESTART_MCUS = TILE_W // 16  # one restart segment per tile of 4 MCUs (16 x 16 px at 4:2:0)
 _FULL_SHARE = 0.5  # above this share of changed tiles, encoding the whole frame is faster
@@ -70,22 +68,22 @@ def _segments(stream: bytes, count: int) -> tuple[np.ndarray, int, np.ndarray, n
     return data, start, starts, ends
 
 
-def encode_jpeg(image_bgr: np.ndarray, quality: int, changes: "TileChanges | None" = None) -> bytes:
-    """A frame as JPEG bytes; with ``changes``, only the changed tiles are encoded (same bytes either way).
+def encode_jpeg(image: "np.ndarray | TiledImage", quality: int) -> bytes:
+    """A frame as JPEG bytes (:func:`jpeg_params`); a :class:`TiledImage` encodes only its changed tiles.
 
     Parameters
     ----------
-    image_bgr : (H, W, 3) uint8 ndarray
+    image : (H, W, 3) uint8 ndarray or TiledImage
     quality : int
-        JPEG quality, 1-100.
-    changes : TileChanges, optional
-        Where the frame differs from a base image whose encoding is cached.
+        JPEG quality, 1-100. The bytes are the same whichever form the image comes in.
     """
-    if changes is not None and changes.base.quality == int(quality):
-        data = changes.base.encode(image_bgr, changes.changed)
-        if data is not None:
-            return data
-    return _imencode(image_bgr, quality)
+    if isinstance(image, TiledImage):
+        if image.base.quality == int(quality) and image.count <= _FULL_SHARE * image.changed.size:
+            data = image.base.splice(image.mosaic, image.changed, image.count)
+            if data is not None:
+                return data
+        image = image.to_array()
+    return _imencode(image, quality)
 
 
 class JpegBase:
@@ -95,7 +93,7 @@ class JpegBase:
     ----------
     image_bgr : (H, W, 3) uint8 ndarray
         The base image; it must not change while this object is used. H must be a multiple of
-        ``TILE_H`` and W of ``TILE_W``, or :meth:`encode` always declines.
+        ``TILE_H`` and W of ``TILE_W``, or :meth:`splice` always declines.
     quality : int
     """
 
@@ -113,14 +111,16 @@ class JpegBase:
             self._usable = self._split is not None  # an OpenCV that ignores the restart interval
         return self._split
 
-    def encode(self, image_bgr: np.ndarray, changed: np.ndarray) -> bytes | None:
-        """The JPEG of ``image_bgr``, which equals the base image outside the tiles ``changed`` marks.
+    def splice(self, mosaic: np.ndarray, changed: np.ndarray, count: int) -> bytes | None:
+        """The JPEG of this image with the tiles ``changed`` marks replaced by those packed in ``mosaic``.
 
         Parameters
         ----------
-        image_bgr : (H, W, 3) uint8 ndarray
+        mosaic : (R * TILE_H, C * TILE_W, 3) uint8 ndarray
+            The replacement tiles in raster order, ``C`` (the image's tile columns) to a row.
         changed : (rows, cols) bool ndarray
-            The tiles (``TILE_H`` × ``TILE_W`` px, raster order) where the image may differ.
+        count : int
+            How many tiles ``changed`` marks.
 
         Returns
         -------
@@ -129,19 +129,12 @@ class JpegBase:
             without restart markers): encode the whole image instead.
         """
         split = self._base()
-        if split is None or image_bgr.shape != self.image.shape:
+        if split is None:
             return None
-        base, scan, base_starts, base_ends = split
-        n = int(np.count_nonzero(changed))
-        if n == 0:
+        if count == 0:
             return self._stream
-        if n > _FULL_SHARE * changed.size:
-            return _imencode(image_bgr, self.quality)
-        per_row = self.grid[1]
-        rows = -(-n // per_row)
-        mosaic = np.zeros((rows * TILE_H, per_row * TILE_W, 3), np.uint8)
-        pack_tiles(image_bgr, changed, mosaic)
-        tiles = _segments(_imencode(mosaic, self.quality), rows * per_row)
+        base, scan, base_starts, base_ends = split
+        tiles = _segments(_imencode(mosaic, self.quality), (mosaic.shape[0] // TILE_H) * (mosaic.shape[1] // TILE_W))
         if tiles is None:
             return None
         tile_data, _, tile_starts, tile_ends = tiles
@@ -151,9 +144,35 @@ class JpegBase:
         return out[:size].tobytes()
 
 
-@dataclass(frozen=True)
-class TileChanges:
-    """Where a frame differs from a base image: the tiles ``changed`` marks (``TILE_H`` × ``TILE_W`` px each)."""
+class TiledImage:
+    """A frame held as a base image plus the tiles where it differs, packed; :meth:`to_array` assembles it.
 
-    base: JpegBase
-    changed: np.ndarray
+    Parameters
+    ----------
+    base : JpegBase
+        The image the frame equals outside the changed tiles (with its cached encoding).
+    changed : (rows, cols) bool ndarray
+        The tiles (``TILE_H`` × ``TILE_W`` px, raster order) that differ.
+    mosaic : (R * TILE_H, cols * TILE_W, 3) uint8 ndarray
+        The changed tiles' pixels in raster order, ``cols`` to a row.
+    """
+
+    __slots__ = ("base", "changed", "mosaic", "count", "_array")
+
+    def __init__(self, base: JpegBase, changed: np.ndarray, mosaic: np.ndarray, count: int):
+        self.base, self.changed, self.mosaic, self.count = base, changed, mosaic, int(count)
+        self._array = None
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.base.image.shape
+
+    def to_array(self) -> np.ndarray:
+        """The frame as a new (H, W, 3) uint8 array (made once, then returned again)."""
+        if self._array is None:
+            img = self.base.image.copy()
+            h = img.shape[0]
+            unpack_tiles(self.mosaic.reshape(self.mosaic.shape[0], self.mosaic.shape[1] * 3), self.changed,
+                         img.reshape(h, -1))
+            self._array = img
+        return self._array

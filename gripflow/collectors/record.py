@@ -71,7 +71,7 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     with EpisodeWriter(path, header) as writer:
         for i, frame in enumerate(workcell.frames()):
             t0 = time.perf_counter()
-            jpeg = encode_jpeg(frame.image_bgr, quality, frame.image_changes)
+            jpeg = encode_jpeg(frame.image, quality)
             t1 = time.perf_counter()
             writer.write_frame(i * period_ns, jpeg, gripper=frame.gripper, command=frame.command,
                                sim=frame.sim, annotations_px=frame.annotations_px)

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from gripflow.collectors.jpeg import JpegBase, TileChanges, tile_grid
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W, finish_tiles
+from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid
+from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
@@ -131,10 +131,14 @@ class Renderer:
             self._noise.append(n)
             self._noisy.append(cv2.add(self.background, n, dtype=cv2.CV_8U))
         self._canvas = self.background.copy()  # clean except while a frame is being drawn on it
-        # one frame buffer per bank entry, reused: a frame is valid until that entry's next frame is drawn
-        self._frames = [b.copy() for b in self._noisy]
-        grid = tile_grid(h, w)
-        self._drawn = [np.zeros(grid, bool) for _ in range(_NOISE_BANK)]  # tiles each buffer got last
+        self._grid = rows, cols = tile_grid(h, w)
+        # each noise field again, tile by tile (padded at the edges), for finishing only the tiles drawn on
+        self._noise_tiles = []
+        for n in self._noise:
+            padded = np.zeros((rows * TILE_H, cols * TILE_W, 3), np.int16)
+            padded[:h, :w] = n
+            self._noise_tiles.append(np.ascontiguousarray(
+                padded.reshape(rows, TILE_H, cols, TILE_W * 3).transpose(0, 2, 1, 3)))
         self._jpeg = [JpegBase(b, card.camera.jpeg_quality) for b in self._noisy]
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
@@ -194,38 +198,37 @@ class Renderer:
         return img
 
     def canvas(self) -> np.ndarray:
-        """The clean background to draw the next frame on; :meth:`finish_canvas` then finishes it.
+        """The clean background to draw the next frame on (the fast path); :meth:`finish_canvas` finishes it.
 
         Everything drawn must lie inside the box passed to :meth:`finish_canvas`.
         """
         return self._canvas
 
-    def finish_canvas(self, frame_index: int, roi: tuple[slice, slice]) -> tuple[np.ndarray, TileChanges]:
-        """Frame ``frame_index`` from what was drawn on :meth:`canvas` inside ``roi``, and where it changed.
+    def finish_canvas(self, frame_index: int, roi: tuple[slice, slice]) -> TiledImage:
+        """Frame ``frame_index`` from what was drawn on :meth:`canvas` inside ``roi``; the canvas is clean again.
 
         Only the tiles drawn on get the sensor noise; the rest of the frame is the background with
-        the same noise, kept finished in the bank. The pixels are exactly those of drawing on
-        :meth:`new_frame` and calling :meth:`finish`. The frame is one of the renderer's reused
-        buffers, valid until frame ``frame_index + 4`` is drawn (copy it to keep it); the canvas is
-        clean again afterwards.
+        the same noise, finished once in the bank. The frame's pixels are exactly those of drawing on
+        :meth:`new_frame` and calling :meth:`finish`.
 
         Returns
         -------
-        image_bgr : (H, W, 3) uint8 ndarray
-        changes : TileChanges
-            The tiles where the frame differs from its noisy background, for :func:`encode_jpeg`.
+        TiledImage
+            The noisy background plus the tiles drawn on; :func:`encode_jpeg` encodes only those,
+            and ``to_array()`` gives the (H, W, 3) frame.
         """
         k = frame_index % _NOISE_BANK
         rows, cols = roi
-        r0, c0 = rows.start // TILE_H, cols.start // TILE_W
-        r1, c1 = -(-rows.stop // TILE_H), -(-cols.stop // TILE_W)
-        changed = np.empty_like(self._drawn[k])
         h = self.background.shape[0]
-        finish_tiles(self._canvas.reshape(h, -1), self.background.reshape(h, -1), self._noise[k].reshape(h, -1),
-                     self._frames[k].reshape(h, -1), self._noisy[k].reshape(h, -1), r0, r1, c0, c1,
-                     self._drawn[k], changed)
-        self._drawn[k] = changed
-        return self._frames[k], TileChanges(self._jpeg[k], changed)
+        canvas, background = self._canvas.reshape(h, -1), self.background.reshape(h, -1)
+        changed = np.empty(self._grid, bool)
+        n = changed_tiles(canvas, background, rows.start // TILE_H, -(-rows.stop // TILE_H), cols.start // TILE_W,
+                          -(-cols.stop // TILE_W), changed)
+        per_row = self._grid[1]
+        mosaic = np.empty((-(-n // per_row) * TILE_H, per_row * TILE_W, 3), np.uint8)
+        fill_tiles(canvas, background, self._noise_tiles[k], changed,
+                   mosaic.reshape(mosaic.shape[0], per_row * TILE_W * 3))
+        return TiledImage(self._jpeg[k], changed, mosaic, n)
 
     def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
         """The points the rope is drawn through and how many of them the tape spans.

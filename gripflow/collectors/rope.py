@@ -227,12 +227,12 @@ class RopeWorkcell(Workcell):
         canvas = r.canvas()
         r.draw_fingers_px(canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
         r.draw_rope_px(canvas, rope_px, width_px, tape)
-        img, changes = r.finish_canvas(self._index, roi)
+        img = r.finish_canvas(self._index, roi)
         angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
                "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),
                "gripper/pose_px": np.array([g_px[0, 0], g_px[0, 1], angle_px])}
-        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation, changes)
+        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation)
 
     def close(self) -> None:
         self.sim.close()

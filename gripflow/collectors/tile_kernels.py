@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["TILE_H", "TILE_W", "finish_tiles", "pack_tiles", "restart_offsets", "splice_segments"]
+__all__ = ["TILE_H", "TILE_W", "changed_tiles", "fill_tiles", "restart_offsets", "splice_segments", "unpack_tiles"]
 
 TILE_H = 16
 TILE_W = 64
@@ -29,71 +29,87 @@ def _tile_differs(a, b, y0, y1, x0, x1):
 
 
 @njit(cache=True)
-def finish_tiles(canvas, background, noise, out, noisy, r0, r1, c0, c1, prev, changed):
-    """Finish a frame drawn on ``canvas`` into ``out``, tile by tile; returns the changed tiles' count.
+def changed_tiles(canvas, background, r0, r1, c0, c1, changed):
+    """Mark the tiles where ``canvas`` differs from ``background``; returns their count.
 
-    Images are passed as (H, W * 3) views of (H, W, 3) arrays (rows of interleaved channels).
-
-    Parameters
-    ----------
-    canvas : (H, W * 3) uint8
-        The clean background with this frame drawn on it, only inside tile rows ``r0:r1`` and
-        columns ``c0:c1`` (edge tiles may be partial). Left clean again: every tile drawn on
-        is reset to ``background``.
-    background : (H, W * 3) uint8
-        The clean background.
-    noise : (H, W * 3) int16
-        This frame's sensor noise, added with saturation to every tile drawn on.
-    out : (H, W * 3) uint8
-        The frame buffer, holding ``noisy`` except in the tiles ``prev`` marks.
-    noisy : (H, W * 3) uint8
-        The background with this frame's noise (what ``out`` holds where nothing is drawn).
-    prev : (ceil(H / TILE_H), ceil(W / TILE_W)) bool
-        The tiles ``out`` got from the last frame drawn into it; they are restored from ``noisy``.
-    changed : same shape as ``prev``, bool
-        Set here: the tiles this frame drew on (the only ones where ``out`` may differ from ``noisy``).
+    Images are (H, W * 3) views of (H, W, 3) uint8 arrays (rows of interleaved channels); only
+    tile rows ``r0:r1`` and columns ``c0:c1`` are compared, the rest of ``changed`` is cleared.
+    Edge tiles may be partial.
     """
-    rows, cols = prev.shape
     h, w3 = canvas.shape
+    changed[:] = False
     n = 0
-    for i in range(rows):
+    for i in range(r0, r1):
         y0, y1 = i * TILE_H, min((i + 1) * TILE_H, h)
-        for j in range(cols):
+        for j in range(c0, c1):
             x0, x1 = j * TILE_W * 3, min((j + 1) * TILE_W * 3, w3)
-            changed[i, j] = False
-            if r0 <= i < r1 and c0 <= j < c1 and _tile_differs(canvas, background, y0, y1, x0, x1):
+            if _tile_differs(canvas, background, y0, y1, x0, x1):
                 changed[i, j] = True
                 n += 1
-                for y in range(y0, y1):
-                    rc, rn, ro = canvas[y, x0:x1], noise[y, x0:x1], out[y, x0:x1]
-                    for x in range(rc.size):  # int16 throughout: it vectorises
-                        v = np.int16(np.int16(rc[x]) + rn[x])
-                        ro[x] = np.uint8(np.minimum(np.maximum(v, np.int16(0)), np.int16(255)))
-                    rc[:] = background[y, x0:x1]
-            elif prev[i, j]:
-                for y in range(y0, y1):
-                    out[y, x0:x1] = noisy[y, x0:x1]
     return n
 
 
 @njit(cache=True)
-def pack_tiles(image, changed, mosaic):
-    """Copy the tiles ``changed`` marks, in raster order, into consecutive tiles of ``mosaic``; returns their count.
+def fill_tiles(canvas, background, noise, changed, mosaic):
+    """Finish the ``changed`` tiles of ``canvas`` into consecutive slots of ``mosaic`` and clean them.
 
-    ``mosaic`` is (R * TILE_H, C * TILE_W, 3) with ``R * C`` at least the count.
+    Parameters
+    ----------
+    canvas, background : (H, W * 3) uint8
+        The frame drawn on the clean background, and the background. Each changed tile of
+        ``canvas`` is reset to ``background``.
+    noise : (rows, cols, TILE_H, TILE_W * 3) int16
+        The frame's sensor noise, tile by tile (edge tiles padded), added with saturation.
+    changed : (rows, cols) bool
+    mosaic : (R * TILE_H, C * TILE_W * 3) uint8
+        Receives the finished tiles in raster order, ``C`` to a row; slots past the last tile,
+        and the part of an edge tile outside the frame, are zeroed.
     """
-    per_row = mosaic.shape[1] // TILE_W
+    h, w3 = canvas.shape
+    per_row = mosaic.shape[1] // (TILE_W * 3)
+    slots = (mosaic.shape[0] // TILE_H) * per_row
+    k = 0
+    for i in range(changed.shape[0]):
+        for j in range(changed.shape[1]):
+            if not changed[i, j]:
+                continue
+            my, mx = (k // per_row) * TILE_H, (k % per_row) * TILE_W * 3
+            y0, x0 = i * TILE_H, j * TILE_W * 3
+            ny, nx = min(TILE_H, h - y0), min(TILE_W * 3, w3 - x0)
+            for y in range(ny):
+                rc, rn, ro = canvas[y0 + y, x0:x0 + nx], noise[i, j, y], mosaic[my + y, mx:mx + nx]
+                for x in range(nx):  # int16 throughout: it vectorises
+                    v = np.int16(np.int16(rc[x]) + rn[x])
+                    ro[x] = np.uint8(np.minimum(np.maximum(v, np.int16(0)), np.int16(255)))
+                rc[:] = background[y0 + y, x0:x0 + nx]
+                mosaic[my + y, mx + nx:mx + TILE_W * 3] = 0
+            for y in range(ny, TILE_H):
+                mosaic[my + y, mx:mx + TILE_W * 3] = 0
+            k += 1
+    for s in range(k, slots):
+        my, mx = (s // per_row) * TILE_H, (s % per_row) * TILE_W * 3
+        for y in range(TILE_H):
+            mosaic[my + y, mx:mx + TILE_W * 3] = 0
+
+
+@njit(cache=True)
+def unpack_tiles(mosaic, changed, image):
+    """Copy consecutive slots of ``mosaic`` (as :func:`fill_tiles` packs them) into the ``changed`` tiles of ``image``.
+
+    ``mosaic`` and ``image`` are (rows, columns * 3) views; edge tiles are clipped to the image.
+    """
+    h, w3 = image.shape
+    per_row = mosaic.shape[1] // (TILE_W * 3)
     k = 0
     for i in range(changed.shape[0]):
         for j in range(changed.shape[1]):
             if changed[i, j]:
-                my, mx = (k // per_row) * TILE_H, (k % per_row) * TILE_W
-                for y in range(TILE_H):
-                    for x in range(TILE_W):
-                        for c in range(3):
-                            mosaic[my + y, mx + x, c] = image[i * TILE_H + y, j * TILE_W + x, c]
+                my, mx = (k // per_row) * TILE_H, (k % per_row) * TILE_W * 3
+                y0, x0 = i * TILE_H, j * TILE_W * 3
+                ny, nx = min(TILE_H, h - y0), min(TILE_W * 3, w3 - x0)
+                for y in range(ny):
+                    image[y0 + y, x0:x0 + nx] = mosaic[my + y, mx:mx + nx]
                 k += 1
-    return k
 
 
 @njit(cache=True)

@@ -17,20 +17,22 @@ __all__ = ["kernels_cached", "warm_up"]
 
 def warm_up() -> float:
     """Compile (or load from numba's cache) every collector kernel; returns the seconds it took."""
-    from gripflow.collectors.jpeg import JpegBase, TileChanges, encode_jpeg, tile_grid
-    from gripflow.collectors.tile_kernels import TILE_H, TILE_W, finish_tiles
+    from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, tile_grid
+    from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
 
     t0 = time.perf_counter()
     h, w = 2 * TILE_H, 2 * TILE_W
     base = np.zeros((h, w, 3), np.uint8)
-    changed = np.zeros(tile_grid(h, w), bool)
-    changed[0, 1] = True
-    img = base.copy()
-    img[:TILE_H, TILE_W:] = 200
-    encode_jpeg(img, 90, TileChanges(JpegBase(base, 90), changed))  # restart offsets, packing, splicing
-    flat = base.reshape(h, -1)
-    finish_tiles(img.reshape(h, -1), flat, np.zeros_like(flat, np.int16), flat.copy(), flat, 0, 2, 0, 2,
-                 changed.copy(), changed)
+    canvas = base.copy()
+    canvas[:TILE_H, TILE_W:] = 200
+    flat, changed = base.reshape(h, -1), np.empty(tile_grid(h, w), bool)
+    n = changed_tiles(canvas.reshape(h, -1), flat, 0, 2, 0, 2, changed)
+    mosaic = np.empty((TILE_H, 2 * TILE_W, 3), np.uint8)
+    fill_tiles(canvas.reshape(h, -1), flat, np.zeros((2, 2, TILE_H, TILE_W * 3), np.int16), changed,
+               mosaic.reshape(TILE_H, -1))
+    tiled = TiledImage(JpegBase(base, 90), changed, mosaic, n)
+    encode_jpeg(tiled, 90)  # restart offsets and splicing
+    tiled.to_array()  # unpacking
     return time.perf_counter() - t0
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gripflow.collectors.jpeg import TileChanges
+from gripflow.collectors.jpeg import TiledImage
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.frames import GripperCommand, GripperState
@@ -29,7 +29,9 @@ class SimFrame:
 
     Attributes
     ----------
-    image_bgr : (H, W, 3) uint8 ndarray
+    image : (H, W, 3) uint8 ndarray or TiledImage
+        The base-camera frame; a :class:`~gripflow.collectors.jpeg.TiledImage` (a noisy
+        background plus the tiles drawn on) is encoded tile by tile. :attr:`image_bgr` is the array.
     gripper : GripperState
     command : GripperCommand or None
     sim : mapping of str to array
@@ -38,18 +40,19 @@ class SimFrame:
         Truth point sets also drawn as image annotations.
     violation : str
         Empty, or why this frame breaks physical validity (ends the episode).
-    image_changes : TileChanges or None
-        Where the image differs from a base image whose JPEG is cached, so that only those
-        tiles are encoded (see :mod:`gripflow.collectors.jpeg`); None encodes the whole image.
     """
 
-    image_bgr: np.ndarray
+    image: np.ndarray | TiledImage
     gripper: GripperState
     command: GripperCommand | None
     sim: Mapping[str, np.ndarray]
     annotations_px: Mapping[str, np.ndarray] = field(default_factory=dict)
     violation: str = ""
-    image_changes: TileChanges | None = None
+
+    @property
+    def image_bgr(self) -> np.ndarray:
+        """The frame as an (H, W, 3) uint8 array."""
+        return self.image.to_array() if isinstance(self.image, TiledImage) else self.image
 
 
 def episode_rng(seed: int, episode_index: int, stream: int = 0) -> np.random.Generator:

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from gripflow.collectors.jpeg import JpegBase, TileChanges, encode_jpeg, jpeg_params, tile_grid
+from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, jpeg_params, tile_grid
 from gripflow.collectors.rope import RopeWorkcell
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W, finish_tiles, restart_offsets
+from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles, restart_offsets
 from gripflow.datasets import load_card
 
 
@@ -21,7 +21,7 @@ def frames():
     with RopeWorkcell(card, 2, 0) as wc:
         for i, f in enumerate(wc.frames()):
             if i % 9 == 0:
-                out.append((f.image_bgr.copy(), f.image_changes))
+                out.append((f.image_bgr.copy(), f.image))
             if i > 300:
                 break
     return out
@@ -29,10 +29,10 @@ def frames():
 
 def test_spliced_frames_are_byte_for_byte_the_whole_frame_encoding(frames):
     shares = []
-    for img, changes in frames:
-        assert changes is not None
-        shares.append(changes.changed.mean())
-        assert encode_jpeg(img, 90, changes) == _whole(img)
+    for img, tiled in frames:
+        assert isinstance(tiled, TiledImage)
+        shares.append(tiled.changed.mean())
+        assert encode_jpeg(tiled, 90) == _whole(img)
     assert 0.02 < np.mean(shares) < 0.4  # the rope and fingers cover a small part of the frame
 
 
@@ -40,32 +40,52 @@ def test_restart_markers_do_not_change_the_decoded_pixels(frames):
     img = frames[5][0]
     plain = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90, cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
                                        cv2.IMWRITE_JPEG_SAMPLING_FACTOR_420])[1]
-    tiled = np.frombuffer(encode_jpeg(img, 90, frames[5][1]), np.uint8)
+    tiled = np.frombuffer(encode_jpeg(frames[5][1], 90), np.uint8)
     np.testing.assert_array_equal(cv2.imdecode(tiled, cv2.IMREAD_COLOR), cv2.imdecode(plain, cv2.IMREAD_COLOR))
+
+
+def _tiled(base_img, img, quality):
+    """``img`` as a TiledImage over ``base_img``, through the renderer's kernels (no noise)."""
+    h, w = img.shape[:2]
+    grid = tile_grid(h, w)
+    canvas, changed = img.copy(), np.empty(grid, bool)
+    n = changed_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), 0, grid[0], 0, grid[1], changed)
+    mosaic = np.empty((-(-n // grid[1]) * TILE_H, grid[1] * TILE_W, 3), np.uint8)
+    fill_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), np.zeros(grid + (TILE_H, TILE_W * 3), np.int16),
+               changed, mosaic.reshape(mosaic.shape[0], grid[1] * TILE_W * 3))
+    np.testing.assert_array_equal(canvas, base_img)  # the canvas is left clean
+    return TiledImage(JpegBase(base_img, quality), changed, mosaic, n)
 
 
 def test_splicing_any_tiles_of_random_images():
     rng = np.random.default_rng(0)
     base = rng.integers(0, 256, (96, 256, 3), dtype=np.uint8)
-    jb = JpegBase(base, 75)
     grid = tile_grid(96, 256)
     assert grid == (6, 4)
     for share in (0.0, 0.1, 0.3, 0.45, 0.9, 1.0):
         changed = rng.random(grid) < share
         img = base.copy()
         for i, j in zip(*np.nonzero(changed)):
-            img[i * TILE_H:(i + 1) * TILE_H, j * TILE_W:(j + 1) * TILE_W] = rng.integers(0, 256, (TILE_H, TILE_W, 3))
-        assert encode_jpeg(img, 75, TileChanges(jb, changed)) == _whole(img, 75), share
+            img[i * TILE_H + 3, j * TILE_W + 5:j * TILE_W + 40] = rng.integers(0, 256, (35, 3))
+        tiled = _tiled(base, img, 75)
+        np.testing.assert_array_equal(tiled.changed, changed)
+        np.testing.assert_array_equal(tiled.to_array(), img)
+        assert encode_jpeg(tiled, 75) == _whole(img, 75), share
     # another quality than the base's: the whole frame is encoded
-    assert encode_jpeg(img, 60, TileChanges(jb, changed)) == _whole(img, 60)
+    assert encode_jpeg(tiled, 60) == _whole(img, 60)
 
 
-def test_an_image_off_the_tile_grid_is_encoded_whole():
-    img = np.full((100, 150, 3), 90, np.uint8)
-    jb = JpegBase(img, 90)
-    changed = np.zeros(tile_grid(100, 150), bool)
-    assert jb.encode(img, changed) is None
-    assert encode_jpeg(img, 90, TileChanges(jb, changed)) == _whole(img)
+def test_an_image_off_the_tile_grid_is_assembled_and_encoded_whole():
+    rng = np.random.default_rng(3)
+    base = rng.integers(0, 256, (100, 150, 3), dtype=np.uint8)
+    img = base.copy()
+    img[96:100, 140:150] = 0  # the partial corner tile
+    img[20, 20] = 1
+    tiled = _tiled(base, img, 90)
+    assert tiled.count == 2
+    np.testing.assert_array_equal(tiled.to_array(), img)
+    assert tiled.base.splice(tiled.mosaic, tiled.changed, tiled.count) is None
+    assert encode_jpeg(tiled, 90) == _whole(img)
 
 
 def test_restart_offsets_find_every_segment_or_say_too_few():
@@ -79,34 +99,38 @@ def test_restart_offsets_find_every_segment_or_say_too_few():
     assert restart_offsets(data, scan, 5)[1][-1] == -1
 
 
-def test_finish_tiles_matches_its_definition():
+def test_tile_finishing_adds_noise_only_to_changed_tiles():
     rng = np.random.default_rng(2)
     h, w = 40, 150  # partial tiles at the bottom and right edges
     background = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
     noise = rng.integers(-40, 40, (h, w, 3)).astype(np.int16)
-    noisy = np.clip(background.astype(int) + noise, 0, 255).astype(np.uint8)
     grid = tile_grid(h, w)
-    prev = np.zeros(grid, bool)
-    prev[0, 0] = prev[2, 2] = True
-    out = noisy.copy()
-    out[:TILE_H, :TILE_W] = 7  # what the last frame drew into tile (0, 0)
-    out[2 * TILE_H:, 2 * TILE_W:] = 9
+    padded = np.zeros((grid[0] * TILE_H, grid[1] * TILE_W, 3), np.int16)
+    padded[:h, :w] = noise
+    noise_tiles = np.ascontiguousarray(padded.reshape(grid[0], TILE_H, grid[1], TILE_W * 3).transpose(0, 2, 1, 3))
     canvas = background.copy()
     cv2.circle(canvas, (100, 20), 9, (255, 255, 255), -1)
+    canvas[38, 149] = 0  # the bottom-right corner tile
     drawn = canvas.copy()
     changed = np.empty(grid, bool)
-    n = finish_tiles(canvas.reshape(h, -1), background.reshape(h, -1), noise.reshape(h, -1), out.reshape(h, -1),
-                     noisy.reshape(h, -1), 0, grid[0], 0, grid[1], prev, changed)
+    n = changed_tiles(canvas.reshape(h, -1), background.reshape(h, -1), 1, grid[0], 0, grid[1], changed)
     differs = (drawn != background).any(axis=2)
     expect = np.zeros(grid, bool)
-    for i in range(grid[0]):
+    for i in range(1, grid[0]):  # row 0 is outside the box compared
         for j in range(grid[1]):
             expect[i, j] = differs[i * TILE_H:(i + 1) * TILE_H, j * TILE_W:(j + 1) * TILE_W].any()
     np.testing.assert_array_equal(changed, expect)
-    assert n == expect.sum() and not changed[0, 0] and not changed[2, 2]
+    assert n == expect.sum() == 2
+    mosaic = np.full((TILE_H, grid[1] * TILE_W, 3), 77, np.uint8)
+    fill_tiles(canvas.reshape(h, -1), background.reshape(h, -1), noise_tiles, changed, mosaic.reshape(TILE_H, -1))
+    noisy = np.clip(background.astype(int) + noise, 0, 255).astype(np.uint8)
+    tiled = TiledImage(JpegBase(noisy, 90), changed, mosaic, n)
     in_changed = np.kron(expect, np.ones((TILE_H, TILE_W), bool))[:h, :w, None]
-    np.testing.assert_array_equal(out, np.where(in_changed, np.clip(drawn.astype(int) + noise, 0, 255), noisy))
-    np.testing.assert_array_equal(canvas, background)  # clean again
+    np.testing.assert_array_equal(tiled.to_array(), np.where(in_changed, np.clip(drawn.astype(int) + noise, 0, 255),
+                                                             noisy))
+    assert (mosaic[:, 2 * TILE_W:] == 0).all() and (mosaic[8:, TILE_W:2 * TILE_W] == 0).all()  # padding zeroed
+    np.testing.assert_array_equal(canvas[in_changed[..., 0]], background[in_changed[..., 0]])  # cleaned
+    np.testing.assert_array_equal(canvas[~in_changed[..., 0]], drawn[~in_changed[..., 0]])  # row 0 left drawn
 
 
 def test_warm_up_leaves_every_collector_kernel_in_numba_cache():

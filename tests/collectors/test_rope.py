@@ -13,7 +13,7 @@ from tests.conftest import SMALL
 
 def _frames(card, seed=0, index=0):
     with RopeWorkcell(card, seed, index) as wc:
-        return [replace(f, image_bgr=f.image_bgr.copy()) for f in wc.frames()]
+        return [replace(f, image=f.image_bgr.copy()) for f in wc.frames()]
 
 
 @pytest.fixture(scope="module", params=["rope-thin", "rope-standard", "rope-thick"])
