@@ -5,7 +5,7 @@ Pace = robot time the recorded frames would take on the real platform
 The baseline is the real cell itself (pace 1) and, for scaling, one worker on
 the same episodes in the same run.
 
-    python benchmarks/collect.py [--episodes 3] [--scaling-episodes 6] [--json PATH]
+    python benchmarks/collect.py [--episodes 3] [--scaling-episodes 12] [--json PATH]
 """
 
 from __future__ import annotations
@@ -22,8 +22,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _summary import write_summary  # noqa: E402
 
-from gripflow.collectors.run import collect, record_one  # noqa: E402
+from gripflow.collectors.run import record_one  # noqa: E402
+from gripflow.collectors.warm import warm_up  # noqa: E402
 from gripflow.datasets import card_to_dict, load_card  # noqa: E402
+from gripflow.parallel import run_tasks  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
 
@@ -57,13 +59,20 @@ def pace_by_card(episodes: int, root: Path) -> dict:
 
 
 def scaling(backend: str, episodes: int, root: Path) -> dict:
-    """Two workers against one on the same episodes; efficiency = speed-up / 2."""
-    card = load_card("rope-standard")
+    """Two workers against one on the same episodes; efficiency = speed-up / 2.
+
+    Both runs use the backend's workers: on the local backend one worker is a process of its
+    own too (``processes=True``), so both pay the same start-up and only the scaling is measured.
+    """
+    card = card_to_dict(load_card("rope-standard"))
     times = {}
     for workers in (1, 2):
         out = root / f"{backend}-{workers}"
+        (out / "episodes").mkdir(parents=True, exist_ok=True)
+        calls = [(card, 1, i, str(out)) for i in range(episodes)]
         t0 = time.perf_counter()
-        collect(card, out, episodes=episodes, seed=1, workers=workers, backend=backend)
+        for _ in run_tasks(record_one, calls, workers=workers, backend=backend, processes=True):
+            pass
         times[workers] = time.perf_counter() - t0
     return {"wall_s_1": times[1], "wall_s_2": times[2], "efficiency": times[1] / (2 * times[2])}
 
@@ -71,10 +80,11 @@ def scaling(backend: str, episodes: int, root: Path) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3, help="full episodes per rope card for the pace")
-    parser.add_argument("--scaling-episodes", type=int, default=6, help="episodes for the scaling runs")
+    parser.add_argument("--scaling-episodes", type=int, default=12, help="episodes for the scaling runs")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args(argv)
 
+    warm_up()  # numba's cache of the collector kernels, as `gripflow collect` does before its workers start
     with tempfile.TemporaryDirectory(prefix="gripflow-bench-") as tmp:
         root = Path(tmp)
         cards = pace_by_card(args.episodes, root / "pace")

@@ -24,7 +24,7 @@ WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THRE
 
 
 def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend: str = "local",
-              address: str | None = None) -> Iterator:
+              address: str | None = None, processes: bool = False) -> Iterator:
     """Yield ``fn(*args)`` for every ``args`` in ``calls``, in completion order.
 
     Parameters
@@ -38,6 +38,9 @@ def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend
     backend : {"local", "ray"}
     address : str, optional
         Ray cluster address (``"auto"`` joins a running one).
+    processes : bool
+        Local backend: run even a single worker in a process of its own (as two or more always
+        are), e.g. to time one worker against several like for like.
     """
     if backend not in BACKENDS:
         raise CollectError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -45,7 +48,7 @@ def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend
         raise CollectError(f"--workers must be at least 1, got {workers}")
     if backend == "ray":
         yield from _ray(fn, calls, workers, address)
-    elif workers == 1:
+    elif workers == 1 and not processes:
         for args in calls:
             yield fn(*args)
     else:
