@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid
+from gripflow.collectors import raster_kernels
 from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
@@ -26,6 +27,8 @@ _SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
 _NOISE_BANK = 4
 _SCALE_STEP_M = 0.002
 _CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+_SHADE = 0.72  # the rope's outline is this much darker than its lit core
+_CORE_SHARE = 0.55  # the lit core's share of the rope's width
 
 
 @dataclass(frozen=True)
@@ -74,31 +77,6 @@ def _densify(points: np.ndarray, per_segment: int, closed: bool = False) -> np.n
 
 def _fixed(px: np.ndarray) -> np.ndarray:
     return np.round(px * (1 << _SHIFT)).astype(np.int32)
-
-
-# Where OpenCV's anti-aliased thick lines (LINE_AA) put their half-contrast edge, measured over
-# thicknesses 2-28 px, sub-pixel offsets and angles: the sides 0.69 ± 0.11 px and the round caps
-# 0.55 ± 0.10 px beyond half the thickness (``tests/collectors/test_render.py`` checks it).
-_AA_SIDE_BIAS_PX = 0.69
-_AA_CAP_BIAS_PX = 0.55
-
-
-def _aa_thickness(width_px: np.ndarray) -> np.ndarray:
-    """The even LINE_AA thickness whose drawn width is nearest ``width_px`` (odd ones draw a pixel wider)."""
-    return np.maximum(2, 2 * np.round((np.asarray(width_px) - 2 * _AA_SIDE_BIAS_PX) / 2)).astype(int)
-
-
-def _pull_in(px: np.ndarray, reach_px: float) -> None:
-    """Move a polyline's first point (K, 2) along it by ``reach_px`` of arc (at most half its length), in place.
-
-    Points it passes collapse onto its new place, so the points keep their count (and their widths).
-    """
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(px, axis=0).T))])
-    reach = min(reach_px, 0.5 * arc[-1])
-    k = min(int(np.searchsorted(arc, reach, side="right")), len(px) - 1)  # first point beyond the new end
-    seg = arc[k] - arc[k - 1]
-    q = px[k - 1] + (px[k] - px[k - 1]) * ((reach - arc[k - 1]) / seg if seg > 0 else 0.0)
-    px[:k] = q
 
 
 class Renderer:
@@ -270,38 +248,14 @@ class Renderer:
     def draw_rope_px(self, img: np.ndarray, px: np.ndarray, width_px: np.ndarray, tape: int) -> None:
         """Draw the rope through projected points (K, 2) with local widths (K,) in px, the tape over the first ``tape``.
 
-        ``px`` runs from the rope's true ends (where its capsules end). OpenCV's round caps reach
-        past a polyline's end points, so the ends are pulled in by exactly that reach and the
-        drawn rope ends where the simulated one does; the tape's last point likewise.
+        ``px`` runs from the rope's true ends (where its capsules end). Each pixel's coverage comes
+        from its exact distance to the chain of capsules (:mod:`~gripflow.collectors.raster_kernels`),
+        so the drawn rope's half-contrast edge lies on the simulated rope's outline, ends included.
         """
-        shade = tuple(int(c * 0.72) for c in self.look.rope_bgr)
-        tape_shade = tuple(int(c * 0.72) for c in self.look.tape_bgr)
-        reach = 0.5 * _aa_thickness(width_px[:-1]) + _AA_CAP_BIAS_PX  # per segment
-        px = np.array(px, dtype=np.float64)
-        _pull_in(px, reach[0])
-        _pull_in(px[::-1], reach[-1])
-        tape_px = px[:tape].copy()
-        _pull_in(tape_px[::-1], reach[tape - 2])
-        for pts_px, w_px, colour, dark in ((px, width_px, self.look.rope_bgr, shade),
-                                           (tape_px, width_px[:tape], self.look.tape_bgr, tape_shade)):
-            self._thick_polyline(img, pts_px, w_px, dark, 1.0, cv2.LINE_AA)
-            # the lit core lies inside the outline, so it needs no anti-aliasing
-            self._thick_polyline(img, pts_px, w_px, colour, 0.55, cv2.LINE_8)
-
-    def _thick_polyline(self, img, px, width_px, colour, scale: float, line_type: int) -> None:
-        """Polyline whose thickness follows the local image scale (runs of equal thickness).
-
-        Anti-aliased lines get the thickness :func:`_aa_thickness` gives: their half-contrast
-        edge then lies within half a pixel of the width asked, on average on it.
-        """
-        w = width_px[:-1] * scale
-        thick = _aa_thickness(w) if line_type == cv2.LINE_AA else np.maximum(1, np.round(w)).astype(int)
-        breaks = np.flatnonzero(np.diff(thick)) + 1
-        starts = np.concatenate([[0], breaks])
-        ends = np.concatenate([breaks, [len(thick)]])
-        fixed = _fixed(px)
-        for s, e in zip(starts, ends):
-            cv2.polylines(img, [fixed[s:e + 1]], False, colour, int(thick[s]), line_type, _SHIFT)
+        look = self.look
+        colours = [np.asarray(c, np.float64) for c in (look.rope_bgr, look.tape_bgr)]
+        raster_kernels.draw_rope(img, np.asarray(px, np.float64), np.asarray(width_px, np.float64), int(tape),
+                  np.floor(colours[0] * _SHADE), colours[0], np.floor(colours[1] * _SHADE), colours[1], _CORE_SHARE)
 
     def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> np.ndarray:
         """The two fingers' footprints as a (2, 4, 3) array of world corners."""

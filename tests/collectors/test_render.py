@@ -1,10 +1,9 @@
 """Renderer fidelity: the drawn rope must end and run where the simulated one does."""
 
-import cv2
 import numpy as np
 import pytest
 
-from gripflow.collectors import render
+from gripflow.collectors import raster_kernels
 from gripflow.collectors.rope import RopeWorkcell
 from gripflow.datasets import load_card
 from gripflow.labelers.centreline import sample
@@ -19,23 +18,54 @@ def _edge(image: np.ndarray, start: np.ndarray, direction: np.ndarray, level: fl
     return float(s[k] + 0.02 * (a - level) / max(a - b, 1e-6))
 
 
-@pytest.mark.parametrize("thickness", [2, 6, 12, 18, 26])
-def test_opencv_aa_line_edges_lie_where_the_renderer_assumes(thickness):
-    """The renderer corrects OpenCV's anti-aliasing overshoot with measured constants: they must hold."""
-    sides, caps = [], []
-    for off in np.linspace(0.0, 1.0, 5)[:-1]:
-        for angle in (0.0, 0.4, 1.1):
-            img = np.zeros((160, 400), np.uint8)
-            d = np.array([np.cos(angle), np.sin(angle)])
-            p0 = np.array([60.0 + off, 40.0 + off / 3])
-            p1 = p0 + 100.0 * d
-            cv2.polylines(img, [np.round(np.array([p0, p1]) * 16).astype(np.int32)], False, 255, thickness,
-                          cv2.LINE_AA, 4)
-            f = img.astype(np.float32) / 255
-            sides.append(_edge(f, p0 + 50.0 * d, np.array([-d[1], d[0]]), 0.5) - thickness / 2)
-            caps.append(_edge(f, p0, -d, 0.5) - thickness / 2)
-    assert abs(np.mean(sides) - render._AA_SIDE_BIAS_PX) < 0.1
-    assert abs(np.mean(caps) - render._AA_CAP_BIAS_PX) < 0.1
+def _pulled(px, reach, at_end):
+    """NumPy definition: move a polyline's first (last) point along it by ``reach`` (at most half its length)."""
+    px = px[::-1].copy() if at_end else px.copy()
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(px, axis=0).T))])
+    reach = min(reach, 0.5 * arc[-1])
+    k = min(int(np.searchsorted(arc, reach, side="right")), len(px) - 1)
+    seg = arc[k] - arc[k - 1]
+    px[:k] = px[k - 1] + (px[k] - px[k - 1]) * ((reach - arc[k - 1]) / seg if seg > 0 else 0.0)
+    return px[::-1] if at_end else px
+
+
+def _chain(shape, pts, radius, core_share):
+    """Dense coverage and core of a capsule chain over a whole (H, W) image."""
+    yy, xx = np.mgrid[:shape[0], :shape[1]].astype(np.float64)
+    cover, core = np.zeros(shape), np.zeros(shape, bool)
+    for (ax, ay), (bx, by), r in zip(pts[:-1], pts[1:], radius):
+        dx, dy = bx - ax, by - ay
+        t = np.clip(((xx - ax) * dx + (yy - ay) * dy) / max(dx * dx + dy * dy, 1e-300), 0, 1)
+        d = np.hypot(xx - ax - t * dx, yy - ay - t * dy)
+        cover = np.maximum(cover, np.clip(r + 0.5 - d, 0, 1))
+        core |= d <= core_share * r
+    return cover, core
+
+
+def test_rope_kernel_matches_its_dense_definition():
+    rng = np.random.default_rng(4)
+    bg = rng.integers(0, 256, (120, 200, 3), dtype=np.uint8)
+    t = np.linspace(0, 1, 9)
+    px = np.column_stack([20 + 170 * t, 60 + 40 * np.sin(5 * t)])
+    px[4] = px[5]  # a collapsed segment
+    width = np.linspace(6.0, 15.0, len(px))
+    colours = [np.array(c, float) for c in ((40, 60, 90), (150, 170, 200), (20, 20, 120), (30, 30, 200))]
+    img = bg.copy()
+    raster_kernels.draw_rope(img, px, width, 3, *colours, 0.55)
+    radius = width[:-1] / 2
+    rope = _pulled(_pulled(px, radius[0], False), radius[-1], True)
+    tape = _pulled(rope[:3], radius[1], True)
+    cover, core = _chain(bg.shape[:2], rope, radius, 0.55)
+    tape_cover, tape_core = _chain(bg.shape[:2], tape, radius[:2], 0.55)
+    v = bg.astype(np.float64)
+    v += (colours[0] - v) * cover[..., None]
+    v = np.where(core[..., None], colours[1], v)
+    v += (colours[2] - v) * tape_cover[..., None]
+    v = np.where(tape_core[..., None], colours[3], v)
+    expect = np.clip(np.floor(v + 0.5), 0, 255).astype(np.uint8)
+    diff = np.abs(img.astype(int) - expect)
+    assert diff.max() <= 1 and (diff > 0).mean() < 1e-3
+    assert (img != bg).any(axis=2).sum() > 0.9 * (cover > 0).sum()
 
 
 @pytest.mark.parametrize("width_px", [9.3, 14.0, 18.6, 25.5])
@@ -57,8 +87,8 @@ def test_drawn_rope_ends_and_sides_match_the_simulated_rope(width_px):
                 level = 0.5 * float(sample(f, (at + (reach - 1.2) * direction)[None])[0])
                 return _edge(f, at, direction, level) - reach
 
-            mid = 0.5 * (px[3] + px[4])  # between joints (OpenCV's round joins add a quarter pixel there)
+            mid = 0.5 * (px[3] + px[4])
             ends_err += [edge(px[3], -d, 60.0), edge(px[3], d, 60.0)]
             side_err += [edge(mid, n, 0.5 * width_px), edge(mid, -n, 0.5 * width_px)]
-    assert np.abs(ends_err).max() < 0.35, ends_err  # the rope ends where the capsules do
-    assert np.abs(side_err).max() < 0.65, side_err  # even thicknesses only: within half a pixel and the AA's spread
+    assert np.abs(ends_err).max() < 0.25, ends_err  # the rope ends where the capsules do (0.2 px: a round end, sampled)
+    assert np.abs(side_err).max() < 0.15, side_err  # any width, not only whole pixels
