@@ -138,3 +138,21 @@ def test_warm_up_leaves_every_collector_kernel_in_numba_cache():
 
     warm_up()
     assert kernels_cached()
+
+
+def test_other_decoders_read_the_restart_markers(frames):
+    """Pillow (libjpeg) and PyAV (FFmpeg's own JPEG decoder) see the same picture as OpenCV."""
+    import io
+
+    import av
+    from PIL import Image
+
+    img, tiled = frames[7]
+    data = encode_jpeg(tiled, 90)
+    ref = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)  # RGB
+    pil = np.asarray(Image.open(io.BytesIO(data)).convert("RGB")).astype(int)
+    assert np.abs(pil - ref).mean() < 0.5
+    with av.open(io.BytesIO(data), format="jpeg_pipe") as container:
+        ff = next(container.decode(video=0)).to_ndarray(format="rgb24").astype(int)
+    assert ff.shape == ref.shape and np.abs(ff - ref).mean() < 1.5
+    assert np.abs(ref - img[..., ::-1]).mean() < 3.0  # and that picture is the frame
