@@ -135,7 +135,7 @@ def _merge_spans(spans, n):
 
 
 @njit(cache=True)
-def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, core_share):
+def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, core_share, marks, tile_h, tile_w):
     """Draw the rope through (K, 2) pixel points with per-point widths (K,), the tape over the first ``tape``.
 
     Parameters
@@ -154,6 +154,8 @@ def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, c
         BGR of the outline and the core, for the rope and the tape.
     core_share : float
         The core's width as a share of the rope's.
+    marks : (ceil(H / tile_h), ceil(W / tile_w)) bool
+        Set where a tile holds a pixel the rope may have changed (every one it did change).
     """
     h, w = img.shape[0], img.shape[1]
     k = px.shape[0]
@@ -179,6 +181,7 @@ def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, c
                         tape_core, spans, n)
         for s in range(_merge_spans(spans, n)):
             c0, c1 = spans[s, 0], spans[s, 1] + 1
+            marks[y // tile_h, c0 // tile_w:(c1 - 1) // tile_w + 1] = True
             _composite(img[y, c0:c1], cover[c0:c1], core[c0:c1], tape_cover[c0:c1], tape_core[c0:c1], shade, colour,
                        tape_shade, tape_colour)
 

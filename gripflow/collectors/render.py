@@ -110,6 +110,7 @@ class Renderer:
             self._noisy.append(cv2.add(self.background, n, dtype=cv2.CV_8U))
         self._canvas = self.background.copy()  # clean except while a frame is being drawn on it
         self._grid = rows, cols = tile_grid(h, w)
+        self._marks = np.zeros(self._grid, bool)  # tiles the draw_* methods touched since the last frame
         # each noise field again, tile by tile (padded at the edges), for finishing only the tiles drawn on
         self._noise_tiles = []
         for n in self._noise:
@@ -159,12 +160,13 @@ class Renderer:
         return self._scale[iy, ix]
 
     # -- drawing ------------------------------------------------------------------------------
-    def roi(self, px: np.ndarray, pad_px: float) -> tuple[slice, slice]:
-        """The (rows, columns) box holding pixel points (K, 2) grown by ``pad_px``, clipped to the image."""
-        h, w = self.camera.height_px, self.camera.width_px
+    def _mark(self, px: np.ndarray, pad_px: float) -> None:
+        """Mark the tiles of the box holding pixel points (K, 2) grown by ``pad_px``."""
         lo = np.floor(px.min(axis=0) - pad_px).astype(int)
-        hi = np.ceil(px.max(axis=0) + pad_px).astype(int) + 1
-        return slice(min(max(lo[1], 0), h), min(max(hi[1], 0), h)), slice(min(max(lo[0], 0), w), min(max(hi[0], 0), w))
+        hi = np.ceil(px.max(axis=0) + pad_px).astype(int)
+        rows, cols = self._grid
+        self._marks[min(max(lo[1] // TILE_H, 0), rows):min(max(hi[1] // TILE_H + 1, 0), rows),
+                    min(max(lo[0] // TILE_W, 0), cols):min(max(hi[0] // TILE_W + 1, 0), cols)] = True
 
     def new_frame(self) -> np.ndarray:
         """A new array holding the clean background (for :meth:`finish`; :meth:`canvas` is the fast path)."""
@@ -178,12 +180,13 @@ class Renderer:
     def canvas(self) -> np.ndarray:
         """The clean background to draw the next frame on (the fast path); :meth:`finish_canvas` finishes it.
 
-        Everything drawn must lie inside the box passed to :meth:`finish_canvas`.
+        Draw on it only with this renderer's ``draw_*`` methods: they mark the tiles they touch,
+        and only those are finished and cleaned.
         """
         return self._canvas
 
-    def finish_canvas(self, frame_index: int, roi: tuple[slice, slice]) -> TiledImage:
-        """Frame ``frame_index`` from what was drawn on :meth:`canvas` inside ``roi``; the canvas is clean again.
+    def finish_canvas(self, frame_index: int) -> TiledImage:
+        """Frame ``frame_index`` from what was drawn on :meth:`canvas`; the canvas is clean again.
 
         Only the tiles drawn on get the sensor noise; the rest of the frame is the background with
         the same noise, finished once in the bank. The frame's pixels are exactly those of drawing on
@@ -196,12 +199,10 @@ class Renderer:
             and ``to_array()`` gives the (H, W, 3) frame.
         """
         k = frame_index % _NOISE_BANK
-        rows, cols = roi
         h = self.background.shape[0]
         canvas, background = self._canvas.reshape(h, -1), self.background.reshape(h, -1)
         changed = np.empty(self._grid, bool)
-        n = changed_tiles(canvas, background, rows.start // TILE_H, -(-rows.stop // TILE_H), cols.start // TILE_W,
-                          -(-cols.stop // TILE_W), changed)
+        n = changed_tiles(canvas, background, self._marks, changed)
         per_row = self._grid[1]
         mosaic = np.empty((-(-n // per_row) * TILE_H, per_row * TILE_W, 3), np.uint8)
         fill_tiles(canvas, background, self._noise_tiles[k], changed,
@@ -255,7 +256,8 @@ class Renderer:
         look = self.look
         colours = [np.asarray(c, np.float64) for c in (look.rope_bgr, look.tape_bgr)]
         raster_kernels.draw_rope(img, np.asarray(px, np.float64), np.asarray(width_px, np.float64), int(tape),
-                  np.floor(colours[0] * _SHADE), colours[0], np.floor(colours[1] * _SHADE), colours[1], _CORE_SHARE)
+                                 np.floor(colours[0] * _SHADE), colours[0], np.floor(colours[1] * _SHADE), colours[1],
+                                 _CORE_SHARE, self._marks, TILE_H, TILE_W)
 
     def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> np.ndarray:
         """The two fingers' footprints as a (2, 4, 3) array of world corners."""
@@ -277,6 +279,7 @@ class Renderer:
         """Draw the fingers from their projected (2, 4, 2) corners; ``z`` (m) dims them when lifted."""
         dim = 1.0 - 0.5 * min(1.0, z / max(self.card.gripper.lift_m, 1e-9))
         colour = tuple(int(c * dim) for c in self.look.finger_bgr)
+        self._mark(corners_px.reshape(-1, 2), 2.0)
         px = _fixed(corners_px)
         cv2.fillPoly(img, [px[0], px[1]], colour, cv2.LINE_AA, _SHIFT)
 
@@ -288,6 +291,7 @@ class Renderer:
         return self.camera.project(_densify(np.array(corners), 16, closed=True))
 
     def draw_cube(self, img: np.ndarray, polygon_px: np.ndarray) -> None:
+        self._mark(polygon_px, 2.0)
         cv2.fillPoly(img, [_fixed(polygon_px)], self.look.cube_bgr, cv2.LINE_AA, _SHIFT)
 
 

@@ -222,12 +222,11 @@ class RopeWorkcell(Workcell):
         k = len(rope_m)
         rope_px, fingers_px, nodes_px, g_px = px[:k], px[k:k + 8], px[k + 8:-2], px[-2:]
         width_px = 2.0 * rope.radius_m * r.px_per_m(rope_m[:, :2])
-        # noise is added only where something is drawn; the rest comes finished from the renderer's bank
-        roi = r.roi(px[:k + 8], 0.5 * float(width_px.max()) + 3.0)
+        # noise is added only to the tiles drawn on; the rest comes finished from the renderer's bank
         canvas = r.canvas()
         r.draw_fingers_px(canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
         r.draw_rope_px(canvas, rope_px, width_px, tape)
-        img = r.finish_canvas(self._index, roi)
+        img = r.finish_canvas(self._index)
         angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
                "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),

@@ -29,23 +29,25 @@ def _tile_differs(a, b, y0, y1, x0, x1):
 
 
 @njit(cache=True)
-def changed_tiles(canvas, background, r0, r1, c0, c1, changed):
-    """Mark the tiles where ``canvas`` differs from ``background``; returns their count.
+def changed_tiles(canvas, background, marks, changed):
+    """Mark the tiles where ``canvas`` differs from ``background``, looking only where ``marks`` says
+    something was drawn; clears ``marks`` and returns the count.
 
-    Images are (H, W * 3) views of (H, W, 3) uint8 arrays (rows of interleaved channels); only
-    tile rows ``r0:r1`` and columns ``c0:c1`` are compared, the rest of ``changed`` is cleared.
-    Edge tiles may be partial.
+    Images are (H, W * 3) views of (H, W, 3) uint8 arrays (rows of interleaved channels); edge
+    tiles may be partial.
     """
     h, w3 = canvas.shape
-    changed[:] = False
     n = 0
-    for i in range(r0, r1):
+    for i in range(marks.shape[0]):
         y0, y1 = i * TILE_H, min((i + 1) * TILE_H, h)
-        for j in range(c0, c1):
-            x0, x1 = j * TILE_W * 3, min((j + 1) * TILE_W * 3, w3)
-            if _tile_differs(canvas, background, y0, y1, x0, x1):
-                changed[i, j] = True
-                n += 1
+        for j in range(marks.shape[1]):
+            changed[i, j] = False
+            if marks[i, j]:
+                marks[i, j] = False
+                x0, x1 = j * TILE_W * 3, min((j + 1) * TILE_W * 3, w3)
+                if _tile_differs(canvas, background, y0, y1, x0, x1):
+                    changed[i, j] = True
+                    n += 1
     return n
 
 

@@ -49,7 +49,7 @@ def _tiled(base_img, img, quality):
     h, w = img.shape[:2]
     grid = tile_grid(h, w)
     canvas, changed = img.copy(), np.empty(grid, bool)
-    n = changed_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), 0, grid[0], 0, grid[1], changed)
+    n = changed_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), np.ones(grid, bool), changed)
     mosaic = np.empty((-(-n // grid[1]) * TILE_H, grid[1] * TILE_W, 3), np.uint8)
     fill_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), np.zeros(grid + (TILE_H, TILE_W * 3), np.int16),
                changed, mosaic.reshape(mosaic.shape[0], grid[1] * TILE_W * 3))
@@ -113,10 +113,13 @@ def test_tile_finishing_adds_noise_only_to_changed_tiles():
     canvas[38, 149] = 0  # the bottom-right corner tile
     drawn = canvas.copy()
     changed = np.empty(grid, bool)
-    n = changed_tiles(canvas.reshape(h, -1), background.reshape(h, -1), 1, grid[0], 0, grid[1], changed)
+    marks = np.ones(grid, bool)
+    marks[0] = False  # nothing said to be drawn in the first row of tiles
+    n = changed_tiles(canvas.reshape(h, -1), background.reshape(h, -1), marks, changed)
+    assert not marks.any()  # consumed
     differs = (drawn != background).any(axis=2)
     expect = np.zeros(grid, bool)
-    for i in range(1, grid[0]):  # row 0 is outside the box compared
+    for i in range(1, grid[0]):  # row 0 is not looked at
         for j in range(grid[1]):
             expect[i, j] = differs[i * TILE_H:(i + 1) * TILE_H, j * TILE_W:(j + 1) * TILE_W].any()
     np.testing.assert_array_equal(changed, expect)

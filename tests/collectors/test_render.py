@@ -51,7 +51,8 @@ def test_rope_kernel_matches_its_dense_definition():
     width = np.linspace(6.0, 15.0, len(px))
     colours = [np.array(c, float) for c in ((40, 60, 90), (150, 170, 200), (20, 20, 120), (30, 30, 200))]
     img = bg.copy()
-    raster_kernels.draw_rope(img, px, width, 3, *colours, 0.55)
+    marks = np.zeros((8, 4), bool)
+    raster_kernels.draw_rope(img, px, width, 3, *colours, 0.55, marks, 16, 64)
     radius = width[:-1] / 2
     rope = _pulled(_pulled(px, radius[0], False), radius[-1], True)
     tape = _pulled(rope[:3], radius[1], True)
@@ -66,6 +67,10 @@ def test_rope_kernel_matches_its_dense_definition():
     diff = np.abs(img.astype(int) - expect)
     assert diff.max() <= 1 and (diff > 0).mean() < 1e-3
     assert (img != bg).any(axis=2).sum() > 0.9 * (cover > 0).sum()
+    drawn = np.zeros((8 * 16, 4 * 64), bool)
+    drawn[:120, :200] = (img != bg).any(axis=2)
+    touched = drawn.reshape(8, 16, 4, 64).any(axis=(1, 3))
+    assert (marks | ~touched).all()  # every tile drawn on is marked
 
 
 @pytest.mark.parametrize("width_px", [9.3, 14.0, 18.6, 25.5])
