@@ -181,7 +181,8 @@ def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, c
                         tape_core, spans, n)
         for s in range(_merge_spans(spans, n)):
             c0, c1 = spans[s, 0], spans[s, 1] + 1
-            marks[y // tile_h, c0 // tile_w:(c1 - 1) // tile_w + 1] = True
+            for j in range(c0 // tile_w, (c1 - 1) // tile_w + 1):
+                marks[y // tile_h, j] = True
             _composite(img[y, c0:c1], cover[c0:c1], core[c0:c1], tape_cover[c0:c1], tape_core[c0:c1], shade, colour,
                        tape_shade, tape_colour)
 

@@ -79,19 +79,34 @@ def fill_tiles(canvas, background, noise, changed, mosaic):
             y0, x0 = i * TILE_H, j * TILE_W * 3
             ny, nx = min(TILE_H, h - y0), min(TILE_W * 3, w3 - x0)
             for y in range(ny):
-                rc, rn, ro = canvas[y0 + y, x0:x0 + nx], noise[i, j, y], mosaic[my + y, mx:mx + nx]
-                for x in range(nx):  # int16 throughout: it vectorises
+                # 1-D views indexed from 0 and plain loops (numba's slice assignment is slow): it vectorises
+                rc, rb = canvas[y0 + y, x0:x0 + nx], background[y0 + y, x0:x0 + nx]
+                rn, ro = noise[i, j, y], mosaic[my + y, mx:mx + TILE_W * 3]
+                for x in range(nx):  # int16 throughout
                     v = np.int16(np.int16(rc[x]) + rn[x])
                     ro[x] = np.uint8(np.minimum(np.maximum(v, np.int16(0)), np.int16(255)))
-                rc[:] = background[y0 + y, x0:x0 + nx]
-                mosaic[my + y, mx + nx:mx + TILE_W * 3] = 0
+                    rc[x] = rb[x]
+                for x in range(nx, TILE_W * 3):
+                    ro[x] = 0
             for y in range(ny, TILE_H):
-                mosaic[my + y, mx:mx + TILE_W * 3] = 0
+                _zero(mosaic[my + y, mx:mx + TILE_W * 3])
             k += 1
     for s in range(k, slots):
         my, mx = (s // per_row) * TILE_H, (s % per_row) * TILE_W * 3
         for y in range(TILE_H):
-            mosaic[my + y, mx:mx + TILE_W * 3] = 0
+            _zero(mosaic[my + y, mx:mx + TILE_W * 3])
+
+
+@njit(cache=True)
+def _zero(row):
+    for x in range(row.size):
+        row[x] = 0
+
+
+@njit(cache=True)
+def _copy(dst, src):
+    for x in range(dst.size):
+        dst[x] = src[x]
 
 
 @njit(cache=True)
@@ -110,7 +125,7 @@ def unpack_tiles(mosaic, changed, image):
                 y0, x0 = i * TILE_H, j * TILE_W * 3
                 ny, nx = min(TILE_H, h - y0), min(TILE_W * 3, w3 - x0)
                 for y in range(ny):
-                    image[y0 + y, x0:x0 + nx] = mosaic[my + y, mx:mx + nx]
+                    _copy(image[y0 + y, x0:x0 + nx], mosaic[my + y, mx:mx + nx])
                 k += 1
 
 
