@@ -39,6 +39,14 @@ def _progress_bar(label: str, quiet: bool):
     return update
 
 
+def _notice(quiet: bool):
+    """A callback printing one-off notices (such as compiling kernels) to stderr, unless ``quiet``."""
+    def notice(message: str) -> None:
+        if not quiet:
+            print(message, file=sys.stderr, flush=True)
+    return notice
+
+
 def _print_summary(summary) -> None:
     print(f"{summary.out_dir}: {summary.episodes} episodes ({summary.recorded} recorded now, {summary.skipped} kept), "
           f"{summary.frames} frames, {summary.robot_time_s / 3600:.2f} h robot time in {summary.wall_s:.1f} s "
@@ -52,7 +60,7 @@ def _cmd_collect(args) -> int:
     card = load_card(args.card, overrides=args.overrides)
     summary = collect(card, args.out, episodes=args.episodes, seed=args.seed, workers=args.workers,
                       backend=args.backend, address=args.address, overwrite=args.overwrite,
-                      progress=_progress_bar(card.name, args.quiet))
+                      progress=_progress_bar(card.name, args.quiet), notice=_notice(args.quiet))
     _print_summary(summary)
     return 0
 
@@ -110,13 +118,9 @@ def _cmd_label(args) -> int:
         from gripflow.datasets.card import load_card
 
         card = load_card(args.card)
-    def notice(message):
-        if not args.quiet:
-            print(message, file=sys.stderr, flush=True)
-
     s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
                         address=args.address, overwrite=args.overwrite, progress=progress, card=card,
-                        states_csv=args.states, notice=notice)
+                        states_csv=args.states, notice=_notice(args.quiet))
     print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
     for reason, share in s.reasons.items():
         print(f"  {share:6.1%}  {reason}")

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gripflow.collectors.record import EpisodeResult
-from gripflow.collectors.warm import warm_up
+from gripflow.collectors.warm import kernels_cached, warm_up
 from gripflow.datasets.card import card_digest, card_from_dict, card_to_dict
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.episode_reader import open_episode
@@ -119,7 +119,8 @@ def _finished(out: Path, manifest: Manifest, index: int) -> EpisodeEntry | None:
 
 def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, workers: int = 1,
             backend: str = "local", address: str | None = None, overwrite: bool = False,
-            progress: Callable[[EpisodeResult, int, int], None] | None = None) -> CollectSummary:
+            progress: Callable[[EpisodeResult, int, int], None] | None = None,
+            notice: Callable[[str], None] | None = None) -> CollectSummary:
     """Record ``episodes`` episodes of ``card`` into ``out_dir``, skipping finished ones.
 
     Parameters
@@ -143,6 +144,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     progress : callable, optional
         Called as ``progress(None, 0, total)`` before the first episode, then as
         ``progress(result, done, total)`` after each recorded one (``total`` = episodes to record).
+    notice : callable, optional
+        Hears of one-off waits: the first run after installing compiles the renderer's kernels.
 
     Raises
     ------
@@ -169,6 +172,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     pending = [i for i in range(episodes) if i not in entries]
     card_data = card_to_dict(card)
     if pending:
+        if notice is not None and not kernels_cached():
+            notice("compiling the renderer's kernels (once per installation, about 5 s)")
         warm_up()  # numba compiles the kernels once, here, and the workers load them from its cache
     if progress is not None:
         progress(None, 0, len(pending))

@@ -199,3 +199,16 @@ def _find_process(title: str) -> int | None:
         if cmd.startswith(title.encode()):
             return int(pid)
     return None
+
+
+def test_a_cold_kernel_cache_is_announced_once_before_recording(tmp_path, small_rope_card, monkeypatch):
+    import gripflow.collectors.run as run
+
+    heard = []
+    monkeypatch.setattr(run, "kernels_cached", lambda: False)
+    collect(small_rope_card, tmp_path / "a", episodes=1, notice=heard.append)
+    assert len(heard) == 1 and "compiling" in heard[0]
+    monkeypatch.setattr(run, "kernels_cached", lambda: True)
+    collect(small_rope_card, tmp_path / "b", episodes=1, notice=heard.append)
+    collect(small_rope_card, tmp_path / "a", episodes=1, notice=heard.append)  # nothing to record: no wait
+    assert len(heard) == 1
