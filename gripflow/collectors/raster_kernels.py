@@ -45,21 +45,54 @@ def _pull_in(px, reach, at_end):
 
 
 @njit(cache=True)
-def _cover_span(cover, core, c0, c1, ax, ay, dx, dy, inv_length2, y, r, core_r2):
-    """One segment's coverage (kept as the max) and core over columns ``c0..c1`` of row ``y``.
+def _cover_span(cover, c0, c1, ax, ay, dx, dy, inv_length2, y, r):
+    """One segment's coverage over columns ``c0..c1`` of row ``y``, kept as the max.
 
-    Branch-free over views indexed from 0, so that it vectorises (indexing ``cover[x]`` from ``c0``
-    does not); a zero-length segment (``inv_length2 = 0``) is a disc.
+    Branch-free over a view indexed from 0, so that it vectorises (indexing ``cover[x]`` from
+    ``c0`` does not); a zero-length segment (``inv_length2 = 0``) is a disc.
     """
     py = y - ay
-    span_cover, span_core = cover[c0:c1 + 1], core[c0:c1 + 1]
+    span = cover[c0:c1 + 1]
     for i in range(c1 + 1 - c0):
         qx = (c0 + i) - ax
         t = min(max((qx * dx + py * dy) * inv_length2, 0.0), 1.0)
         ex, ey = qx - t * dx, py - t * dy
-        d2 = ex * ex + ey * ey
-        span_cover[i] = max(span_cover[i], min(max(r + 0.5 - math.sqrt(d2), 0.0), 1.0))
-        span_core[i] |= d2 <= core_r2
+        span[i] = max(span[i], min(max(r + 0.5 - math.sqrt(ex * ex + ey * ey), 0.0), 1.0))
+
+
+@njit(cache=True)
+def _fill(row, c0, c1, value):
+    span = row[c0:c1 + 1]
+    for i in range(c1 + 1 - c0):
+        span[i] = value
+
+
+@njit(cache=True)
+def _row_interval(ax, ay, dx, dy, length2, y, reach):
+    """The columns (lo, hi) of row ``y`` within ``reach`` of the segment from (ax, ay) by (dx, dy)
+    (a capsule, so one interval); ``lo > hi`` when the row misses it."""
+    lo, hi = math.inf, -math.inf
+    for cx, cy in ((ax, ay), (ax + dx, ay + dy)):  # the round ends
+        e = y - cy
+        if abs(e) <= reach:
+            h = math.sqrt(reach * reach - e * e)
+            lo, hi = min(lo, cx - h), max(hi, cx + h)
+    if length2 > 1e-18:  # the straight part: 0 <= t <= 1 along it, |s| <= reach across it
+        length, py = math.sqrt(length2), y - ay
+        m0, m1 = -math.inf, math.inf
+        if dx != 0.0:
+            xa, xb = ax - py * dy / dx, ax + (length2 - py * dy) / dx
+            m0, m1 = max(m0, min(xa, xb)), min(m1, max(xa, xb))
+        elif not 0.0 <= py * dy / length2 <= 1.0:
+            m0, m1 = math.inf, -math.inf
+        if dy != 0.0:
+            xa, xb = ax + (py * dx - reach * length) / dy, ax + (py * dx + reach * length) / dy
+            m0, m1 = max(m0, min(xa, xb)), min(m1, max(xa, xb))
+        elif abs(py * dx / length) > reach:
+            m0, m1 = math.inf, -math.inf
+        if m0 <= m1:
+            lo, hi = min(lo, m0), max(hi, m1)
+    return lo, hi
 
 
 @njit(cache=True)
@@ -86,29 +119,37 @@ def _rows_index(pts, radius, y0, y1):
 
 @njit(cache=True)
 def _accumulate(pts, radius, y, segments, core_share, w, cover, core, spans, n_spans):
-    """Add row ``y`` of the chain's ``segments`` into ``cover`` and ``core``; appends each segment's column
-    span to ``spans`` and returns the new span count."""
+    """Add row ``y`` of the chain's ``segments`` into ``cover`` (max) and ``core``; appends each
+    segment's column span to ``spans`` and returns the new span count.
+
+    Per segment the row meets three nested capsules: within ``r + 0.5`` some coverage, within
+    ``r - 0.5`` full coverage, within ``core_share * r`` the core. Their spans come in closed
+    form; only the anti-aliased fringe between the first two is computed pixel by pixel.
+    """
     for s in segments:
-        ax, ay, bx, by = pts[s, 0], pts[s, 1], pts[s + 1, 0], pts[s + 1, 1]
-        r = radius[s]
-        reach = r + 1.0
-        lo, hi = min(ax, bx) - reach, max(ax, bx) + reach
-        dx, dy = bx - ax, by - ay
+        ax, ay = pts[s, 0], pts[s, 1]
+        dx, dy = pts[s + 1, 0] - ax, pts[s + 1, 1] - ay
         length2 = dx * dx + dy * dy
-        inv_length2 = 0.0
-        if length2 > 1e-18:
-            inv_length2 = 1.0 / length2
-            length = math.sqrt(length2)
-            nx, ny = -dy / length, dx / length
-            if abs(nx) > 1e-9:  # the band |n . (p - a)| <= reach meets the row in one span
-                c = ny * (y - ay)
-                x0, x1 = ax + (-reach - c) / nx, ax + (reach - c) / nx
-                lo, hi = max(lo, min(x0, x1)), min(hi, max(x0, x1))
+        r = radius[s]
+        lo, hi = _row_interval(ax, ay, dx, dy, length2, y, r + 0.5)
         c0, c1 = max(int(math.ceil(lo)), 0), min(int(math.floor(hi)), w - 1)
         if c1 < c0:
             continue
-        rc = core_share * r
-        _cover_span(cover, core, c0, c1, ax, ay, dx, dy, inv_length2, y, r, rc * rc)
+        inv_length2 = 1.0 / length2 if length2 > 1e-18 else 0.0
+        f0, f1 = c1 + 1, c1  # the fully covered columns (none yet)
+        if r > 0.5:
+            lo, hi = _row_interval(ax, ay, dx, dy, length2, y, r - 0.5)
+            f0, f1 = max(int(math.ceil(lo)), c0), min(int(math.floor(hi)), c1)
+        if f1 < f0:
+            _cover_span(cover, c0, c1, ax, ay, dx, dy, inv_length2, y, r)
+        else:
+            _cover_span(cover, c0, f0 - 1, ax, ay, dx, dy, inv_length2, y, r)
+            _fill(cover, f0, f1, 1.0)
+            _cover_span(cover, f1 + 1, c1, ax, ay, dx, dy, inv_length2, y, r)
+        lo, hi = _row_interval(ax, ay, dx, dy, length2, y, core_share * r)
+        k0, k1 = max(int(math.ceil(lo)), c0), min(int(math.floor(hi)), c1)
+        if k0 <= k1:
+            _fill(core, k0, k1, 1)
         spans[n_spans, 0], spans[n_spans, 1] = c0, c1
         n_spans += 1
     return n_spans
@@ -191,17 +232,25 @@ def draw_rope(img, px, width_px, tape, shade, colour, tape_shade, tape_colour, c
 def _composite(row, cover, core, tape_cover, tape_core, shade, colour, tape_shade, tape_colour):
     """Blend a span of pixels (n, 3): outline by its coverage, core, tape outline, tape core; then clear the
     coverage. Pixels the rope does not reach are left as they are."""
+    s0, s1, s2 = shade[0], shade[1], shade[2]
+    k0, k1, k2 = np.uint8(colour[0] + 0.5), np.uint8(colour[1] + 0.5), np.uint8(colour[2] + 0.5)
     for i in range(row.shape[0]):
         a, at = cover[i], tape_cover[i]
-        if a == 0.0 and at == 0.0:
-            continue
-        inner, tape_inner = core[i] != 0, tape_core[i] != 0
-        for c in range(3):
-            if tape_inner:
-                v = tape_colour[c]
-            else:
-                v = colour[c] if inner else row[i, c] + (shade[c] - row[i, c]) * a
-                v += (tape_shade[c] - v) * at
-            row[i, c] = np.uint8(v + 0.5)
+        if at == 0.0:  # the rope alone: most pixels
+            if core[i]:
+                row[i, 0], row[i, 1], row[i, 2] = k0, k1, k2
+            elif a > 0.0:
+                p0, p1, p2 = float(row[i, 0]), float(row[i, 1]), float(row[i, 2])
+                row[i, 0] = np.uint8(p0 + (s0 - p0) * a + 0.5)
+                row[i, 1] = np.uint8(p1 + (s1 - p1) * a + 0.5)
+                row[i, 2] = np.uint8(p2 + (s2 - p2) * a + 0.5)
+        else:
+            for c in range(3):
+                if tape_core[i]:
+                    v = tape_colour[c]
+                else:
+                    v = colour[c] if core[i] else row[i, c] + (shade[c] - row[i, c]) * a
+                    v += (tape_shade[c] - v) * at
+                row[i, c] = np.uint8(v + 0.5)
         cover[i] = tape_cover[i] = 0.0
         core[i] = tape_core[i] = 0
