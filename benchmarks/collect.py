@@ -5,7 +5,7 @@ Pace = robot time the recorded frames would take on the real platform
 The baseline is the real cell itself (pace 1) and, for scaling, one worker on
 the same episodes in the same run.
 
-    python benchmarks/collect.py [--episodes 3] [--scaling-episodes 12] [--json PATH]
+    python benchmarks/collect.py [--episodes 3] [--scaling-episodes 24] [--json PATH]
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ def scaling(backend: str, episodes: int, root: Path) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3, help="full episodes per rope card for the pace")
-    parser.add_argument("--scaling-episodes", type=int, default=12, help="episodes for the scaling runs")
+    parser.add_argument("--scaling-episodes", type=int, default=24,
+                        help="episodes for the scaling runs (a worker takes about 1 s to start; runs this long amortise it)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args(argv)
 
