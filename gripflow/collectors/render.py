@@ -155,8 +155,8 @@ class Renderer:
     def px_per_m(self, xy_m: np.ndarray) -> np.ndarray:
         """Image scale at plate points (N, 2), looked up in the precomputed map."""
         idx = np.rint((xy_m - self._grid_lo) / _SCALE_STEP_M).astype(int)
-        iy = np.clip(idx[:, 1], 0, self._scale.shape[0] - 1)
-        ix = np.clip(idx[:, 0], 0, self._scale.shape[1] - 1)
+        iy = np.minimum(np.maximum(idx[:, 1], 0), self._scale.shape[0] - 1)
+        ix = np.minimum(np.maximum(idx[:, 0], 0), self._scale.shape[1] - 1)
         return self._scale[iy, ix]
 
     # -- drawing ------------------------------------------------------------------------------

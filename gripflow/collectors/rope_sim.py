@@ -77,6 +77,7 @@ class RopeSim:
         self.grasp_cid: int | None = None
         self.grasp_link = -1
         self._collide: bool | None = None  # the gripper's collision mask as last set
+        self._q: np.ndarray | None = None  # joint positions as last read, until the next step
         q = np.concatenate([[start_m[0], start_m[1], angles0[0]], np.diff(angles0)])
         for j, v in enumerate(q):
             p.resetJointState(self.rope, j, float(v), 0.0, physicsClientId=self.cid)
@@ -149,7 +150,7 @@ class RopeSim:
         bends = self.joint_positions()[_ROOT_JOINTS + 1:]
         padded = np.concatenate([[bends[0]], bends, [bends[-1]]])
         mean = 0.5 * (padded[:-2] + padded[2:])
-        targets = mean + np.clip(bends - mean, -_KINK_RAD, _KINK_RAD)
+        targets = mean + np.minimum(np.maximum(bends - mean, -_KINK_RAD), _KINK_RAD)
         joints = list(range(_ROOT_JOINTS + 1, _ROOT_JOINTS + self.n))
         p.setJointMotorControlArray(self.rope, joints, p.POSITION_CONTROL, targetPositions=targets.tolist(),
                                     forces=[self.card.rope.bend_friction_nm] * len(joints),
@@ -165,9 +166,15 @@ class RopeSim:
 
     # -- state -------------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
-        """(2 + links,) generalised coordinates: root x, root y, link-0 heading, then bends."""
-        states = p.getJointStates(self.rope, range(_ROOT_JOINTS + self.n), physicsClientId=self.cid)
-        return np.array([s[0] for s in states])
+        """(2 + links,) generalised coordinates: root x, root y, link-0 heading, then bends (read-only).
+
+        Read from PyBullet once per state: the array is kept until the next :meth:`step`.
+        """
+        if self._q is None:
+            states = p.getJointStates(self.rope, range(_ROOT_JOINTS + self.n), physicsClientId=self.cid)
+            self._q = np.array([s[0] for s in states])
+            self._q.flags.writeable = False
+        return self._q
 
     def centreline_m(self) -> np.ndarray:
         """(links + 1, 3) rope centreline from the taped tip (index 0) to the other end, metres."""
@@ -213,6 +220,7 @@ class RopeSim:
         self.grasp_link = -1
 
     def step(self, n: int) -> None:
+        self._q = None
         for _ in range(n):
             p.stepSimulation(physicsClientId=self.cid)
 

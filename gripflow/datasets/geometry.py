@@ -41,7 +41,7 @@ def resample_polyline(points: np.ndarray, n: int) -> np.ndarray:
     arc = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=1)))])
     targets = np.linspace(0.0, arc[-1], n)
     # the segment each target falls in, then a linear blend inside it (zero-length segments are skipped)
-    j = np.clip(np.searchsorted(arc, targets, side="right") - 1, 0, len(pts) - 2)
+    j = np.minimum(np.maximum(np.searchsorted(arc, targets, side="right") - 1, 0), len(pts) - 2)
     span = arc[j + 1] - arc[j]
     f = np.divide(targets - arc[j], span, out=np.zeros_like(span), where=span > 0)
-    return pts[j] + d[j] * np.clip(f, 0.0, 1.0)[:, None]
+    return pts[j] + d[j] * np.minimum(np.maximum(f, 0.0), 1.0)[:, None]
