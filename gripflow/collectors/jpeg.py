@@ -78,10 +78,17 @@ def encode_jpeg(image: "np.ndarray | TiledImage", quality: int) -> bytes:
         JPEG quality, 1-100. The bytes are the same whichever form the image comes in.
     """
     if isinstance(image, TiledImage):
-        if image.base.quality == int(quality) and image.count <= _FULL_SHARE * image.changed.size:
-            data = image.base.splice(image.mosaic, image.changed, image.count)
-            if data is not None:
+        base = image.base
+        if base.quality == int(quality) and image.count <= _FULL_SHARE * image.changed.size:
+            data = base.splice(image.mosaic, image.changed, image.count)
+            if data is not None and base.checked:
                 return data
+            if data is not None and image.count > 0:
+                # the first splice on each base is checked against the whole frame's encoding: an
+                # OpenCV whose encoder does not code tiles independently is found here, not by a viewer
+                whole = _imencode(image.to_array(), quality)
+                base.checked, base.usable = True, data == whole
+                return whole
         image = image.to_array()
     return _imencode(image, quality)
 
@@ -102,13 +109,16 @@ class JpegBase:
         self.quality = int(quality)
         self.grid = tile_grid(*image_bgr.shape[:2])
         self._split = None  # (data, scan start, starts, ends), encoded on first use
-        self._usable = image_bgr.shape[0] % TILE_H == 0 and image_bgr.shape[1] % TILE_W == 0
+        self.usable = image_bgr.shape[0] % TILE_H == 0 and image_bgr.shape[1] % TILE_W == 0
+        self.checked = False  # whether a splice has been compared with a whole-frame encoding
 
     def _base(self):
-        if self._split is None and self._usable:
+        if not self.usable:
+            return None
+        if self._split is None:
             self._stream = _imencode(self.image, self.quality)
             self._split = _segments(self._stream, self.grid[0] * self.grid[1])
-            self._usable = self._split is not None  # an OpenCV that ignores the restart interval
+            self.usable = self._split is not None  # an OpenCV that ignores the restart interval
         return self._split
 
     def splice(self, mosaic: np.ndarray, changed: np.ndarray, count: int) -> bytes | None:
@@ -125,8 +135,9 @@ class JpegBase:
         Returns
         -------
         bytes or None
-            None when this base cannot splice (an image size off the tile grid, or an OpenCV
-            without restart markers): encode the whole image instead.
+            None when this base cannot splice (an image size off the tile grid, an OpenCV
+            without restart markers, or one whose splice differed from its whole-frame
+            encoding): encode the whole image instead.
         """
         split = self._base()
         if split is None:

@@ -159,3 +159,21 @@ def test_other_decoders_read_the_restart_markers(frames):
         ff = next(container.decode(video=0)).to_ndarray(format="rgb24").astype(int)
     assert ff.shape == ref.shape and np.abs(ff - ref).mean() < 1.5
     assert np.abs(ref - img[..., ::-1]).mean() < 3.0  # and that picture is the frame
+
+
+def test_a_splice_that_differs_from_the_whole_frame_turns_splicing_off():
+    """The first splice on each base is checked; a mismatch (here: a stale cached stream) falls back for good."""
+    rng = np.random.default_rng(5)
+    base = rng.integers(0, 256, (64, 128, 3), dtype=np.uint8)
+    img = base.copy()
+    img[5, 5] = 0
+    good = _tiled(base, img, 90)
+    assert encode_jpeg(good, 90) == _whole(img) and good.base.checked and good.base.usable
+
+    stale = _tiled(base, img, 90)
+    stale.base._base()
+    stale.base.image = base // 2  # the cached stream no longer encodes the base image
+    expect = _whole(stale.to_array())
+    assert encode_jpeg(stale, 90) == expect
+    assert stale.base.checked and not stale.base.usable
+    assert stale.base.splice(stale.mosaic, stale.changed, stale.count) is None
