@@ -57,6 +57,9 @@ def _order_colours(n: int) -> tuple[Color, ...]:
     return tuple(Color(r=0.95 * s, g=0.6 + 0.2 * s, b=0.6 - 0.5 * s, a=1.0) for s in t)
 
 
+_THICKNESS = {PointsAnnotation.LINE_STRIP: 2.0, PointsAnnotation.POINTS: 6.0}
+
+
 def annotations_message(t_ns: int, polylines_px: dict[str, np.ndarray]) -> ImageAnnotations:
     """Each named (N, 2) pixel array becomes a line strip plus its points, teal to gold by order."""
     msg = ImageAnnotations()
@@ -70,5 +73,49 @@ def annotations_message(t_ns: int, polylines_px: dict[str, np.ndarray]) -> Image
             ann.type = kind
             ann.points.extend(points)
             ann.outline_colors.extend(colors)
-            ann.thickness = 2.0 if kind == PointsAnnotation.LINE_STRIP else 6.0
+            ann.thickness = _THICKNESS[kind]
     return msg
+
+
+# -- the annotations serialised directly (the per-point protobuf objects cost 50 us a frame) -----------
+_POINT2 = np.dtype([("tag", "u1"), ("size", "u1"), ("x_tag", "u1"), ("x", "<f8"), ("y_tag", "u1"), ("y", "<f8")])
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _length_field(tag: int, payload: bytes) -> bytes:
+    return bytes([tag]) + _varint(len(payload)) + payload
+
+
+@functools.lru_cache(maxsize=32)
+def _annotation_tail(n: int, kind: int) -> bytes:
+    """A PointsAnnotation's fields after its points (colours by order, thickness), as protobuf writes them."""
+    return PointsAnnotation(outline_colors=_order_colours(n), thickness=_THICKNESS[kind]).SerializeToString()
+
+
+def annotations_bytes(t_ns: int, polylines_px: dict[str, np.ndarray]) -> bytes:
+    """The wire bytes of :func:`annotations_message`, written directly.
+
+    They parse to the same message; they are the very bytes protobuf writes, except that a
+    coordinate exactly 0.0 is written rather than left out (both are valid protobuf).
+    """
+    seconds, nanos = divmod(int(t_ns), 1_000_000_000)
+    stamp = _length_field(0x0A, (b"\x08" + _varint(seconds) if seconds else b"") +
+                          (b"\x10" + _varint(nanos) if nanos else b""))
+    out = []
+    for pts in polylines_px.values():
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        rec = np.empty(len(pts), _POINT2)
+        rec["tag"], rec["size"], rec["x_tag"], rec["y_tag"] = 0x1A, 18, 0x09, 0x11
+        rec["x"], rec["y"] = pts[:, 0], pts[:, 1]
+        points = rec.tobytes()
+        for kind in (PointsAnnotation.LINE_STRIP, PointsAnnotation.POINTS):
+            out.append(_length_field(0x12, stamp + b"\x10" + _varint(kind) + points + _annotation_tail(len(pts), kind)))
+    return b"".join(out)

@@ -127,10 +127,12 @@ class EpisodeWriter:
         self._channels[topic] = cid
         return cid
 
-    def _proto(self, topic: str, t_ns: int, msg) -> None:
-        cid = self._channel(topic, "protobuf", type(msg).DESCRIPTOR.full_name, type(msg))
-        self._mcap.add_message(channel_id=cid, log_time=t_ns, publish_time=t_ns, data=msg.SerializeToString(),
-                               sequence=self._frames)
+    def _proto(self, topic: str, t_ns: int, msg, data: bytes | None = None) -> None:
+        """Write a protobuf message, or ``data`` already serialised as one of ``msg``'s class."""
+        cls = msg if isinstance(msg, type) else type(msg)
+        cid = self._channel(topic, "protobuf", cls.DESCRIPTOR.full_name, cls)
+        self._mcap.add_message(channel_id=cid, log_time=t_ns, publish_time=t_ns,
+                               data=msg.SerializeToString() if data is None else data, sequence=self._frames)
 
     def _json(self, topic: str, t_ns: int, schema_name: str, schema: bytes, data: bytes) -> None:
         cid = self._channel(topic, "json", schema_name, schema)
@@ -168,7 +170,7 @@ class EpisodeWriter:
         for group, arrays in group_truth(sim or {}).items():
             self._json(SIM_PREFIX + group, t_ns, "gripflow.Truth", _TRUTH_SCHEMA, encode_truth(arrays))
         if annotations_px:
-            self._proto(TOPIC_SIM_ANNOTATIONS, t_ns, pb.annotations_message(t_ns, dict(annotations_px)))
+            self._proto(TOPIC_SIM_ANNOTATIONS, t_ns, pb.ImageAnnotations, pb.annotations_bytes(t_ns, annotations_px))
         self._frames += 1
 
     def _record(self, topic: str, t_ns: int, record) -> None:

@@ -146,3 +146,16 @@ def test_not_mcap_at_all(tmp_path):
     path.write_text("hello")
     with pytest.raises(EpisodeError, match=str(path)):
         open_episode(path)
+
+
+@pytest.mark.parametrize("t_ns", [0, 5, 1_000_000_000, 123_456_789_012_345])
+def test_annotations_written_directly_are_the_protobuf_message(t_ns):
+    from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+
+    from gripflow.datasets import _protobuf as pb
+
+    rng = np.random.default_rng(t_ns % 1000)
+    sets = {"rope/nodes_px": rng.uniform(-5, 650, (17, 2)), "other": rng.uniform(0, 480, (3, 2))}
+    assert pb.annotations_bytes(t_ns, sets) == pb.annotations_message(t_ns, sets).SerializeToString()
+    sets["other"][1] = 0.0  # protobuf leaves a zero out; written explicitly it parses the same
+    assert ImageAnnotations.FromString(pb.annotations_bytes(t_ns, sets)) == pb.annotations_message(t_ns, sets)
