@@ -2,7 +2,7 @@
 
 A fixed dataset: 72 full episodes of ``rope-standard`` (seed 0, about 57,500
 frames), calibrated with one calibration run and labelled by ``gripflow label``
-(made once, about 20 minutes, cached in ``.bench/graphdlo/``; relabelled, about 10 minutes, whenever the
+(made once, about 10 minutes, cached in ``.bench/graphdlo/``; relabelled, about 10 minutes, whenever the
 labeller's source changes). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
 every method is scored on the same windows of the held-out episodes.
@@ -50,7 +50,7 @@ def make_dataset(base: Path) -> Path:
     fingerprint = labeller_fingerprint()
     if (out / "meta" / "info.json").exists() and stamp.exists() and stamp.read_text().strip() == fingerprint:
         return out
-    print("making the dataset (collect, calibrate, label; about 20 minutes, cached) ...", file=sys.stderr)
+    print("making the dataset (collect, calibrate, label; about 10 minutes, cached) ...", file=sys.stderr)
     collect(load_card("rope-standard"), base / "raw", episodes=EPISODES, seed=0, workers=2)
     calib = base / "calibration.json"
     if not calib.exists():
