@@ -3,6 +3,12 @@
 import numpy as np
 
 
+def wave(n: int, x0: float, length: float, y0: float, amplitude: float, cycles: float) -> np.ndarray:
+    """(n, 2) pixel points of a sine-shaped centreline from x0 over ``length`` px around row y0."""
+    t = np.linspace(0, 1, n)
+    return np.column_stack([x0 + length * t, y0 + amplitude * np.sin(cycles * t)])
+
+
 def capsule_mask(centre: np.ndarray, radius: float, shape=(480, 640), *, ends_on_centreline: bool = False) -> np.ndarray:
     """bool mask of the pixels whose centre lies within ``radius`` of the polyline (a chain of capsules).
 

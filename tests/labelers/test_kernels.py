@@ -7,10 +7,11 @@ from gripflow.datasets.geometry import resample_polyline
 from gripflow.labelers import pixel_kernels
 from gripflow.labelers import kernels as K
 
+from .shapes import wave
+
 
 def _wave(n=40):
-    t = np.linspace(0, 1, n)
-    return np.column_stack([100 + 300 * t, 200 + 50 * np.sin(6 * t)])
+    return wave(n, 100, 300, 200, 50, 6)
 
 
 @pytest.mark.parametrize("n", [2, 16, 333])

@@ -7,7 +7,7 @@ import pytest
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.rope import RopeParams, find_tip, label_frame, mask_to_nodes, segment
 
-from .shapes import capsule_mask
+from .shapes import capsule_mask, wave
 
 
 def _draw(centre: np.ndarray, width: int, shape=(480, 640)) -> np.ndarray:
@@ -22,8 +22,7 @@ def _draw(centre: np.ndarray, width: int, shape=(480, 640)) -> np.ndarray:
 
 
 def _wave(n=30):
-    t = np.linspace(0, 1, n)
-    return np.column_stack([120 + 380 * t, 240 + 80 * np.sin(5 * t)])
+    return wave(n, 120, 380, 240, 80, 5)
 
 
 @pytest.mark.parametrize("width", [6, 12, 20])
