@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid
 from gripflow.collectors import raster_kernels
+from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid
 from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
