@@ -177,3 +177,24 @@ def test_a_splice_that_differs_from_the_whole_frame_turns_splicing_off():
     assert encode_jpeg(stale, 90) == expect
     assert stale.base.checked and not stale.base.usable
     assert stale.base.splice(stale.mosaic, stale.changed, stale.count) is None
+
+
+def test_a_camera_off_the_tile_grid_renders_and_encodes_the_same_frames():
+    """600 x 452 px: partial tiles at two edges; frames are finished tile by tile and encoded whole."""
+    from tests.conftest import SMALL
+
+    card = load_card("rope-thick", overrides={**SMALL, "camera.width_px": 600, "camera.height_px": 452,
+                                               "camera.cx_px": 300.0, "camera.cy_px": 226.0})
+    with RopeWorkcell(card, 1, 0) as wc, RopeWorkcell(card, 1, 0) as ref:
+        r = ref.renderer
+        for i, f in enumerate(wc.frames()):
+            img = f.image_bgr
+            assert img.shape == (452, 600, 3)
+            g = f.gripper
+            full = r.new_frame()
+            r.draw_fingers(full, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
+            r.draw_rope(full, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
+            r.finish(full, i)
+            np.testing.assert_array_equal(img, full, err_msg=f"frame {i}")
+            if i % 10 == 0:
+                assert encode_jpeg(f.image, 90) == _whole(img)
