@@ -19,9 +19,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W, restart_offsets, splice_segments, unpack_tiles
+from gripflow.collectors.tile_kernels import (TILE_H, TILE_W, changed_tiles, fill_tiles, restart_offsets, splice_segments,
+                                             unpack_tiles)
 
-__all__ = ["JpegBase", "TiledImage", "encode_jpeg", "jpeg_params", "tile_grid"]
+__all__ = ["JpegBase", "TiledImage", "encode_jpeg", "jpeg_params", "tile_grid", "tile_major"]
 
 RESTART_MCUS = TILE_W // 16  # one restart segment per tile of 4 MCUs (16 x 16 px at 4:2:0)
 _FULL_SHARE = 0.5  # above this share of changed tiles, encoding the whole frame is faster
@@ -36,6 +37,15 @@ def jpeg_params(quality: int) -> list[int]:
 def tile_grid(height_px: int, width_px: int) -> tuple[int, int]:
     """Tile rows and columns covering an image (edge tiles may be partial)."""
     return -(-height_px // TILE_H), -(-width_px // TILE_W)
+
+
+def tile_major(image: np.ndarray) -> np.ndarray:
+    """An (H, W, C) array tile by tile, (rows, cols, TILE_H, TILE_W * C), zero-padded at the edges."""
+    h, w, c = image.shape
+    rows, cols = tile_grid(h, w)
+    padded = np.zeros((rows * TILE_H, cols * TILE_W, c), image.dtype)
+    padded[:h, :w] = image
+    return np.ascontiguousarray(padded.reshape(rows, TILE_H, cols, TILE_W * c).transpose(0, 2, 1, 3))
 
 
 def _imencode(image_bgr: np.ndarray, quality: int) -> bytes:
@@ -174,9 +184,30 @@ class TiledImage:
         self.base, self.changed, self.mosaic, self.count = base, changed, mosaic, int(count)
         self._array = None
 
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return self.base.image.shape
+    @classmethod
+    def from_canvas(cls, base: JpegBase, canvas: np.ndarray, background: np.ndarray, noise_tiles: np.ndarray,
+                    marks: np.ndarray) -> "TiledImage":
+        """Finish a frame drawn on ``canvas``: the marked tiles that differ from ``background`` get the
+        noise and are packed; ``canvas`` is cleaned and ``marks`` cleared.
+
+        Parameters
+        ----------
+        base : JpegBase
+            The background with this frame's noise (what the frame is outside the changed tiles).
+        canvas, background : (H, W, 3) uint8 ndarray
+        noise_tiles : (rows, cols, TILE_H, TILE_W * 3) int16 ndarray
+            The frame's noise, :func:`tile_major`.
+        marks : (rows, cols) bool ndarray
+            The tiles something may have been drawn on.
+        """
+        h = canvas.shape[0]
+        flat, flat_background = canvas.reshape(h, -1), background.reshape(h, -1)
+        changed = np.empty(marks.shape, bool)
+        n = changed_tiles(flat, flat_background, marks, changed)
+        per_row = marks.shape[1]
+        mosaic = np.empty((-(-n // per_row) * TILE_H, per_row * TILE_W, 3), np.uint8)
+        fill_tiles(flat, flat_background, noise_tiles, changed, mosaic.reshape(mosaic.shape[0], per_row * TILE_W * 3))
+        return cls(base, changed, mosaic, n)
 
     def to_array(self) -> np.ndarray:
         """The frame as a new (H, W, 3) uint8 array (made once, then returned again)."""

@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 
 from gripflow.collectors import raster_kernels
-from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
+from gripflow.collectors.jpeg import JpegBase, TiledImage, tile_grid, tile_major
+from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
@@ -109,16 +109,13 @@ class Renderer:
             self._noise.append(n)
             self._noisy.append(cv2.add(self.background, n, dtype=cv2.CV_8U))
         self._canvas = self.background.copy()  # clean except while a frame is being drawn on it
-        self._grid = rows, cols = tile_grid(h, w)
+        self._grid = tile_grid(h, w)
         self._marks = np.zeros(self._grid, bool)  # tiles the draw_* methods touched since the last frame
-        # each noise field again, tile by tile (padded at the edges), for finishing only the tiles drawn on
-        self._noise_tiles = []
-        for n in self._noise:
-            padded = np.zeros((rows * TILE_H, cols * TILE_W, 3), np.int16)
-            padded[:h, :w] = n
-            self._noise_tiles.append(np.ascontiguousarray(
-                padded.reshape(rows, TILE_H, cols, TILE_W * 3).transpose(0, 2, 1, 3)))
+        # each noise field again, tile by tile, for finishing only the tiles drawn on
+        self._noise_tiles = [tile_major(n) for n in self._noise]
         self._jpeg = [JpegBase(b, card.camera.jpeg_quality) for b in self._noisy]
+        rope, tape = (np.asarray(c, np.float64) for c in (appearance.rope_bgr, appearance.tape_bgr))
+        self._rope_colours = (np.floor(rope * _SHADE), rope, np.floor(tape * _SHADE), tape)  # outline, core, each
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace
@@ -199,15 +196,8 @@ class Renderer:
             and ``to_array()`` gives the (H, W, 3) frame.
         """
         k = frame_index % _NOISE_BANK
-        h = self.background.shape[0]
-        canvas, background = self._canvas.reshape(h, -1), self.background.reshape(h, -1)
-        changed = np.empty(self._grid, bool)
-        n = changed_tiles(canvas, background, self._marks, changed)
-        per_row = self._grid[1]
-        mosaic = np.empty((-(-n // per_row) * TILE_H, per_row * TILE_W, 3), np.uint8)
-        fill_tiles(canvas, background, self._noise_tiles[k], changed,
-                   mosaic.reshape(mosaic.shape[0], per_row * TILE_W * 3))
-        return TiledImage(self._jpeg[k], changed, mosaic, n)
+        return TiledImage.from_canvas(self._jpeg[k], self._canvas, self.background, self._noise_tiles[k],
+                                      self._marks)
 
     def rope_points_m(self, centreline_m: np.ndarray, radius_m: float, tape_length_m: float) -> tuple[np.ndarray, int]:
         """The points the rope is drawn through and how many of them the tape spans.
@@ -253,11 +243,8 @@ class Renderer:
         from its exact distance to the chain of capsules (:mod:`~gripflow.collectors.raster_kernels`),
         so the drawn rope's half-contrast edge lies on the simulated rope's outline, ends included.
         """
-        look = self.look
-        colours = [np.asarray(c, np.float64) for c in (look.rope_bgr, look.tape_bgr)]
         raster_kernels.draw_rope(img, np.asarray(px, np.float64), np.asarray(width_px, np.float64), int(tape),
-                                 np.floor(colours[0] * _SHADE), colours[0], np.floor(colours[1] * _SHADE), colours[1],
-                                 _CORE_SHARE, self._marks, TILE_H, TILE_W)
+                                 *self._rope_colours, _CORE_SHARE, self._marks, TILE_H, TILE_W)
 
     def finger_polygons_m(self, x: float, y: float, z: float, theta: float, opening: float) -> np.ndarray:
         """The two fingers' footprints as a (2, 4, 3) array of world corners."""

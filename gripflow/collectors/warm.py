@@ -18,24 +18,21 @@ __all__ = ["kernels_cached", "warm_up"]
 def warm_up() -> float:
     """Compile (or load from numba's cache) every collector kernel; returns the seconds it took."""
     from gripflow.collectors import raster_kernels
-    from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, tile_grid
-    from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles
+    from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, tile_grid, tile_major
+    from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 
     t0 = time.perf_counter()
     h, w = 2 * TILE_H, 2 * TILE_W
     base = np.zeros((h, w, 3), np.uint8)
     canvas = base.copy()
     canvas[:TILE_H, TILE_W:] = 200
-    flat, changed = base.reshape(h, -1), np.empty(tile_grid(h, w), bool)
-    n = changed_tiles(canvas.reshape(h, -1), flat, np.ones_like(changed), changed)
-    mosaic = np.empty((TILE_H, 2 * TILE_W, 3), np.uint8)
-    fill_tiles(canvas.reshape(h, -1), flat, np.zeros((2, 2, TILE_H, TILE_W * 3), np.int16), changed,
-               mosaic.reshape(TILE_H, -1))
-    tiled = TiledImage(JpegBase(base, 90), changed, mosaic, n)
+    marks = np.ones(tile_grid(h, w), bool)
+    noise = tile_major(np.zeros((h, w, 3), np.int16))
+    tiled = TiledImage.from_canvas(JpegBase(base, 90), canvas, base, noise, marks)  # finding, finishing tiles
     encode_jpeg(tiled, 90)  # restart offsets and splicing
     tiled.to_array()  # unpacking
     raster_kernels.draw_rope(canvas, np.array([[3.0, 3.0], [20.0, 9.0], [40.0, 12.0]]), np.full(3, 4.0), 2,
-                             *[np.full(3, 99.0)] * 4, 0.55, changed, TILE_H, TILE_W)
+                             *[np.full(3, 99.0)] * 4, 0.55, marks, TILE_H, TILE_W)
     return time.perf_counter() - t0
 
 

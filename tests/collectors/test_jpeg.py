@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, jpeg_params, tile_grid
+from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, jpeg_params, tile_grid, tile_major
 from gripflow.collectors.rope import RopeWorkcell
 from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles, restart_offsets
 from gripflow.datasets import load_card
@@ -46,15 +46,12 @@ def test_restart_markers_do_not_change_the_decoded_pixels(frames):
 
 def _tiled(base_img, img, quality):
     """``img`` as a TiledImage over ``base_img``, through the renderer's kernels (no noise)."""
-    h, w = img.shape[:2]
-    grid = tile_grid(h, w)
-    canvas, changed = img.copy(), np.empty(grid, bool)
-    n = changed_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), np.ones(grid, bool), changed)
-    mosaic = np.empty((-(-n // grid[1]) * TILE_H, grid[1] * TILE_W, 3), np.uint8)
-    fill_tiles(canvas.reshape(h, -1), base_img.reshape(h, -1), np.zeros(grid + (TILE_H, TILE_W * 3), np.int16),
-               changed, mosaic.reshape(mosaic.shape[0], grid[1] * TILE_W * 3))
+    canvas, marks = img.copy(), np.ones(tile_grid(*img.shape[:2]), bool)
+    tiled = TiledImage.from_canvas(JpegBase(base_img, quality), canvas, base_img,
+                                   tile_major(np.zeros(img.shape, np.int16)), marks)
     np.testing.assert_array_equal(canvas, base_img)  # the canvas is left clean
-    return TiledImage(JpegBase(base_img, quality), changed, mosaic, n)
+    assert not marks.any()
+    return tiled
 
 
 def test_splicing_any_tiles_of_random_images():
@@ -105,9 +102,9 @@ def test_tile_finishing_adds_noise_only_to_changed_tiles():
     background = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
     noise = rng.integers(-40, 40, (h, w, 3)).astype(np.int16)
     grid = tile_grid(h, w)
-    padded = np.zeros((grid[0] * TILE_H, grid[1] * TILE_W, 3), np.int16)
-    padded[:h, :w] = noise
-    noise_tiles = np.ascontiguousarray(padded.reshape(grid[0], TILE_H, grid[1], TILE_W * 3).transpose(0, 2, 1, 3))
+    noise_tiles = tile_major(noise)
+    assert noise_tiles.shape == grid + (TILE_H, TILE_W * 3)
+    np.testing.assert_array_equal(noise_tiles[2, 2, :8, :22 * 3].reshape(8, 22, 3), noise[32:, 128:])
     canvas = background.copy()
     cv2.circle(canvas, (100, 20), 9, (255, 255, 255), -1)
     canvas[38, 149] = 0  # the bottom-right corner tile
