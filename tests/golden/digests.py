@@ -1,0 +1,90 @@
+"""Digests of a small collection and its labelled datasets: the proof that moving code changes no output.
+
+Every rope card and the calibration card, two episodes each at fixed seeds, are
+collected with short episodes; the ropes are labelled through a calibration made
+from the calibration card. Episode files are hashed byte for byte; datasets by
+their parquet values (column by column) and their decoded video frames.
+
+Run as a program to print the digests (``python -m tests.golden.digests``; ``--write`` records them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+SEEDS = {"calibration": 3, "rope-standard": 5, "rope-thick": 6, "rope-thin": 7}
+SHORT = {"episode.waypoints_min": 3, "episode.waypoints_max": 4, "episode.grasp_waypoints_min": 1,
+         "episode.grasp_waypoints_max": 2}
+CALIBRATION = {"calibration.grid_nx": 16, "calibration.grid_ny": 12}
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:20]
+
+
+def dataset_digest(root: Path) -> dict:
+    """Parquet values per column and decoded video frames of a LeRobot dataset."""
+    import av
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    out = {}
+    for path in sorted((root / "data").rglob("*.parquet")):
+        table = pq.read_table(path)
+        for name in table.column_names:
+            values = table[name].combine_chunks()
+            flat = values.flatten() if hasattr(values, "flatten") else values
+            out[f"data:{name}"] = _sha(np.ascontiguousarray(flat.to_numpy(zero_copy_only=False)).tobytes())
+    for path in sorted((root / "videos").rglob("*.mp4")):
+        h = hashlib.sha256()
+        n = 0
+        with av.open(str(path)) as container:
+            for frame in container.decode(video=0):
+                h.update(frame.to_ndarray(format="rgb24").tobytes())
+                n += 1
+        out[f"video:{path.relative_to(root)}"] = f"{n} frames {h.hexdigest()[:20]}"
+    return out
+
+
+def compute(base: Path) -> dict:
+    """Collect, calibrate and label under ``base``; the digests of every output."""
+    from gripflow.collectors.run import collect
+    from gripflow.datasets.card import known_cards, load_card
+    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.run import label_directory
+
+    digests: dict = {}
+    for name in known_cards():
+        overrides = CALIBRATION if name == "calibration" else SHORT
+        collect(load_card(name, overrides=overrides), base / name, episodes=2, seed=SEEDS[name])
+        for f in sorted((base / name / "episodes").glob("*.mcap")):
+            digests[f"{name}/{f.name}"] = _sha(f.read_bytes())
+    calib = calibrate_directory(base / "calibration").save(base / "calibration.json")
+    for name in known_cards():
+        if name == "calibration":
+            continue
+        label_directory(base / name, calib, base / f"{name}-ds")
+        for key, value in dataset_digest(base / f"{name}-ds").items():
+            digests[f"{name}-ds/{key}"] = value
+    return digests
+
+
+GOLDEN = Path(__file__).with_name("digests.json")
+
+
+if __name__ == "__main__":
+    import sys
+    import tempfile
+
+    from gripflow.collectors.record import versions
+
+    with tempfile.TemporaryDirectory() as tmp:
+        record = {"note": "Regenerate only in a commit that says which output changed and why: "
+                          "python -m tests.golden.digests --write",
+                  "versions": versions(), "digests": compute(Path(tmp))}
+    text = json.dumps(record, indent=1, sort_keys=True) + "\n"
+    if "--write" in sys.argv:
+        GOLDEN.write_text(text)
+    print(text, end="")
