@@ -1,23 +1,31 @@
-"""The exception tree of gripflow.
+"""The exception tree of gripflow: every exception class gripflow defines lives here.
 
 Every error gripflow raises on purpose derives from :class:`GripflowError`, so a
 caller (or the CLI) can catch user mistakes and data problems in one place and
 leave programming errors (``TypeError``, ``ValueError`` from bad arguments) alone.
+Each message is one line that names the file or option, what is wrong and the fix.
 
 ::
 
     GripflowError
-    ├── CardError        a dataset card that does not load or validate
-    ├── EpisodeError     an episode file that cannot be read (torn, foreign, corrupt)
-    ├── OutputError      an output location that cannot be written
-    └── CollectError     a collection run that cannot start or continue
+    ├── CardError           a dataset card that does not load or validate
+    ├── EpisodeError        an episode file that cannot be read (torn, foreign, corrupt)
+    ├── CalibrationError    a calibration that cannot be built or read
+    ├── DatasetError        a dataset that cannot serve what was asked of it
+    ├── CheckpointError     a model checkpoint that cannot (or must not) be loaded
+    ├── ViewError           a path or an option that cannot be viewed
+    ├── OutputError         an output location that cannot be written
+    │   └── LockedError     another gripflow process is writing there
+    └── CollectError        a collection run that cannot start or continue
+        └── CollectInterrupted   Ctrl-C; finished episodes are kept
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["CardError", "CollectError", "EpisodeError", "GripflowError", "OutputError"]
+__all__ = ["CalibrationError", "CardError", "CheckpointError", "CollectError", "CollectInterrupted", "DatasetError",
+           "EpisodeError", "GripflowError", "LockedError", "OutputError", "ViewError"]
 
 
 class GripflowError(Exception):
@@ -25,22 +33,21 @@ class GripflowError(Exception):
 
 
 class CardError(GripflowError):
-    """A dataset card that cannot be loaded; lists every problem at once.
+    """A dataset card that cannot be loaded; lists every problem at once, on one line.
 
     Parameters
     ----------
     source : str
         The card file (or card name) the problems were found in.
     problems : list of str
-        One line per problem, each naming the field and the fix.
+        One entry per problem, each naming the field and the fix.
     """
 
     def __init__(self, source: str, problems: list[str]):
         self.source = str(source)
         self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
         n = len(self.problems)
-        super().__init__(f"{self.source}: {n} problem{'s' if n != 1 else ''} in card:\n{lines}")
+        super().__init__(f"{self.source}: {n} problem{'s' if n != 1 else ''} in card: " + "; ".join(self.problems))
 
 
 class EpisodeError(GripflowError):
@@ -52,9 +59,33 @@ class EpisodeError(GripflowError):
         super().__init__(f"{self.path}: {reason}")
 
 
+class CalibrationError(GripflowError):
+    """A calibration that cannot be built or read."""
+
+
+class DatasetError(GripflowError):
+    """A dataset that cannot serve what was asked of it."""
+
+
+class CheckpointError(GripflowError):
+    """A checkpoint that cannot be loaded, or that is refused (it would run code, or fits another model)."""
+
+
+class ViewError(GripflowError):
+    """A path or an option that cannot be viewed."""
+
+
 class OutputError(GripflowError):
-    """An output location that cannot be written (not writable, full, exists)."""
+    """An output location that cannot be written (not writable, full, exists, or one of the inputs)."""
+
+
+class LockedError(OutputError):
+    """Another live gripflow process holds the lock on this output."""
 
 
 class CollectError(GripflowError):
     """A collection run that cannot start or continue."""
+
+
+class CollectInterrupted(CollectError):
+    """Ctrl-C during a collection; finished episodes are kept."""

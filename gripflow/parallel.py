@@ -9,21 +9,22 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from gripflow.errors import CollectError, GripflowError
 
-__all__ = ["BACKENDS", "run_tasks"]
+__all__ = ["BACKENDS", "MAX_WORKERS", "run_tasks"]
 
 BACKENDS = ("local", "ray")
+MAX_WORKERS = 1024  # tasks at once; more would only queue
 
 #: Every worker is one task on one core: BLAS thread pools inside workers only oversubscribe the
 #: machine, and OpenBLAS's busy-waiting threads can then spin for minutes (seen in scipy's Qhull).
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend: str = "local",
+def run_tasks(fn: Callable, calls: Iterable[tuple], *, workers: int = 1, backend: str = "local",
               address: str | None = None, processes: bool = False) -> Iterator:
     """Yield ``fn(*args)`` for every ``args`` in ``calls``, in completion order.
 
@@ -31,7 +32,8 @@ def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend
     ----------
     fn : callable
         A module-level function (it is pickled by reference).
-    calls : sequence of tuple
+    calls : iterable of tuple
+        Consumed lazily: at most twice ``workers`` calls are submitted ahead of the results.
     workers : int
         Tasks at once: local processes (1 runs in this process), or Ray tasks in
         flight (a local Ray cluster is started with this many CPUs).
@@ -44,8 +46,8 @@ def run_tasks(fn: Callable, calls: Sequence[tuple], *, workers: int = 1, backend
     """
     if backend not in BACKENDS:
         raise CollectError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    if workers < 1:
-        raise CollectError(f"--workers must be at least 1, got {workers}")
+    if not 1 <= workers <= MAX_WORKERS:
+        raise CollectError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
     if backend == "ray":
         yield from _ray(fn, calls, workers, address)
     elif workers == 1 and not processes:
@@ -59,10 +61,19 @@ def _local(fn, calls, workers) -> Iterator:
     for key, value in WORKER_ENV.items():  # spawned workers inherit the environment at start
         os.environ.setdefault(key, value)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    todo = iter(calls)
+    running: set = set()
     try:
-        futures = [pool.submit(fn, *args) for args in calls]
-        for fut in as_completed(futures):
-            yield fut.result()
+        while True:
+            for args in todo:
+                running.add(pool.submit(fn, *args))
+                if len(running) >= 2 * workers:
+                    break
+            if not running:
+                return
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield fut.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -76,12 +87,16 @@ def _ray(fn, calls, workers, address) -> Iterator:
         ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR", **kwargs)
     # retried when a worker process dies
     task = ray.remote(num_cpus=1, max_retries=3, runtime_env={"env_vars": WORKER_ENV})(fn)
-    queue = list(calls)
+    todo = iter(calls)
     refs: list = []
     try:
-        while queue or refs:
-            while queue and len(refs) < workers:
-                refs.append(task.remote(*queue.pop(0)))
+        while True:
+            for args in todo:
+                refs.append(task.remote(*args))
+                if len(refs) >= workers:
+                    break
+            if not refs:
+                return
             done, refs = ray.wait(refs, num_returns=1)
             try:
                 yield ray.get(done[0])

@@ -33,7 +33,7 @@ def test_collect_help_lists_every_option():
 
 @pytest.mark.parametrize("args, message", [
     (["collect", "nope", "--episodes", "1", "--out", "x"], "known cards: calibration"),
-    (["collect", "rope-thin", "--episodes", "0", "--out", "x"], "--episodes must be at least 1"),
+    (["collect", "rope-thin", "--episodes", "0", "--out", "x"], "--episodes must be between 1 and 1,000,000"),
     (["collect", "rope-thin", "--episodes", "1", "--out", "x", "--set", "rope.links=1"], "rope.links"),
     (["info", "/nonexistent/ep.mcap"], "cannot open episode"),
     (["view", "/nonexistent/thing"], "no such file or directory"),

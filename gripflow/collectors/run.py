@@ -10,7 +10,6 @@ resumes to exactly the dataset an uninterrupted one gives.
 from __future__ import annotations
 
 import errno
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -22,17 +21,16 @@ from gripflow.datasets.card import card_digest, card_from_dict, card_to_dict
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
-from gripflow.datasets.manifest import (EPISODES_DIR, MANIFEST_NAME, EpisodeEntry, Manifest, episode_filename,
-                                        load_manifest, write_manifest)
+from gripflow.datasets.layout import (EPISODES_DIR, LOCK_NAME, MANIFEST_NAME, MAX_EPISODES, episode_filename,
+                                      episode_index_of)
+from gripflow.datasets.lock import OutputLock
+from gripflow.datasets.manifest import EpisodeEntry, Manifest, load_manifest, write_manifest
+from gripflow.datasets.outputs import is_output, writable_dir
 from gripflow.runtime import frame_worker
-from gripflow.errors import CollectError, EpisodeError, GripflowError, OutputError
-from gripflow.parallel import BACKENDS, run_tasks
+from gripflow.errors import CollectError, CollectInterrupted, EpisodeError, GripflowError, OutputError
+from gripflow.parallel import BACKENDS, MAX_WORKERS, run_tasks
 
 __all__ = ["BACKENDS", "CollectInterrupted", "CollectSummary", "collect", "record_one"]
-
-
-class CollectInterrupted(GripflowError):
-    """Ctrl-C during a collection; finished episodes are kept."""
 
 
 @dataclass(frozen=True)
@@ -73,48 +71,91 @@ def record_one(card_data: dict, seed: int, index: int, out_dir: str) -> EpisodeR
         raise OutputError(f"{path}: cannot write episode ({exc.strerror or exc})") from None
 
 
+def _check_episode(path: Path, manifest: Manifest, index: int) -> str:
+    """"" when ``path`` is episode ``index`` of this collection's card and seed, else why it is not."""
+    with open_episode(path) as ep:
+        h = ep.header
+        try:
+            digest = card_digest(card_from_dict(h.card))
+        except GripflowError:
+            digest = "unreadable"
+        if digest != manifest.card_digest or h.seed != manifest.seed or h.episode_index != index:
+            return (f"an episode of card {h.card_name!r} (digest {digest}), seed {h.seed}, index {h.episode_index}, "
+                    f"not of this collection (card {manifest.card_name!r}, digest {manifest.card_digest}, "
+                    f"seed {manifest.seed}, index {index})")
+    return ""
+
+
+def _clear(out: Path) -> None:
+    """``--overwrite``: remove the manifest and the episode files gripflow wrote, nothing else."""
+    if not is_output(out, "collection") and any(e.name != LOCK_NAME for e in out.iterdir()):
+        raise OutputError(f"{out}: not a gripflow collection (no manifest.json of format gripflow.collection/1); "
+                          "--overwrite removes only what gripflow wrote: choose an empty or new --out")
+    for f in (out / EPISODES_DIR).glob("episode_*.mcap*"):
+        if episode_index_of(f.name.removesuffix(PARTIAL_SUFFIX)) is not None:
+            f.unlink()
+    (out / MANIFEST_NAME).unlink(missing_ok=True)
+
+
 def _prepare(out: Path, card: Card, seed: int, overwrite: bool) -> Manifest:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / EPISODES_DIR).mkdir(exist_ok=True)
-        probe = out / ".gripflow-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(f"{out}: output directory is not writable ({exc.strerror or exc}); "
-                          "choose another --out or fix its permissions") from None
+    """Called holding the collection's lock."""
     digest = card_digest(card)
     fresh = Manifest(card.name, digest, card.kind, seed)
-    old = load_manifest(out) if not overwrite else None
     if overwrite:
-        shutil.rmtree(out / EPISODES_DIR, ignore_errors=True)
-        (out / EPISODES_DIR).mkdir()
-        (out / MANIFEST_NAME).unlink(missing_ok=True)
-    elif old is not None and (old.card_digest, old.seed) != (digest, seed):
+        _clear(out)
+    old = load_manifest(out)
+    if old is not None and (old.card_digest, old.seed) != (digest, seed):
         raise CollectError(f"{out}: holds a collection of card {old.card_name!r} (digest {old.card_digest}) with "
                            f"seed {old.seed}, not card {card.name!r} (digest {digest}) with seed {seed}; "
                            "pass --overwrite to replace it or choose another --out")
-    for partial in (out / EPISODES_DIR).glob(f"*{PARTIAL_SUFFIX}"):
+    (out / EPISODES_DIR).mkdir(exist_ok=True)
+    for partial in (out / EPISODES_DIR).glob(f"episode_*{PARTIAL_SUFFIX}"):
         partial.unlink()  # left by a crash or kill -9: never a finished episode
     return old or fresh
 
 
-def _finished(out: Path, manifest: Manifest, index: int) -> EpisodeEntry | None:
-    """The entry of a finished, readable episode ``index``, or None to record it (again)."""
-    path = out / episode_filename(index)
-    if not path.exists():
-        return None
-    entry = manifest.by_index().get(index)
-    try:
-        with open_episode(path) as ep:
-            if ep.header.seed != manifest.seed or ep.header.episode_index != index:
-                return None
-            s = ep.summary
-            return entry or EpisodeEntry(index, manifest.seed, episode_filename(index), s.frames, s.status,
-                                         s.reason, s.robot_time_s)
-    except EpisodeError:
-        path.unlink()  # torn (finished name but no footer): record again
-        return None
+def _finished(out: Path, manifest: Manifest, episodes: int) -> dict[int, EpisodeEntry]:
+    """Entries of the finished, readable episodes ``0..episodes-1`` of this collection already on disk.
+
+    A torn file (finished name, no footer) is removed to be recorded again; a file of another card
+    or seed is refused, naming it, since it is not this collection's to replace.
+    """
+    known = manifest.by_index()
+    found = {}
+    for path in sorted((out / EPISODES_DIR).glob("episode_*.mcap")):
+        index = episode_index_of(path)
+        if index is None or index >= episodes:
+            continue
+        try:
+            why = _check_episode(path, manifest, index)
+        except EpisodeError:
+            path.unlink()  # torn (finished name but no footer): record again
+            continue
+        if why:
+            raise CollectError(f"{path}: {why}; move it away (or pass --overwrite to start the collection again)")
+        entry = known.get(index)
+        if entry is None:
+            with open_episode(path) as ep:
+                s = ep.summary
+                entry = EpisodeEntry(index, manifest.seed, episode_filename(index), s.frames, s.status, s.reason,
+                                     s.robot_time_s)
+        found[index] = entry
+    return found
+
+
+def _check_arguments(episodes: int, seed: int, workers: int, backend: str) -> None:
+    problems = []
+    if not 1 <= episodes <= MAX_EPISODES:
+        problems.append(f"--episodes must be between 1 and {MAX_EPISODES:,} (episode files carry six digits), "
+                        f"got {episodes}")
+    if not 0 <= seed < 2 ** 63:
+        problems.append(f"--seed must be a whole number from 0 to 2**63 - 1, got {seed}")
+    if not 1 <= workers <= MAX_WORKERS:
+        problems.append(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+    if backend not in BACKENDS:
+        problems.append(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if problems:
+        raise CollectError("; ".join(problems))
 
 
 def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, workers: int = 1,
@@ -130,7 +171,7 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
         Collection directory (``manifest.json`` and ``episodes/*.mcap``). With
         the Ray backend it must be storage every node shares.
     episodes : int
-        Episodes the collection should hold, ``>= 1``.
+        Episodes the collection should hold, 1 to ``MAX_EPISODES`` (1,000,000).
     seed : int
         Run seed; episode ``i`` depends only on (card, seed, i).
     workers : int
@@ -140,7 +181,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     address : str, optional
         Ray cluster address (``"auto"`` joins a running one); default starts a local cluster.
     overwrite : bool
-        Replace an existing collection of another card or seed.
+        Replace an existing collection of another card or seed: removes its manifest and its
+        ``episodes/episode_NNNNNN.mcap`` files, nothing else, and refuses a directory that is not a collection.
     progress : callable, optional
         Called as ``progress(None, 0, total)`` before the first episode, then as
         ``progress(result, done, total)`` after each recorded one (``total`` = episodes to record).
@@ -150,37 +192,36 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
     Raises
     ------
     CollectError, OutputError
-        For bad arguments or an output that cannot be written.
+        For bad arguments, an output that cannot be written, or an episode of another card or seed.
+    LockedError
+        When another live process is collecting into ``out_dir``.
     CollectInterrupted
         On Ctrl-C, after removing partial files.
     """
-    if episodes < 1:
-        raise CollectError(f"--episodes must be at least 1, got {episodes}")
-    if workers < 1:
-        raise CollectError(f"--workers must be at least 1, got {workers}")
-    if backend not in BACKENDS:
-        raise CollectError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    out = Path(out_dir)
+    _check_arguments(episodes, seed, workers, backend)
+    out = writable_dir(out_dir)
+    with OutputLock(out / LOCK_NAME, f"{out} (a collection)"):
+        return _collect(card, out, episodes, seed, workers, backend, address, overwrite, progress, notice)
+
+
+def _collect(card, out: Path, episodes, seed, workers, backend, address, overwrite, progress, notice):
     manifest = _prepare(out, card, seed, overwrite)
-    entries = {}
-    for i in range(episodes):
-        e = _finished(out, manifest, i)
-        if e is not None:
-            entries[i] = e
+    entries = _finished(out, manifest, episodes)
     manifest = replace(manifest, episodes=tuple(entries.values()))
     write_manifest(out, manifest)
-    pending = [i for i in range(episodes) if i not in entries]
+    n_pending = episodes - len(entries)
+    pending = (i for i in range(episodes) if i not in entries)  # streamed: never a list of every index
     card_data = card_to_dict(card)
-    if pending:
+    if n_pending:
         if notice is not None and not kernels_cached():
             notice("compiling the renderer's kernels (once per installation, about 5 s)")
         warm_up()  # numba compiles the kernels once, here, and the workers load them from its cache
     if progress is not None:
-        progress(None, 0, len(pending))
+        progress(None, 0, n_pending)
     t0 = time.perf_counter()
     frames = unphysical = 0
     robot_s = 0.0
-    runner = run_tasks(record_one, [(card_data, seed, i, str(out)) for i in pending], workers=workers,
+    runner = run_tasks(record_one, ((card_data, seed, i, str(out)) for i in pending), workers=workers,
                        backend=backend, address=address)
     try:
         for done, result in enumerate(runner, start=1):
@@ -193,12 +234,12 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
             robot_s += result.robot_time_s
             unphysical += result.status != "ok"
             if progress is not None:
-                progress(result, done, len(pending))
+                progress(result, done, n_pending)
     except KeyboardInterrupt:
         runner.close()
-        for partial in (out / EPISODES_DIR).glob(f"*{PARTIAL_SUFFIX}"):
+        for partial in (out / EPISODES_DIR).glob(f"episode_*{PARTIAL_SUFFIX}"):
             partial.unlink(missing_ok=True)
         raise CollectInterrupted(f"interrupted: {len(entries)} of {episodes} episodes are finished in {out}; "
                                  "run the same command again to resume") from None
-    return CollectSummary(str(out), card.name, len(entries), len(pending), episodes - len(pending), frames,
+    return CollectSummary(str(out), card.name, len(entries), n_pending, episodes - n_pending, frames,
                           unphysical, robot_s, time.perf_counter() - t0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import tomllib
 import types
 import typing
@@ -164,6 +165,9 @@ def _check_scalar(value, t, meta: dict, where: str, problems: list[str]):
         value = float(value)
     if t in (int, float) and (isinstance(value, bool) or not isinstance(value, t)):
         problems.append(f"{where}: expected {_type_name(t)}, got {type(value).__name__} {value!r}")
+        return None
+    if t is float and not math.isfinite(value):
+        problems.append(f"{where}: {value!r} is not a finite number; give a real value")
         return None
     if t is str and not isinstance(value, str):
         problems.append(f"{where}: expected a string, got {type(value).__name__} {value!r}")

@@ -26,11 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets.lock import OutputLock, sibling_lock_path
+from gripflow.datasets.outputs import PARTIAL_MARKER, check_replaceable, remove_output
 from gripflow.errors import OutputError
 
-__all__ = ["CODEBASE_VERSION", "Feature", "LeRobotWriter", "feature_stats"]
+__all__ = ["CODEBASE_VERSION", "DATASET_FORMAT", "Feature", "LeRobotWriter", "feature_stats"]
 
 CODEBASE_VERSION = "v3.0"
+DATASET_FORMAT = "gripflow.dataset/1"  # in meta/gripflow.json, the marker that gripflow wrote the dataset
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
@@ -145,19 +148,33 @@ class LeRobotWriter:
         standard index features are added.
     robot_type : str
     extra_info : mapping, optional
-        Provenance written to ``meta/gripflow.json`` (LeRobot warns about unknown keys in info.json).
+        Provenance written to ``meta/gripflow.json`` (LeRobot warns about unknown keys in info.json);
+        that file is also the marker that gripflow wrote the dataset.
+    before_finish : callable(work_dir), optional
+        Writes side files (under ``meta/``) into the unfinished dataset just before it is renamed into place.
+
+    The dataset is built in ``ROOT.partial/`` and renamed into place by :meth:`finish`, replacing an
+    existing ``ROOT`` only when that is a gripflow dataset. The writer holds ``ROOT``'s lock from start
+    to finish, so a second writer of the same dataset is refused.
     """
 
     def __init__(self, root: str | Path, *, fps: int, features: Mapping[str, Feature], robot_type: str = "",
-                 extra_info: Mapping | None = None, codec: str = "libsvtav1"):
+                 extra_info: Mapping | None = None, codec: str = "libsvtav1", before_finish=None):
         self.root = Path(root)
         self.work = self.root.with_name(self.root.name + ".partial")
-        if self.work.exists():
-            shutil.rmtree(self.work)
+        self._lock = OutputLock(sibling_lock_path(self.root), f"{self.root} (a dataset being written)").acquire()
         try:
+            check_replaceable(self.root, "dataset")
+            remove_output(self.work, "partial dataset", option="writing the dataset")
             (self.work / "meta").mkdir(parents=True)
+            (self.work / PARTIAL_MARKER).touch()
         except OSError as exc:
+            self._lock.release()
             raise OutputError(f"{self.work}: cannot create the dataset ({exc.strerror})") from None
+        except BaseException:
+            self._lock.release()
+            raise
+        self.before_finish = before_finish
         self.fps, self.features, self.robot_type = int(fps), dict(features), robot_type
         self.extra_info = dict(extra_info or {})
         self.codec = codec
@@ -259,11 +276,14 @@ class LeRobotWriter:
             stats[key] = {k: np.asarray(v).reshape(3, 1, 1).tolist() if k != "count" else v for k, v in pooled.items()}
         (self.work / "meta" / "stats.json").write_text(json.dumps(stats, indent=1))
         (self.work / "meta" / "info.json").write_text(json.dumps(self._info(), indent=2))
-        if self.extra_info:
-            (self.work / "meta" / "gripflow.json").write_text(json.dumps(self.extra_info, indent=2))
-        if self.root.exists():
-            shutil.rmtree(self.root)
+        (self.work / "meta" / "gripflow.json").write_text(json.dumps({"format": DATASET_FORMAT, **self.extra_info},
+                                                                     indent=2))
+        if self.before_finish is not None:
+            self.before_finish(self.work)
+        (self.work / PARTIAL_MARKER).unlink()
+        remove_output(self.root, "dataset")
         os.replace(self.work, self.root)
+        self._lock.release()
         return self.root
 
     def _info(self) -> dict:
@@ -315,6 +335,7 @@ class LeRobotWriter:
             except Exception:  # noqa: BLE001 (closing a broken encoder must not hide the real error)
                 pass
         shutil.rmtree(self.work, ignore_errors=True)
+        self._lock.release()
 
     def __enter__(self) -> "LeRobotWriter":
         return self

@@ -7,24 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.episode_reader import open_episode
-from gripflow.errors import EpisodeError
+from gripflow.datasets.layout import find_episodes
 from gripflow.labelers.calibration import Calibration, CalibrationError, build_calibration
 from gripflow.labelers.cube import CubeParams, find_cube
 
-__all__ = ["calibrate_directory", "episode_files"]
-
-
-def episode_files(path: str | Path) -> list[Path]:
-    """The finished episode files of a collection directory (or of a plain folder of ``*.mcap``)."""
-    path = Path(path)
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise EpisodeError(path, "no such file or directory")
-    files = sorted((path / "episodes").glob("*.mcap")) or sorted(path.glob("*.mcap"))
-    if not files:
-        raise EpisodeError(path, "holds no *.mcap episodes (looked in it and in its episodes/ folder)")
-    return files
+__all__ = ["calibrate_directory"]
 
 
 def calibrate_directory(path: str | Path, *, params: CubeParams = CubeParams(), progress=None) -> Calibration:
@@ -37,7 +24,7 @@ def calibrate_directory(path: str | Path, *, params: CubeParams = CubeParams(), 
     sums: dict[tuple[float, float], list] = {}
     rejected = []
     frame_no = 0
-    for file in episode_files(path):
+    for file in find_episodes(path):
         with open_episode(file) as ep:
             if ep.header.workcell != "calibration":
                 raise CalibrationError(f"{file}: a {ep.header.workcell!r} episode, not a calibration run; "

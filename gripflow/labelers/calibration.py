@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gripflow.errors import GripflowError
+from gripflow.errors import CalibrationError
 from gripflow.labelers.kernels import table_bilinear
 
 __all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "load_calibration"]
@@ -23,10 +23,6 @@ __all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "lo
 MIN_POINTS = 12
 _TABLE_STEP_PX = 2.0  # pixel→world table spacing
 _LOO_SAMPLE = 150
-
-
-class CalibrationError(GripflowError):
-    """A calibration that cannot be built or read."""
 
 
 @dataclass(frozen=True)
@@ -234,20 +230,92 @@ def _extrapolate(q: np.ndarray, values: np.ndarray, px: np.ndarray, world: np.nd
     return out, int(len(rows))
 
 
+def _numbers(value, name: str, problems: list[str], *, ndim: int) -> np.ndarray | None:
+    """``value`` as a float array of ``ndim`` dimensions (None entries as NaN), or None with a problem noted."""
+    try:
+        if ndim == 3:  # grid_px: rows of [u, v] or null
+            value = [[[np.nan, np.nan] if p is None else p for p in row] for row in value]
+        if isinstance(value, (str, bytes, dict)) or value is None:
+            raise TypeError
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        problems.append(f"{name}: expected {'a list' if ndim == 1 else 'nested lists'} of numbers")
+        return None
+    if a.ndim != ndim:
+        problems.append(f"{name}: expected {ndim} dimension{'s' if ndim > 1 else ''}, got shape {a.shape}")
+        return None
+    return a
+
+
+def _check_file(d) -> tuple[list[str], tuple]:
+    """Every problem of a parsed calibration file, and its arrays (grid_x, grid_y, grid_px, homography)."""
+    if not isinstance(d, dict):
+        return ["the file is not a JSON object"], ()
+    if d.get("format") != "gripflow.calibration/1":
+        return [f"format is {d.get('format')!r}, expected 'gripflow.calibration/1'"], ()
+    problems: list[str] = []
+    missing = [k for k in ("grid_x_m", "grid_y_m", "grid_px", "homography") if k not in d]
+    if missing:
+        return [f"{k}: missing" for k in missing], ()
+    gx = _numbers(d["grid_x_m"], "grid_x_m", problems, ndim=1)
+    gy = _numbers(d["grid_y_m"], "grid_y_m", problems, ndim=1)
+    for name, g in (("grid_x_m", gx), ("grid_y_m", gy)):
+        if g is None:
+            continue
+        if len(g) < 2 or not np.isfinite(g).all():
+            problems.append(f"{name}: needs at least 2 finite coordinates")
+        elif not np.all(np.diff(g) > 0):
+            problems.append(f"{name}: coordinates must increase strictly (the grid is reversed or repeated)")
+    px = _numbers(d["grid_px"], "grid_px", problems, ndim=3)
+    if px is not None and gx is not None and gy is not None and px.shape != (len(gy), len(gx), 2):
+        problems.append(f"grid_px: shape {px.shape}, expected (len(grid_y_m), len(grid_x_m), 2) = "
+                        f"({len(gy)}, {len(gx)}, 2)")
+    elif px is not None:
+        if np.isinf(px).any():
+            problems.append("grid_px: holds infinite pixel coordinates (a rejected point is null)")
+        ok = np.isfinite(px).all(axis=-1)
+        if (np.isnan(px).any(axis=-1) & ~np.isnan(px).all(axis=-1)).any():
+            problems.append("grid_px: a point with one coordinate missing (a rejected point is null)")
+        if ok.sum() < MIN_POINTS:
+            problems.append(f"grid_px: {int(ok.sum())} accepted points, at least {MIN_POINTS} are needed")
+    hom = _numbers(d["homography"], "homography", problems, ndim=2)
+    if hom is not None and (hom.shape != (3, 3) or not np.isfinite(hom).all()):
+        problems.append(f"homography: expected a 3 x 3 matrix of finite numbers, got shape {hom.shape}")
+    if not isinstance(d.get("residuals", {}), dict):
+        problems.append("residuals: expected an object")
+    rejected = d.get("rejected", [])
+    if not isinstance(rejected, list) or not all(isinstance(r, list) for r in rejected):
+        problems.append("rejected: expected a list of [frame, reason] pairs")
+    if not isinstance(d.get("source", ""), str):
+        problems.append("source: expected a string")
+    return problems, (gx, gy, px, hom)
+
+
 def load_calibration(path: str | Path) -> Calibration:
-    """Read a calibration file written by :meth:`Calibration.save`."""
+    """Read a calibration file written by :meth:`Calibration.save`, checking every array.
+
+    Raises
+    ------
+    CalibrationError
+        Naming the file and listing every problem: format, shapes, order and finiteness of the grid.
+    """
     path = Path(path)
     try:
         d = json.loads(path.read_text())
-        if d.get("format") != "gripflow.calibration/1":
-            raise ValueError(f"format is {d.get('format')!r}, expected 'gripflow.calibration/1'")
-        grid = np.array([[p if p is not None else [np.nan, np.nan] for p in row] for row in d["grid_px"]], dtype=float)
-        return Calibration(np.asarray(d["grid_x_m"]), np.asarray(d["grid_y_m"]), grid, np.asarray(d["homography"]),
-                           d["residuals"], tuple(tuple(r) for r in d["rejected"]), d.get("source", ""))
+    except IsADirectoryError:
+        raise CalibrationError(f"{path}: is a directory; give the calibration file from `gripflow calibrate`") from None
     except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read calibration ({exc.strerror})") from None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CalibrationError(f"{path}: not a gripflow calibration file ({exc}); make one with `gripflow calibrate`") from None
+        raise CalibrationError(f"{path}: cannot read calibration ({exc.strerror or exc})") from None
+    except (ValueError, RecursionError) as exc:
+        raise CalibrationError(f"{path}: not a gripflow calibration file (not JSON: {exc}); make one with "
+                               "`gripflow calibrate`") from None
+    problems, arrays = _check_file(d)
+    if problems:
+        raise CalibrationError(f"{path}: not a usable gripflow calibration file: {'; '.join(problems)}; "
+                               "make one with `gripflow calibrate`")
+    gx, gy, px, hom = arrays
+    return Calibration(gx, gy, px, hom, d.get("residuals", {}), tuple(tuple(r) for r in d.get("rejected", [])),
+                       d.get("source", ""))
 
 
 def build_calibration(commanded_m: np.ndarray, centroids_px: np.ndarray, *, rejected=(), source: str = "") -> Calibration:

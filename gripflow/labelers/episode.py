@@ -8,6 +8,7 @@ so that an interrupted labelling run resumes where it stopped.
 from __future__ import annotations
 
 import math
+import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -18,7 +19,10 @@ from gripflow.datasets.episode_reader import open_episode
 from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
 from gripflow.labelers.world import to_world
 
-__all__ = ["EpisodeLabels", "Normaliser", "label_episode"]
+__all__ = ["LABELLER_VERSION", "EpisodeLabels", "Normaliser", "label_episode"]
+
+#: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
+LABELLER_VERSION = "rope/1"
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5
@@ -59,15 +63,29 @@ class EpisodeLabels:
     def frames(self) -> int:
         return len(self.reasons)
 
-    def save(self, path: str | Path) -> None:
-        np.savez(path, __source=np.array(self.source), __card=np.array(self.card_name), __fps=np.array(self.fps),
-                 __reasons=np.array(self.reasons, dtype=object), **self.arrays)
+    def save(self, path: str | Path, *, key: str = "") -> None:
+        """Write as ``.npz``: plain numeric and string arrays only (nothing that needs unpickling)."""
+        np.savez(path, __key=np.array(key), __source=np.array(self.source), __card=np.array(self.card_name),
+                 __fps=np.array(self.fps), __reasons=np.array([str(r) for r in self.reasons], dtype=np.str_),
+                 **self.arrays)
 
     @classmethod
-    def load(cls, path: str | Path) -> "EpisodeLabels":
-        d = np.load(path, allow_pickle=True)
-        arrays = {k: d[k] for k in d.files if not k.startswith("__")}
-        return cls(str(d["__source"]), str(d["__card"]), int(d["__fps"]), arrays, list(d["__reasons"]))
+    def load(cls, path: str | Path, *, key: str | None = None) -> "EpisodeLabels | None":
+        """Read a file written by :meth:`save`; None when it is unreadable, holds objects, or has another ``key``.
+
+        Never unpickles: an ``.npz`` planted with pickled objects is refused, not run.
+        """
+        try:
+            with np.load(path, allow_pickle=False) as d:
+                if key is not None and str(d["__key"]) != key:
+                    return None
+                arrays = {k: d[k] for k in d.files if not k.startswith("__")}
+                if any(a.dtype.kind not in "biuf" for a in arrays.values()):
+                    return None
+                return cls(str(d["__source"]), str(d["__card"]), int(d["__fps"]), arrays,
+                           [str(r) for r in d["__reasons"]])
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):  # any damage: relabel
+            return None
 
 
 def _grasp_node(state, nodes_m: np.ndarray, held: int) -> int:

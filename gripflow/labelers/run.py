@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import functools
-
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -15,19 +15,23 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gripflow.datasets.card import card_from_dict
+from gripflow.datasets.card import card_digest, card_from_dict
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.image_folder import find_images, images_to_episode
+from gripflow.datasets.layout import find_episodes
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
-from gripflow.errors import EpisodeError, OutputError
-from gripflow.labelers.calibrate import episode_files
+from gripflow.datasets.lock import OutputLock, sibling_lock_path
+from gripflow.datasets.outputs import (LABEL_CACHE_MARKER, check_not_input, check_replaceable, is_output,
+                                       remove_output)
+from gripflow.errors import EpisodeError, GripflowError, OutputError
 from gripflow.labelers.calibration import load_calibration
-from gripflow.labelers.episode import EpisodeLabels, Normaliser, label_episode
+from gripflow.labelers.episode import LABELLER_VERSION, EpisodeLabels, Normaliser, label_episode
+from gripflow.labelers.rope import RopeParams
 from gripflow.labelers.warm import kernels_cached, warm_up
 from gripflow.parallel import run_tasks
 from gripflow.runtime import frame_worker
 
-__all__ = ["LabelSummary", "label_directory"]
+__all__ = ["LabelSummary", "label_directory", "label_key"]
 
 VIDEO_KEY = "observation.images.base"
 CALIBRATION_COPY = "meta/calibration.json"  # the calibration that made the dataset, copied in
@@ -84,20 +88,43 @@ def _load_calibration_version(path: str, mtime_ns: int, size: int):
     return load_calibration(path)
 
 
-def _label_task(path: str, calibration_file: str, cache: str) -> tuple[str, str]:
-    """Label one episode into ``cache`` (.npz); returns (path, error or "")."""
+def _sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def label_key(path: str | Path, calibration_sha256: str) -> str:
+    """What an episode's labels depend on, hashed: the episode's bytes (its card and seed among them),
+    the calibration, the card's digest, the labeller's version and its options."""
+    with open_episode(path) as ep:
+        card = card_from_dict(ep.header.card)
+    params = RopeParams.from_card(card)
+    parts = {"episode": _sha256(path), "calibration": calibration_sha256, "card": card_digest(card),
+             "labeller": f"{LABELLER_VERSION} gripflow {_version()}", "options": repr(params)}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+def _label_task(path: str, calibration_file: str, calibration_sha256: str, cache: str) -> tuple[str, str, str]:
+    """Label one episode into ``cache`` (.npz) unless labels made from the same inputs are there.
+
+    Returns (path, error or "", key).
+    """
     frame_worker()  # one episode is one worker's, on one core
     target = Path(cache)
-    if target.exists():
-        return path, ""
     try:
+        key = label_key(path, calibration_sha256)
+        if target.exists() and EpisodeLabels.load(target, key=key) is not None:
+            return path, "", key
         labels = label_episode(path, _calibration(calibration_file))
-    except EpisodeError as exc:
-        return path, str(exc)
+    except GripflowError as exc:
+        return path, str(exc), ""
     tmp = target.with_name(target.stem + ".tmp.npz")
-    labels.save(tmp)
+    labels.save(tmp, key=key)
     os.replace(tmp, target)
-    return path, ""
+    return path, "", key
 
 
 def _features(n_nodes: int, with_sim: bool, height: int, width: int) -> dict[str, Feature]:
@@ -139,33 +166,79 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     folder of images, which then needs the ``card`` that describes its camera and
     rope (and takes an optional ``states_csv`` of gripper states). Labels are
     cached per episode in ``<out>.labels/`` until the dataset is written, so an
-    interrupted run resumes. A torn or foreign episode file is reported in the
-    summary, by name, and the others go on. ``notice(message)``, when given, hears
-    of one-off waits (the first run compiles the labeller's kernels).
+    interrupted run resumes; a cached episode is kept only when everything its
+    labels depend on is unchanged (:func:`label_key`), else it is labelled again.
+    A torn or foreign episode file is reported in the summary, by name, and the
+    others go on. ``notice(message)``, when given, hears of one-off waits (the
+    first run compiles the labeller's kernels).
+
+    Raises
+    ------
+    OutputError
+        When ``out`` (or its cache) is an input or holds one, exists without ``overwrite``, or is
+        not a gripflow dataset that ``overwrite`` may replace.
+    LockedError
+        When another live process is labelling into ``out``.
     """
-    out = Path(out)
+    out, raw_dir = Path(out), Path(raw_dir)
+    cache = out.with_name(out.name + ".labels")
+    inputs = [raw_dir, calibration_file, states_csv]
+    for target in (out, cache, out.with_name(out.name + ".partial")):
+        check_not_input(target, inputs)
     if out.exists() and not overwrite:
         raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+    if out.exists():
+        check_replaceable(out, "dataset")
     calib = load_calibration(calibration_file)  # fail early on a bad calibration file
-    cache = out.with_name(out.name + ".labels")
-    if overwrite and cache.exists():
-        shutil.rmtree(cache)
+    if not raw_dir.exists():
+        raise EpisodeError(raw_dir, "no such file or directory")
+    with OutputLock(sibling_lock_path(out), f"{out} (a dataset being labelled)"):
+        if cache.exists() and overwrite:
+            remove_output(cache, "label cache")
+        elif cache.exists() and any(cache.iterdir()) and not is_output(cache, "label cache"):
+            raise OutputError(f"{cache}: exists and is not a gripflow label cache; move it away")
+        created = not cache.exists()
+        try:
+            return _label(raw_dir, calibration_file, calib, out, cache, workers, backend, address, progress, card,
+                          states_csv, notice)
+        except GripflowError:
+            if created or not any(cache.glob("[0-9]*.npz")):  # nothing worth keeping for a resume
+                shutil.rmtree(cache, ignore_errors=True)
+            raise
+
+
+def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, workers, backend, address, progress,
+           card, states_csv, notice) -> LabelSummary:
     cache.mkdir(parents=True, exist_ok=True)
-    files = _sources(Path(raw_dir), cache, card, states_csv)
-    calls = [(str(f), str(calibration_file), str(cache / f"{i:06d}_{f.stem}.npz")) for i, f in enumerate(files)]
+    (cache / LABEL_CACHE_MARKER).touch()
+    for stale in cache.glob("*.tmp.npz"):
+        stale.unlink()
+    files = _sources(raw_dir, cache, card, states_csv)
+    calib_sha = _sha256(calibration_file)
+    calls = [(str(f), str(calibration_file), calib_sha, str(cache / f"{i:06d}_{f.stem}.npz"))
+             for i, f in enumerate(files)]
     if notice is not None and not kernels_cached():
         notice("compiling the labeller's kernels (once per installation, about 15 s)")
     warm_up()  # compiled once here, not in every worker
-    failed = {}
-    for done, (path, error) in enumerate(run_tasks(_label_task, calls, workers=workers, backend=backend,
-                                                   address=address), start=1):
+    failed, keys = {}, {}
+    for done, (path, error, key) in enumerate(run_tasks(_label_task, calls, workers=workers, backend=backend,
+                                                        address=address), start=1):
         if error:
             failed[path] = error
+        keys[path] = key
         if progress is not None:
             progress(done, len(calls))
-    labelled = [(c[0], EpisodeLabels.load(c[2])) for c in calls if c[0] not in failed]
+    labelled = []
+    for c in calls:
+        if c[0] in failed:
+            continue
+        lab = EpisodeLabels.load(c[3], key=keys[c[0]])
+        if lab is None:
+            raise OutputError(f"{c[3]}: the labels written this run cannot be read back; is {cache} shared "
+                              "with another run?")
+        labelled.append((c[0], lab))
     if not labelled:
-        raise EpisodeError(Path(raw_dir), "no episode could be labelled: " + "; ".join(failed.values()))
+        raise EpisodeError(raw_dir, "no episode could be labelled: " + "; ".join(failed.values()))
     first = labelled[0][1]
     n_nodes = first.arrays["observation.rope.nodes"].shape[1] // 2
     with_sim = all("sim.rope.nodes" in lab.arrays for _, lab in labelled)
@@ -176,19 +249,24 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     summary = _summarise(out, labelled, failed)
     norm = Normaliser.from_card(card_from_dict(header.card))
     provenance = {"gripflow_version": _version(), "source": str(raw_dir), "calibration": {
-        "file": str(calibration_file), "sha256": hashlib.sha256(Path(calibration_file).read_bytes()).hexdigest(),
-        "copy": CALIBRATION_COPY, "residuals": calib.residuals},
-        "normaliser": {"x_m": list(norm.x_m), "y_m": list(norm.y_m)}, "episodes": [p for p, _ in labelled], "failed": failed,
-        "summary": {"frames": summary.frames, "flagged": summary.flagged, "reasons": summary.reasons,
-                    "length_px": summary.length_px}}
-    with LeRobotWriter(out, fps=first.fps, features=feats, robot_type="cloudgripper", extra_info=provenance) as w:
+        "file": str(calibration_file), "sha256": calib_sha, "copy": CALIBRATION_COPY, "residuals": calib.residuals},
+        "normaliser": {"x_m": list(norm.x_m), "y_m": list(norm.y_m)}, "episodes": [p for p, _ in labelled],
+        "failed": failed, "summary": {"frames": summary.frames, "flagged": summary.flagged,
+                                      "reasons": summary.reasons, "length_px": summary.length_px}}
+    with LeRobotWriter(out, fps=first.fps, features=feats, robot_type="cloudgripper", extra_info=provenance,
+                       before_finish=lambda work: _side_files(work, calibration_file, labelled)) as w:
         for path, lab in labelled:
-            w.add_episode({k: lab.arrays[k] for k in numeric}, {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
+            w.add_episode({k: lab.arrays[k] for k in numeric},
+                          {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
                           task=f"manipulate the rope ({lab.card_name})")
-    shutil.copyfile(calibration_file, out / CALIBRATION_COPY)
-    _write_reasons(out / REASONS_FILE, [lab for _, lab in labelled])
-    shutil.rmtree(cache, ignore_errors=True)
+    remove_output(cache, "label cache")
     return summary
+
+
+def _side_files(work: Path, calibration_file, labelled) -> None:
+    """The calibration copy and the reasons table, written into the dataset before it is renamed into place."""
+    shutil.copyfile(calibration_file, work / CALIBRATION_COPY)
+    _write_reasons(work / REASONS_FILE, [lab for _, lab in labelled])
 
 
 def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
@@ -198,11 +276,12 @@ def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
         if card is None:
             raise OutputError(f"{raw_dir}: a folder of images needs --card, the card of its camera and rope")
         target = cache / "source" / "episode_000000.mcap"
-        if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            images_to_episode(raw_dir, card, target, states_csv=states_csv, versions={"gripflow": _version()})
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # made again every run (the same images, card and states give the same bytes), so the cache key
+        # sees any change to them
+        images_to_episode(raw_dir, card, target, states_csv=states_csv, versions={"gripflow": _version()})
         return [target]
-    return episode_files(raw_dir)
+    return find_episodes(raw_dir)
 
 
 def _summarise(out: Path, labelled, failed) -> LabelSummary:

@@ -7,13 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gripflow.errors import GripflowError
+from gripflow.errors import DatasetError
 
 __all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info"]
-
-
-class DatasetError(GripflowError):
-    """A dataset that cannot serve what was asked of it."""
 
 
 def read_info(root: str | Path) -> dict:

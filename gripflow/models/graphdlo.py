@@ -24,17 +24,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from gripflow.errors import GripflowError
+from gripflow.errors import CheckpointError
 
 __all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint",
            "normalized_adjacency", "predict", "read_run_config", "run_features", "save_checkpoint"]
 
 WEIGHTS = "model.pt"
 CONFIG = "config.json"
-
-
-class CheckpointError(GripflowError):
-    """A checkpoint that is missing, unreadable, or made for another configuration."""
 
 
 @dataclass(frozen=True)

@@ -5,13 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from gripflow.errors import GripflowError
+from gripflow.errors import ViewError
 
 __all__ = ["Source", "ViewError", "resolve_source"]
-
-
-class ViewError(GripflowError):
-    """A path or an option that cannot be viewed."""
 
 
 @dataclass(frozen=True)

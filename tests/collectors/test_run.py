@@ -87,7 +87,7 @@ def test_other_card_or_seed_is_refused_unless_overwrite(tmp_path, small_rope_car
 
 @pytest.mark.parametrize("n", [0, -3])
 def test_no_episodes_is_an_error(tmp_path, small_rope_card, n):
-    with pytest.raises(CollectError, match="at least 1"):
+    with pytest.raises(CollectError, match="between 1 and 1,000,000"):
         collect(small_rope_card, tmp_path, episodes=n)
 
 

@@ -1,0 +1,167 @@
+"""What gripflow may write and remove: never an input, and with ``--overwrite`` only its own outputs.
+
+Every output kind has a marker that says gripflow wrote it:
+
+==============  ==========================================================
+collection      ``manifest.json`` with ``"format": "gripflow.collection/1"``
+dataset         ``meta/info.json`` and ``meta/gripflow.json``
+label cache     ``.gripflow-label-cache`` (``DATASET.labels/``)
+partial dataset ``.gripflow-partial`` (``DATASET.partial/``)
+training run    ``config.json`` with ``"model"`` and ``"config"``
+calibration     a JSON file with ``"format": "gripflow.calibration/1"``
+report          ``summary.md`` whose first line is ``# gripflow dataset report``
+==============  ==========================================================
+
+:func:`remove_output` removes a directory only when its marker is there and it
+holds nothing but what gripflow writes into that kind of output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+from gripflow.errors import OutputError
+
+__all__ = ["KINDS", "check_not_input", "check_replaceable", "is_output", "remove_output", "writable_dir"]
+
+LABEL_CACHE_MARKER = ".gripflow-label-cache"
+PARTIAL_MARKER = ".gripflow-partial"
+REPORT_TITLE = "# gripflow dataset report"
+
+#: kind → the entries gripflow writes at the top of such an output (anything else there is not ours)
+KINDS = {
+    "dataset": {"data", "meta", "videos", "view.rrd"},
+    "label cache": {LABEL_CACHE_MARKER, "source"},  # plus NNNNNN_*.npz and their .tmp.npz
+    "partial dataset": {PARTIAL_MARKER, "data", "meta", "videos"},
+    "report": None,  # *.png and summary.md
+}
+
+
+def _json(path: Path) -> dict | None:
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def is_output(path: str | Path, kind: str) -> bool:
+    """Whether ``path`` carries the marker of a gripflow output of ``kind``."""
+    p = Path(path)
+    if kind == "collection":
+        return (_json(p / "manifest.json") or {}).get("format") == "gripflow.collection/1"
+    if kind == "dataset":
+        return (p / "meta" / "info.json").is_file() and _json(p / "meta" / "gripflow.json") is not None
+    if kind == "label cache":
+        return (p / LABEL_CACHE_MARKER).is_file()
+    if kind == "partial dataset":
+        return (p / PARTIAL_MARKER).is_file()
+    if kind == "run":
+        d = _json(p / "config.json") or {}
+        return "model" in d and "config" in d
+    if kind == "calibration":
+        return (_json(p) or {}).get("format") == "gripflow.calibration/1"
+    if kind == "report":
+        try:
+            with open(p / "summary.md") as f:
+                return f.readline().strip() == REPORT_TITLE
+        except OSError:
+            return False
+    raise ValueError(f"unknown output kind {kind!r}")
+
+
+def _foreign_entries(path: Path, kind: str) -> list[str]:
+    names = sorted(e.name for e in path.iterdir())
+    if kind == "label cache":
+        return [n for n in names if n not in KINDS[kind] and not (n.endswith(".npz") and n[:6].isdigit())]
+    if kind == "report":
+        return [n for n in names if not (n.endswith(".png") or n == "summary.md")]
+    return [n for n in names if n not in KINDS[kind]]
+
+
+def remove_output(path: str | Path, kind: str, *, option: str = "--overwrite") -> None:
+    """Remove the gripflow output ``path`` of ``kind``; refuse anything gripflow did not write.
+
+    An empty directory counts as removable; a missing one is nothing to do.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` lacks the marker of ``kind`` or holds entries gripflow does not write there.
+    """
+    p = Path(path)
+    if check_replaceable(p, kind, option=option):
+        shutil.rmtree(p)
+    elif p.is_dir():
+        p.rmdir()
+
+
+def check_replaceable(path: str | Path, kind: str, *, option: str = "--overwrite") -> bool:
+    """Whether ``path`` is a non-empty gripflow output of ``kind`` (False: missing or empty).
+
+    Raises
+    ------
+    OutputError
+        When it is something else, as :func:`remove_output` would.
+    """
+    p = Path(path)
+    if not p.exists() and not p.is_symlink():
+        return False
+    if p.is_symlink() or not p.is_dir():
+        raise OutputError(f"{p}: not a gripflow {kind} (a file, not a directory); {option} removes only what "
+                          "gripflow wrote: move it away or choose another output")
+    if not any(p.iterdir()):
+        return False
+    if not is_output(p, kind):
+        raise OutputError(f"{p}: not a gripflow {kind} (no marker file); {option} removes only what gripflow "
+                          "wrote: move it away or choose another output")
+    foreign = _foreign_entries(p, kind)
+    if foreign:
+        raise OutputError(f"{p}: holds {', '.join(foreign[:5])}{' ...' if len(foreign) > 5 else ''}, which gripflow "
+                          f"did not write; {option} removes only what gripflow wrote: move those away first")
+    return True
+
+
+def check_not_input(out: str | Path, inputs: Iterable[str | Path], *, option: str = "--out") -> None:
+    """Refuse an output that is one of the inputs or a directory holding one.
+
+    Raises
+    ------
+    OutputError
+        Naming the input the output would overwrite or delete.
+    """
+    o = Path(out).resolve()
+    for i in inputs:
+        if i is None:
+            continue
+        r = Path(i).resolve()
+        if o == r or o in r.parents:
+            what = "is" if o == r else "holds"
+            raise OutputError(f"{out}: {what} the input {i}; gripflow never overwrites or deletes its input: "
+                              f"choose another {option}")
+
+
+def writable_dir(path: str | Path, *, option: str = "--out") -> Path:
+    """Create the directory ``path`` (and its parents) and check that files can be written in it.
+
+    Raises
+    ------
+    OutputError
+        When it is a file, or it cannot be created or written.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{p}: is a file, not a directory; choose another {option}")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / f".gripflow-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write there ({exc.strerror or exc}); choose another {option} "
+                          "or fix its permissions") from None
+    return p
