@@ -6,6 +6,7 @@ that need them, never at start-up.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -66,8 +67,6 @@ def _cmd_collect(args) -> int:
 
 
 def _cmd_cards(args) -> int:
-    import json
-
     from gripflow.datasets.card import card_to_dict, known_cards, load_card
 
     if args.name is None:
@@ -80,12 +79,21 @@ def _cmd_cards(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
+    from gripflow.datasets.outputs import check_not_input, is_output
     from gripflow.errors import OutputError
     from gripflow.labelers.calibrate import calibrate_directory
 
     out = Path(args.out)
+    check_not_input(out, [args.calib_dir])
+    if out.is_dir():
+        raise OutputError(f"{out}: is a directory; --out names the calibration file to write, e.g. {out}.json")
     if out.exists() and not args.overwrite:
         raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+    if out.exists() and not is_output(out, "calibration"):
+        raise OutputError(f"{out}: not a gripflow calibration file; --overwrite replaces only one of those: "
+                          "choose another --out")
+    if not out.parent.is_dir():
+        raise OutputError(f"{out.parent}: no such directory; create it or choose another --out")
     calib = calibrate_directory(args.calib_dir)
     calib.save(out)
     r = calib.residuals
@@ -133,7 +141,7 @@ def _cmd_label(args) -> int:
 
 def _cmd_info(args) -> int:
     from gripflow.datasets.episode_reader import open_episode
-    from gripflow.datasets.manifest import load_manifest
+    from gripflow.datasets.manifest import load_manifest, verify_collection
 
     path = Path(args.path)
     if path.is_dir():
@@ -146,12 +154,24 @@ def _cmd_info(args) -> int:
               f"{sum(e.robot_time_s for e in m.episodes) / 3600:.2f} h robot time, {len(bad)} unphysical")
         for e in bad:
             print(f"  episode {e.index}: {e.status}: {e.reason}")
+        problems = verify_collection(path, m)
+        print(f"files: {'all ' + str(len(m.episodes)) + ' episodes verified' if not problems else ''}"
+              f"{str(len(problems)) + ' problems' if problems else ''}")
+        for p in problems:
+            print(f"  {p}")
+        if problems and args.check:
+            raise GripflowError(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''} with the "
+                                "episode files (listed above); re-run the same `gripflow collect` to record "
+                                "missing or torn episodes again")
         return 0
     with open_episode(path) as ep:
         h, s = ep.header, ep.summary
         print(f"{path}: {h.workcell} episode {h.episode_index} of card {h.card_name}, seed {h.seed}, {len(ep)} frames "
               f"at {h.fps} fps, status {s.status}{': ' + s.reason if s.reason else ''}")
         print("topics: " + ", ".join(ep.topics))
+        if args.check and (len(ep) == 0 or len(ep) != s.frames):
+            raise GripflowError(f"{path}: {len(ep)} image frames, its summary record says {s.frames}"
+                                f"{' (no frames: only metadata)' if len(ep) == 0 else ''}; record it again")
     return 0
 
 
@@ -190,10 +210,20 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_eval(args) -> int:
-    import json
-
+    from gripflow.datasets.outputs import check_not_input
+    from gripflow.errors import OutputError
     from gripflow.models.evaluate import evaluate_graphdlo
 
+    if args.json:
+        check_not_input(args.json, [args.run, args.dataset], option="--json")
+        if Path(args.json).exists():
+            try:
+                ours = "errors" in json.loads(Path(args.json).read_text())
+            except (OSError, ValueError, TypeError):
+                ours = False
+            if not ours:
+                raise OutputError(f"{args.json}: exists and is not an earlier `gripflow eval` table; "
+                                  "choose another --json")
     r = evaluate_graphdlo(args.run, args.dataset, split=args.split)
     print(f"{args.run} on {args.dataset} ({r.split}: {len(r.episodes)} episodes, {r.windows} windows): "
           f"mean node error per horizon")
@@ -208,7 +238,7 @@ def _cmd_view(args) -> int:
     from gripflow.viz.rerun_view import view
 
     s = view(args.path, episode=args.episode, run=args.run, save=args.save, spawn=args.spawn, serve=args.serve,
-             bind=args.bind, port=args.port)
+             bind=args.bind, port=args.port, web_port=args.web_port)
     print(f"{s.path}: {s.kind} episode {s.episode}, {s.frames} frames, {len(s.entities)} entities"
           + (f" -> {s.saved}" if s.saved and not args.serve else ""))
     if s.saved and not args.serve and not args.spawn:
@@ -217,8 +247,10 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_stats(args) -> int:
+    from gripflow.datasets.outputs import check_not_input
     from gripflow.viz.stats import compute_stats, merge_stats, write_report
 
+    check_not_input(args.out, args.dataset)
     s = merge_stats([compute_stats(d) for d in args.dataset])
     files = write_report(s, args.out)
     print(f"{args.out}: {len(files) - 1} plots and summary.md for {s.episodes} episodes, {s.frames} frames "
@@ -312,10 +344,22 @@ def main(argv: list[str] | None = None) -> int:
         print("gripflow: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except GripflowError as exc:
-        from gripflow.collectors.run import CollectInterrupted
+        from gripflow.errors import CollectInterrupted
 
-        print(f"gripflow: error: {exc}", file=sys.stderr)
+        print(f"gripflow: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INTERRUPTED if isinstance(exc, CollectInterrupted) else EXIT_USER
+    except OSError as exc:  # a file system refusal nobody foresaw: still one line, never a traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"gripflow: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USER
+
+
+def _one_line(exc: Exception) -> str:
+    """The error's message on one line (a library's multi-line text folded, ANSI colour codes dropped)."""
+    import re
+
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc))
+    return "; ".join(part.strip() for part in text.splitlines() if part.strip())
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Kept apart from :mod:`gripflow.cli`, which runs the commands, so that each file 
 from __future__ import annotations
 
 import argparse
+import math
 
 from gripflow import __version__
 
@@ -26,24 +27,69 @@ Collect simulated CloudGripper-style rope episodes to MCAP:
 """
 
 
-def _positive(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one line on stderr (exit 2), pointing at ``--help``."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+def _whole(lo: int, hi: int | None = None):
+    """An argparse type: a whole number in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"must be {'at least ' + str(lo) if hi is None else f'from {lo} to {hi}'}"
+                                             f", got {value}")
+        return value
+    parse.__name__ = "whole number"
+    return parse
+
+
+def _real(lo: float, hi: float | None = None, *, above: bool = False):
+    """An argparse type: a finite number, at least ``lo`` (above it with ``above``) and at most ``hi``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        low_ok = value > lo if above else value >= lo
+        if not math.isfinite(value) or not low_ok or (hi is not None and value > hi):
+            bound = f"{'above' if above else 'at least'} {lo:g}" + (f" and at most {hi:g}" if hi is not None else "")
+            raise argparse.ArgumentTypeError(f"must be a finite number {bound}, got {text}")
+        return value
+    parse.__name__ = "number"
+    return parse
+
+
+_count = _whole(1)
+_seed = _whole(0, 2 ** 63 - 1)
+_port = _whole(0, 65535)
 
 
 def _run_options(p: argparse.ArgumentParser, verb: str) -> None:
     """--workers, --backend and --address, shared by the commands that run one task per episode."""
-    p.add_argument("--workers", type=_positive, default=1, metavar="K", help=f"episodes {verb} in parallel (default 1)")
+    p.add_argument("--workers", type=_whole(1, 1024), default=1, metavar="K",
+                   help=f"episodes {verb} in parallel (default 1)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes, or Ray tasks (one per episode, retried when a worker dies)")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (e.g. 'auto'); default starts a local one")
 
 
+def _overwrite(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace {what}; only a gripflow output of that kind is ever removed, never an input")
+
+
+def _quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="gripflow", description=_DESCRIPTION,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="gripflow", description=_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"gripflow {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -53,14 +99,15 @@ def build_parser() -> argparse.ArgumentParser:
                                    "partial files from a crash are removed. The same card, seed and episode "
                                    "index always give the same data.")
     c.add_argument("card", metavar="CARD", help="a shipped card name (see `gripflow cards`) or a path to a .toml card")
-    c.add_argument("--episodes", type=_positive, required=True, metavar="N", help="episodes the collection should hold")
+    c.add_argument("--episodes", type=_whole(1, 1_000_000), required=True, metavar="N",
+                   help="episodes the collection should hold (1 to 1,000,000)")
     c.add_argument("--out", required=True, metavar="DIR", help="collection directory (shared storage for Ray)")
-    c.add_argument("--seed", type=_positive, default=0, metavar="S", help="run seed (default 0)")
+    c.add_argument("--seed", type=_seed, default=0, metavar="S", help="run seed, 0 to 2**63 - 1 (default 0)")
     _run_options(c, "recorded")
-    c.add_argument("--overwrite", action="store_true", help="replace an existing collection of another card or seed")
+    _overwrite(c, "an existing collection of another card or seed (its manifest and episode files)")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a card value, e.g. --set episode.waypoints_max=20 (repeatable)")
-    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    _quiet(c)
 
     k = sub.add_parser("cards", help="list the shipped cards, or show one resolved",
                        description="Without NAME, list the shipped cards. With NAME (or a path), print the card "
@@ -74,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "coverage and a homography fitted to the same points for comparison.")
     cal.add_argument("calib_dir", metavar="CALIB_DIR", help="a collection of the calibration card (or .mcap files)")
     cal.add_argument("--out", required=True, metavar="CALIB_FILE", help="calibration file to write (JSON)")
-    cal.add_argument("--overwrite", action="store_true", help="replace an existing CALIB_FILE")
+    _overwrite(cal, "an existing CALIB_FILE (a gripflow calibration file)")
 
     lab = sub.add_parser("label", help="label raw episodes and write a LeRobot v3.0 dataset",
                          description="Segment the rope in every base image, find its red-taped tip, place ordered "
@@ -90,11 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     lab.add_argument("--states", metavar="CSV", help="for a folder of images: gripper states, one row per image "
                                                      "(x_m, y_m, theta_rad, opening[, z_m, t_s])")
     _run_options(lab, "labelled")
-    lab.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
-    lab.add_argument("--quiet", action="store_true", help="no progress bar")
+    _overwrite(lab, "an existing DATASET (a gripflow dataset) and its label cache")
+    _quiet(lab)
 
-    i = sub.add_parser("info", help="summarise a collection directory or an episode file")
+    i = sub.add_parser("info", help="summarise a collection directory or an episode file",
+                       description="Summarise a collection (its manifest, checked against the episode files: "
+                                   "missing, torn or foreign ones are named) or one episode file.")
     i.add_argument("path", metavar="PATH")
+    i.add_argument("--check", action="store_true", help="exit with status 2 when any episode is missing or torn")
 
     tr = sub.add_parser("train", help="train a reference model on a LeRobot dataset",
                         description="Train GraphDLO (rope dynamics: K-hop message passing on the node chain, then a "
@@ -104,21 +154,21 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
     tr.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset with rope nodes (from `gripflow label`)")
     tr.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
-    tr.add_argument("--horizon", type=_positive, default=10, metavar="T", help="steps predicted (default 10)")
-    tr.add_argument("--minutes", type=float, default=3.0, metavar="M", help="wall-time budget (default 3)")
-    tr.add_argument("--epochs", type=_positive, default=1000, metavar="E", help="at most this many passes")
-    tr.add_argument("--batch-size", type=_positive, default=256, metavar="B", help="windows per step (default 256)")
-    tr.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
-    tr.add_argument("--hidden", type=_positive, default=256, metavar="H", help="hidden layer width (default 256)")
+    tr.add_argument("--horizon", type=_count, default=10, metavar="T", help="steps predicted (default 10)")
+    tr.add_argument("--minutes", type=_real(0.0), default=3.0, metavar="M", help="wall-time budget (default 3)")
+    tr.add_argument("--epochs", type=_count, default=1000, metavar="E", help="at most this many passes")
+    tr.add_argument("--batch-size", type=_count, default=256, metavar="B", help="windows per step (default 256)")
+    tr.add_argument("--lr", type=_real(0.0, above=True), default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
+    tr.add_argument("--hidden", type=_count, default=256, metavar="H", help="hidden layer width (default 256)")
     tr.add_argument("--no-opening", action="store_true",
                     help="leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets "
                          "whose state has no opening train this way anyway)")
-    tr.add_argument("--k-hops", type=_positive, default=3, metavar="K", help="message-passing hops (default 3)")
-    tr.add_argument("--alpha", type=float, default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
-    tr.add_argument("--val-share", type=float, default=0.2, metavar="S", help="episodes held out (default 0.2)")
-    tr.add_argument("--seed", type=_positive, default=0, metavar="S", help="split and initialisation seed")
-    tr.add_argument("--overwrite", action="store_true", help="replace an existing run")
-    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.add_argument("--k-hops", type=_count, default=3, metavar="K", help="message-passing hops (default 3)")
+    tr.add_argument("--alpha", type=_real(0.0, 1.0), default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
+    tr.add_argument("--val-share", type=_real(0.0, 1.0), default=0.2, metavar="S", help="episodes held out (default 0.2)")
+    tr.add_argument("--seed", type=_seed, default=0, metavar="S", help="split and initialisation seed")
+    _overwrite(tr, "an existing run (a gripflow training run)")
+    _quiet(tr)
 
     ev = sub.add_parser("eval", help="per-horizon error of a trained model beside baselines",
                         description="Print the mean node error at every horizon k = 1..T on the held-out episodes "
@@ -130,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("run", metavar="RUN", help="a run directory from `gripflow train`")
     ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset")
     ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
-    ev.add_argument("--json", metavar="PATH", help="also write the table as JSON")
+    ev.add_argument("--json", metavar="PATH", help="also write the table as JSON (replaces only an earlier one)")
 
     v = sub.add_parser("view", help="look at an episode, a dataset or a model's predictions in Rerun",
                        description="Log PATH to Rerun: a raw MCAP episode (the recorded image bytes, simulator "
@@ -141,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the image beside the labelled rope at t+5 and t+10. Without a sink option the "
                                    "recording is saved beside PATH.")
     v.add_argument("path", metavar="PATH", help="an .mcap episode, a collection directory or a dataset")
-    v.add_argument("--episode", type=_positive, metavar="K", help="episode to show (default the first)")
+    v.add_argument("--episode", type=_whole(0), metavar="K", help="episode to show (default the first)")
     v.add_argument("--run", metavar="RUN", help="a `gripflow train` run whose predictions to draw (datasets only)")
     sink = v.add_mutually_exclusive_group()
     sink.add_argument("--save", metavar="OUT.rrd", help="write a Rerun recording file")
@@ -149,7 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     sink.add_argument("--serve", action="store_true", help="serve a web viewer (localhost only unless --bind)")
     v.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
                    help="address --serve listens on (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
-    v.add_argument("--port", type=_positive, default=9876, metavar="P", help="gRPC port for --serve (default 9876)")
+    v.add_argument("--port", type=_port, default=9876, metavar="P",
+                   help="gRPC port for --serve (default 9876; 0 picks a free one); a port in use is refused")
+    v.add_argument("--web-port", type=_port, default=9090, metavar="P",
+                   help="web viewer (HTTP) port for --serve (default 9090; 0 picks a free one)")
 
     st = sub.add_parser("stats", help="plots and a summary table of a labelled dataset",
                         description="Write PNG plots (rope length per rope, episode lengths, waypoints per episode, "
@@ -158,14 +211,15 @@ def build_parser() -> argparse.ArgumentParser:
                                     "the ropes side by side, as the GraphDLO paper's Fig. 3.")
     st.add_argument("dataset", nargs="+", metavar="DATASET",
                     help="one or more LeRobot v3.0 datasets from `gripflow label` (e.g. one per rope)")
-    st.add_argument("--out", required=True, metavar="REPORT", help="directory for the report")
+    st.add_argument("--out", required=True, metavar="REPORT",
+                    help="directory for the report (new, empty, or an earlier report, which is replaced)")
 
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
-    d.add_argument("--episodes", type=_positive, default=2, metavar="N", help="episodes per rope card (default 2)")
-    d.add_argument("--workers", type=_positive, default=2, metavar="K", help="parallel episodes (default 2)")
-    d.add_argument("--train-minutes", type=float, default=2.0, metavar="M",
+    d.add_argument("--episodes", type=_whole(1, 1000), default=2, metavar="N", help="episodes per rope card (default 2)")
+    d.add_argument("--workers", type=_whole(1, 1024), default=2, metavar="K", help="parallel episodes (default 2)")
+    d.add_argument("--train-minutes", type=_real(0.0), default=2.0, metavar="M",
                    help="GraphDLO training budget on the rope-standard dataset (default 2)")
-    d.add_argument("--train-episodes", type=_positive, default=10, metavar="N",
+    d.add_argument("--train-episodes", type=_whole(1, 1000), default=10, metavar="N",
                    help="rope-standard episodes to collect for GraphDLO, a fifth held out (default 10)")
     return parser

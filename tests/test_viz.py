@@ -92,7 +92,7 @@ def test_bad_paths_and_episode_out_of_range(label_raw, label_dataset, tmp_path):
         view(tmp_path / "notes.txt", save=str(tmp_path / "x.rrd"))
     with pytest.raises(ViewError, match="neither an episode"):
         view(tmp_path, save=str(tmp_path / "x.rrd"))
-    with pytest.raises(ViewError, match=r"episode 5 out of range; it holds 2 episodes \(0-1\)"):
+    with pytest.raises(ViewError, match=r"episode 5 is not in this collection; it holds episodes 0-1 \(2 in all\)"):
         view(label_raw / "raw", episode=5, save=str(tmp_path / "x.rrd"))
     root, _ = label_dataset
     with pytest.raises(ViewError, match="episode 9 out of range; the dataset holds episodes 0-1"):

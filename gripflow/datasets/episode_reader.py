@@ -16,7 +16,7 @@ from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
 from gripflow.datasets.frames import (FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA, TOPIC_COMMAND,
                                       TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF, EpisodeHeader,
                                       EpisodeSummary, Frame, GripperCommand, GripperState, Image)
-from gripflow.errors import EpisodeError
+from gripflow.errors import EpisodeError, GripflowError
 
 __all__ = ["EpisodeReader", "open_episode", "read_episode"]
 
@@ -68,8 +68,13 @@ class EpisodeReader:
             self._file.close()
             raise EpisodeError(self.path, f"written in episode format version {version!r}; this gripflow reads "
                                           f"version {FORMAT_VERSION!r}: record it again with this version")
-        self.header = _parse_header(meta[META_EPISODE])
-        self.summary = _parse_summary(meta.get(META_SUMMARY, {}))
+        try:
+            self.header = _parse_header(meta[META_EPISODE])
+            self.summary = _parse_summary(meta.get(META_SUMMARY, {}))
+        except (ValueError, TypeError, KeyError, AttributeError, RecursionError, GripflowError) as exc:
+            self._file.close()
+            raise EpisodeError(self.path, f"malformed gripflow episode metadata ({type(exc).__name__}: {exc}); "
+                                          "the file was not written by `gripflow collect` or is damaged") from None
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         topics = {c.id: c.topic for c in summary.channels.values()}
         self._n_frames = sum(n for cid, n in counts.items() if topics.get(cid) == TOPIC_IMAGE)
@@ -95,8 +100,10 @@ class EpisodeReader:
                     pending = {}
                 t_cur = message.log_time
                 pending[channel.topic] = (schema, message)
-        except (McapError, EOFError) as exc:
-            raise EpisodeError(self.path, f"corrupt data while reading messages ({exc})") from None
+        except EpisodeError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (mcap and its decompressors raise many kinds for damaged chunks)
+            raise EpisodeError(self.path, f"corrupt data while reading messages ({type(exc).__name__}: {exc})") from None
         if t_cur is not None:
             yield self._make_frame(t_cur, pending)
 
@@ -117,7 +124,10 @@ class EpisodeReader:
         if schema is None or schema.name not in pb.CLASSES:
             raise EpisodeError(self.path, f"{TOPIC_IMAGE} has schema {getattr(schema, 'name', None)!r}, "
                                           "expected foxglove.CompressedImage")
-        img = pb.CLASSES[schema.name].FromString(msg.data)
+        try:
+            img = pb.CLASSES[schema.name].FromString(msg.data)
+        except Exception as exc:  # noqa: BLE001 (protobuf's DecodeError and friends)
+            raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {TOPIC_IMAGE} message ({exc})") from None
         gripper = command = None
         sim = {}
         index = msg.sequence
@@ -129,7 +139,7 @@ class EpisodeReader:
                     command = GripperCommand(**json.loads(m.data))
                 elif topic.startswith(SIM_PREFIX):
                     sim.update(decode_truth(topic[len(SIM_PREFIX):], m.data))
-            except (ValueError, TypeError, KeyError) as exc:
+            except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
                 raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {topic} message ({exc})") from None
         return Frame(index=index, t_ns=t_ns, image=Image(img.format, bytes(img.data)), gripper=gripper,
                      command=command, sim=sim)
@@ -178,6 +188,11 @@ def read_episode(path: str | Path, *, start_ns: int | None = None, end_ns: int |
 
 
 def _parse_header(m: dict) -> EpisodeHeader:
+    for name in ("card", "versions"):
+        if not isinstance(json.loads(m[name]), dict):
+            raise TypeError(f"{name} is not a JSON object")
+    if not isinstance(m["workcell"], str) or not isinstance(m["card_name"], str):
+        raise TypeError("workcell and card_name must be strings")
     return EpisodeHeader(workcell=m["workcell"], card_name=m["card_name"], card=json.loads(m["card"]),
                          seed=int(m["seed"]), episode_index=int(m["episode_index"]), fps=int(m["fps"]),
                          camera=CameraModel.from_dict(json.loads(m["camera"])), versions=json.loads(m["versions"]))

@@ -11,7 +11,7 @@ from gripflow.datasets.layout import EPISODES_DIR, MANIFEST_NAME, episode_filena
 from gripflow.errors import CollectError
 
 __all__ = ["EPISODES_DIR", "MANIFEST_NAME", "EpisodeEntry", "Manifest", "episode_filename", "load_manifest",
-           "write_manifest"]
+           "verify_collection", "write_manifest"]
 
 FORMAT = "gripflow.collection/1"
 
@@ -87,3 +87,43 @@ def write_manifest(directory: str | Path, manifest: Manifest) -> Path:
     tmp.write_text(json.dumps(d, indent=1, allow_nan=False) + "\n")  # NaN or inf would not be JSON
     os.replace(tmp, path)
     return path
+
+
+def verify_collection(directory: str | Path, manifest: Manifest) -> list[str]:
+    """Every problem of the collection's files against its manifest, one line each (empty: whole).
+
+    Checks that every listed episode's file exists, is complete (its footer and summary
+    read), and is that episode of that card and seed; and names episode files that the
+    manifest does not list.
+    """
+    from gripflow.datasets.card import card_digest, card_from_dict
+    from gripflow.datasets.episode_reader import open_episode
+    from gripflow.datasets.layout import episode_index_of
+    from gripflow.errors import GripflowError
+
+    d = Path(directory)
+    problems = []
+    listed = manifest.by_index()
+    for index, entry in sorted(listed.items()):
+        path = d / entry.file
+        if not path.is_file():
+            problems.append(f"episode {index}: missing ({entry.file})")
+            continue
+        try:
+            with open_episode(path) as ep:
+                h = ep.header
+                digest = card_digest(card_from_dict(h.card))
+                frames = ep.summary.frames
+        except GripflowError as exc:
+            problems.append(f"episode {index}: torn or unreadable ({exc})")
+            continue
+        if (digest, h.seed, h.episode_index) != (manifest.card_digest, manifest.seed, index):
+            problems.append(f"episode {index}: {entry.file} is episode {h.episode_index} of card {h.card_name!r} "
+                            f"(digest {digest}) with seed {h.seed}, not of this collection")
+        elif frames != entry.frames:
+            problems.append(f"episode {index}: {entry.file} holds {frames} frames, the manifest says {entry.frames}")
+    for path in sorted((d / EPISODES_DIR).glob("*.mcap")):
+        index = episode_index_of(path)
+        if index not in listed:
+            problems.append(f"{EPISODES_DIR}/{path.name}: not listed in {MANIFEST_NAME}")
+    return problems

@@ -16,6 +16,7 @@ import numpy as np
 
 from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
+from gripflow.errors import EpisodeError
 from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
 from gripflow.labelers.world import to_world
 
@@ -165,6 +166,8 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             if "rope/nodes_m" in frame.sim:
                 sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
                 sim_px.append(frame.sim["rope/nodes_px"].ravel())
+        if not reasons:
+            raise EpisodeError(path, "the episode has no frames (only metadata); nothing to label")
         cols["action"] = _next_poses(cols["observation.state"], cols["command.waypoint"])
         dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_, "label.extrapolated_nodes": np.int64}
         arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}

@@ -17,6 +17,7 @@ nearly always ≈ 1.
 from __future__ import annotations
 
 import json
+import pickle
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -287,8 +288,14 @@ def load_checkpoint(run_dir: str | Path, expected: GraphDLOConfig | None = None)
         state = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise CheckpointError(f"{path}: missing; the run has no weights (did training finish?)") from None
+    except pickle.UnpicklingError:
+        # torch's own message suggests weights_only=False: that would run whatever code the file carries
+        raise CheckpointError(f"{path}: refused: the file holds more than tensors (loading it would run code "
+                              "from it); gripflow loads plain weights only: train the run again or take the "
+                              "weights from a source you trust") from None
     except Exception as exc:  # torch raises many kinds for a torn or foreign file
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "damaged"
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {first})") from None
     model = GraphDLO(config)
     try:
         model.load_state_dict(state)

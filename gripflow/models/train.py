@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from gripflow.datasets.outputs import check_not_input, is_output
 from gripflow.errors import OutputError
 from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
 from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, predict, save_checkpoint
@@ -126,6 +127,11 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
     progress : callable(epoch, steps, loss, elapsed_s, budget_s), optional
     """
     run = Path(run_dir)
+    check_not_input(run, [dataset])
+    if run.exists() and not run.is_dir():
+        raise OutputError(f"{run}: is a file, not a directory; choose another --out")
+    if run.is_dir() and any(run.iterdir()) and not is_output(run, "run"):
+        raise OutputError(f"{run}: holds files that are not a gripflow training run; choose another --out")
     if (run / "config.json").exists() and not overwrite:
         raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
     horizon = config.horizon if config else 10

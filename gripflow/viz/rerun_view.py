@@ -21,14 +21,22 @@ rope/length_px             rope length per frame
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gripflow.viz.sources import ViewError, resolve_source
+from gripflow.datasets.outputs import check_not_input
+from gripflow.errors import ViewError
+from gripflow.viz.sources import resolve_source
 
-__all__ = ["ViewSummary", "order_colours", "view"]
+__all__ = ["WEB_PORT", "ViewSummary", "free_port", "order_colours", "serve_command", "view"]
 
 TEAL, GOLD = np.array([0, 150, 150]), np.array([240, 190, 20])
 AXIS_M = 0.015  # gripper axes drawn 15 mm long
@@ -196,7 +204,12 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
         k = f"videos/{key}/"
         path = root / info["video_path"].format(video_key=key, chunk_index=int(row[k + "chunk_index"]),
                                                 file_index=int(row[k + "file_index"]))
-        clip = clip_episode(path, float(row[k + "from_timestamp"]), float(row[k + "to_timestamp"]), info["fps"])
+        try:
+            clip = clip_episode(path, float(row[k + "from_timestamp"]), float(row[k + "to_timestamp"]), info["fps"])
+        except Exception as exc:  # noqa: BLE001 (PyAV raises many kinds for a missing or truncated file)
+            raise ViewError(f"{path}: cannot read episode {e}'s video ({type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0] if str(exc) else 'damaged'}); the dataset is damaged: "
+                            "label it again") from None
         rr.log("image", rr.AssetVideo(contents=clip.mp4, media_type="video/mp4"), static=True, recording=rec)
         ts_ns = ((np.arange(n_frames) + clip.lead_frames) * 1e9 / info["fps"]).astype(np.int64)
         rr.send_columns("image", indexes=_times(rr, t), columns=rr.VideoFrameReference.columns_nanos(ts_ns),
@@ -325,66 +338,126 @@ def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray,
 
 
 # ---------------------------------------------------------------- entry point
+WEB_PORT = 9090  # the web viewer's HTTP port (gRPC is ``port``)
+
+
 def view(path: str | Path, *, episode: int | None = None, run: str | None = None, save: str | None = None,
-         spawn: bool = False, serve: bool = False, bind: str = "127.0.0.1", port: int = 9876) -> ViewSummary:
+         spawn: bool = False, serve: bool = False, bind: str = "127.0.0.1", port: int = 9876,
+         web_port: int = WEB_PORT) -> ViewSummary:
     """Log ``path`` (an episode, a collection or a dataset) to Rerun.
 
     Exactly one sink: ``save`` (an .rrd file), ``spawn`` (a native viewer) or
-    ``serve`` (a web viewer on ``bind``, localhost by default). With none, saves
-    next to the input as ``<name>.rrd``.
+    ``serve`` (a web viewer on ``bind``, localhost by default, on ``web_port`` with gRPC on
+    ``port``; both must be free, or 0 to pick free ones). With none, saves next to the input as
+    ``<name>.rrd``. The recording is written under a temporary name and renamed when whole, so a
+    failure leaves no stub; ``serve`` blocks until Ctrl-C, which stops the viewer server and
+    raises ``KeyboardInterrupt``.
     """
     if sum(map(bool, (save, spawn, serve))) > 1:
         raise ViewError("choose one of --save, --spawn and --serve")
     src = resolve_source(path, episode)
     if run is not None and src.kind != "dataset":
         raise ViewError(f"{path}: --run draws a model's predictions over a labelled dataset; this is a raw episode")
+    if save:
+        check_not_input(save, [src.path, run], option="--save")
+        if Path(save).is_dir():
+            raise ViewError(f"{save}: is a directory; --save names the .rrd file to write")
+    if serve:
+        port, web_port = free_port(bind, port), free_port(bind, web_port)
     import rerun as rr
 
     rec = rr.RecordingStream("gripflow", recording_id=f"{src.path.name}-{episode or 0}")
-    out = save
-    if serve and not save:
-        import tempfile
-
-        out = str(Path(tempfile.mkdtemp(prefix="gripflow-view-")) / "view.rrd")
+    tmpdir = Path(tempfile.mkdtemp(prefix="gripflow-view-")) if serve and not save else None
+    out = str(tmpdir / "view.rrd") if tmpdir else save
     if spawn:
         rec.spawn(default_blueprint=None)
     elif out is None:
         out = str(src.path.with_suffix(".rrd") if src.kind == "episode" else src.path / "view.rrd")
-    if out:
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
-        rec.save(out)
-    if src.kind == "episode":
-        n_frames, entities = log_episode_file(rr, rec, src.path)
-        ep = episode or 0
-        bp = blueprint(True, False, False)
-    else:
-        ep, n_frames, entities = log_dataset_episode(rr, rec, src.path, episode, run)
-        bp = blueprint("image/truth" in entities, run is not None, "quality/ok" in entities)
-    rec.send_blueprint(bp)
-    rec.flush()
-    rec.disconnect()
-    url = None
-    if serve:
-        url = _serve(out, bind, port)
+    partial = None
+    try:
+        if out:
+            try:
+                Path(out).parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ViewError(f"{out}: cannot write the recording there ({exc.strerror or exc})") from None
+            partial = Path(out).with_name(f".{Path(out).name}.{os.getpid()}.partial.rrd")
+            rec.save(str(partial))
+        if src.kind == "episode":
+            n_frames, entities = log_episode_file(rr, rec, src.path)
+            ep = episode or 0
+            bp = blueprint(True, False, False)
+        else:
+            ep, n_frames, entities = log_dataset_episode(rr, rec, src.path, episode, run)
+            bp = blueprint("image/truth" in entities, run is not None, "quality/ok" in entities)
+        rec.send_blueprint(bp)
+        rec.flush()
+        rec.disconnect()
+        if partial is not None:
+            os.replace(partial, out)
+            partial = None
+        url = _serve(out, bind, port, web_port) if serve else None
+    finally:
+        if partial is not None:
+            rec.disconnect()
+            partial.unlink(missing_ok=True)
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
     return ViewSummary(src.kind, str(src.path), ep, n_frames, tuple(entities), out, url)
 
 
-def serve_command(rrd: str, bind: str, port: int) -> list[str]:
+def free_port(bind: str, port: int) -> int:
+    """``port`` when nothing listens on it at ``bind`` (0: a free one); else a :class:`ViewError`."""
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind((bind, port))
+        except OSError as exc:
+            raise ViewError(f"port {port} on {bind} is in use or cannot be bound ({exc.strerror}); another viewer "
+                            "may hold it: pass --port P (--web-port P for the web page), or 0 to pick a free one"
+                            ) from None
+        return sock.getsockname()[1]
+
+
+def serve_command(rrd: str, bind: str, port: int, web_port: int = WEB_PORT) -> list[str]:
     """The ``rerun`` command that serves a saved recording to a web viewer on ``bind`` only."""
-    import shutil
-    import sys
-
     exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or "rerun"
-    return [exe, rrd, "--serve-web", "--bind", bind, "--port", str(port)]
+    return [exe, rrd, "--serve-web", "--bind", bind, "--port", str(port), "--web-viewer-port", str(web_port)]
 
 
-def _serve(rrd: str, bind: str, port: int) -> str:
-    import subprocess
-
-    cmd = serve_command(rrd, bind, port)
-    print(f"serving {rrd} on {bind} (web viewer on port 9090, gRPC on {port}); Ctrl-C stops")
+def _die_with_parent() -> None:  # runs in the child before exec: no orphaned viewer when gripflow dies
     try:
-        subprocess.run(cmd, check=False)
-    except KeyboardInterrupt:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
         pass
-    return f"http://{bind}:9090"
+
+
+def _serve(rrd: str, bind: str, port: int, web_port: int) -> str:
+    """Serve ``rrd`` until Ctrl-C (``KeyboardInterrupt`` is re-raised after the server is stopped)."""
+    cmd = serve_command(rrd, bind, port, web_port)
+    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=_die_with_parent,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        try:
+            rc = proc.wait(timeout=2.0)  # a server that cannot start says so at once
+        except subprocess.TimeoutExpired:
+            rc = None
+        if rc is not None:
+            err = (proc.stderr.read() or b"").decode(errors="replace").strip().splitlines()
+            raise ViewError(f"the Rerun viewer server stopped at once (status {rc}"
+                            f"{': ' + err[-1] if err else ''}); nothing is served")
+        url = f"http://{bind}:{web_port}"
+        print(f"serving {rrd} at {url} (gRPC on port {port}, {bind} only); Ctrl-C stops", flush=True)
+        proc.wait()
+        return url
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        proc.stderr.close()

@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from gripflow.errors import ViewError
+from gripflow.datasets.layout import episode_index_of, find_episodes, is_collection
+from gripflow.errors import EpisodeError, ViewError
 
 __all__ = ["Source", "ViewError", "resolve_source"]
 
@@ -16,13 +17,6 @@ class Source:
 
     kind: str
     path: Path
-
-
-def _episodes_of(directory: Path) -> list[Path]:
-    files = sorted(directory.glob("*.mcap"))
-    if not files and (directory / "episodes").is_dir():
-        files = sorted((directory / "episodes").glob("*.mcap"))
-    return files
 
 
 def resolve_source(path: str | Path, episode: int | None = None) -> Source:
@@ -45,7 +39,18 @@ def resolve_source(path: str | Path, episode: int | None = None) -> Source:
         raise ViewError(f"{p}: not an episode (.mcap) or a dataset directory (with meta/info.json)")
     if (p / "meta" / "info.json").exists():
         return Source("dataset", p)
-    files = _episodes_of(p)
+    try:
+        files = find_episodes(p)
+    except EpisodeError:
+        files = []
+    indexed = {episode_index_of(f): f for f in files}
+    if files and is_collection(p) and None not in indexed:  # a collection: episode K is episode_K's file
+        k = min(indexed) if episode is None else episode
+        if k not in indexed:
+            held = sorted(indexed)
+            raise ViewError(f"{p}: episode {k} is not in this collection; it holds episodes "
+                            f"{_ranges(held)} ({len(held)} in all)")
+        return Source("episode", indexed[k])
     if files:
         k = 0 if episode is None else episode
         if not 0 <= k < len(files):
@@ -53,3 +58,15 @@ def resolve_source(path: str | Path, episode: int | None = None) -> Source:
         return Source("episode", files[k])
     raise ViewError(f"{p}: neither an episode (.mcap), a collection (episodes/*.mcap) nor a LeRobot v3.0 dataset "
                     f"(meta/info.json)")
+
+
+def _ranges(indices: list[int]) -> str:
+    """[0, 1, 2, 5, 7, 8] -> "0-2, 5, 7-8"."""
+    out, start = [], None
+    for i, k in enumerate(indices):
+        if start is None:
+            start = k
+        if i + 1 == len(indices) or indices[i + 1] != k + 1:
+            out.append(f"{start}" if start == k else f"{start}-{k}")
+            start = None
+    return ", ".join(out)

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gripflow.viz.sources import ViewError
+from gripflow.datasets.outputs import REPORT_TITLE, remove_output, writable_dir
+from gripflow.errors import ViewError
 
 __all__ = ["DatasetStats", "compute_stats", "merge_stats", "write_report"]
 
@@ -140,9 +141,13 @@ def _save(plt, fig, path: Path) -> Path:
 
 
 def write_report(stats: DatasetStats, out: str | Path) -> dict[str, Path]:
-    """Write the PNG plots and ``summary.md`` into ``out``; returns name → path."""
+    """Write the PNG plots and ``summary.md`` into ``out``; returns name → path.
+
+    ``out`` must be new, empty, or an earlier report (which is replaced); anything else is refused.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    remove_output(out, "report", option="writing the report")
+    writable_dir(out)
     files = {}
     plt, fig, ax = _figure()
     ropes = list(stats.length_px)  # in the order the datasets were given (thin, standard, thick)
@@ -201,7 +206,7 @@ def write_report(stats: DatasetStats, out: str | Path) -> dict[str, Path]:
 
 
 def _write_markdown(s: DatasetStats, path: Path, files: dict) -> Path:
-    lines = [f"# Dataset report: `{s.root}`", "",
+    lines = [REPORT_TITLE, "", f"Dataset: `{s.root}`", "",
              "| quantity | value |", "|---|---|",
              f"| episodes | {s.episodes} |", f"| frames | {s.frames} ({s.frames / s.fps / 3600:.2f} h at {s.fps} fps) |",
              f"| frames per episode | {np.mean(s.episode_lengths):.0f} mean, {int(np.min(s.episode_lengths))}–"

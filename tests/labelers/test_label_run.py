@@ -244,3 +244,112 @@ def test_graphdlo_loader_reads_the_export(dataset):
     batch = ds.__getitems__(list(range(min(len(ds), 16))))
     assert batch["nodes"].shape[1:] == (16, 2) and batch["actions"].shape[1:] == (4, 3)
     assert float(batch["nodes"].min()) > -0.05 and float(batch["nodes"].max()) < 1.05
+
+
+def _interrupted(raw_dir, calibration, out):
+    """Label until the first episode is cached, then stop as Ctrl-C would."""
+    def stop(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        label_directory(raw_dir, calibration, out, progress=stop)
+    cached = sorted(out.with_name(out.name + ".labels").glob("[0-9]*.npz"))
+    assert len(cached) == 1
+    return cached[0]
+
+
+def _values(table, name: str) -> np.ndarray:
+    col = table.column(name).combine_chunks()
+    flat = col.flatten() if hasattr(col, "flatten") else col
+    return flat.to_numpy(zero_copy_only=False)
+
+
+def test_a_planted_pickle_in_the_cache_never_runs(raw, dataset, tmp_path):
+    from tests.payloads import plant_npz
+
+    out = tmp_path / "ds"
+    cached = _interrupted(raw / "raw", raw / "calib.json", out)
+    marker = tmp_path / "PWNED"
+    plant_npz(cached, marker, **{"observation.state": np.zeros((3, 4), np.float32)})
+    label_directory(raw / "raw", raw / "calib.json", out)
+    assert not marker.exists()
+    # the planted file was refused and the episode labelled again: the dataset is the clean one
+    import pyarrow.parquet as pq
+
+    clean = pq.read_table(next((dataset[0] / "data").rglob("*.parquet")))
+    again = pq.read_table(next((out / "data").rglob("*.parquet")))
+    for name in clean.column_names:
+        np.testing.assert_array_equal(_values(again, name), _values(clean, name), err_msg=name)
+
+
+def test_a_resumed_run_with_another_calibration_relabels(raw, dataset, tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    # a second calibration: the same grid, every world point moved 5 mm along x
+    d = json.loads((raw / "calib.json").read_text())
+    d["grid_x_m"] = [x + 0.005 for x in d["grid_x_m"]]
+    shifted = tmp_path / "shifted.json"
+    shifted.write_text(json.dumps(d))
+    out = tmp_path / "ds"
+    _interrupted(raw / "raw", raw / "calib.json", out)
+    label_directory(raw / "raw", shifted, out)
+    fresh = tmp_path / "fresh"
+    label_directory(raw / "raw", shifted, fresh)
+    resumed = pq.read_table(next((out / "data").rglob("*.parquet")))
+    expected = pq.read_table(next((fresh / "data").rglob("*.parquet")))
+    nodes = _values(resumed, "observation.rope.nodes")
+    np.testing.assert_array_equal(nodes, _values(expected, "observation.rope.nodes"))
+    first = pq.read_table(next((dataset[0] / "data").rglob("*.parquet")))
+    assert not np.allclose(nodes, _values(first, "observation.rope.nodes"), equal_nan=True)
+    meta = json.loads((out / "meta" / "gripflow.json").read_text())
+    assert meta["calibration"]["file"] == str(shifted)
+
+
+def test_the_cache_key_covers_what_labels_depend_on(raw, tmp_path):
+    import hashlib
+    import shutil
+
+    from gripflow.labelers.run import label_key
+
+    episode = sorted((raw / "raw" / "episodes").glob("*.mcap"))[0]
+    calib = hashlib.sha256((raw / "calib.json").read_bytes()).hexdigest()
+    key = label_key(episode, calib)
+    assert label_key(episode, calib) == key
+    assert label_key(episode, "0" * 64) != key
+    other = sorted((raw / "raw" / "episodes").glob("*.mcap"))[1]
+    assert label_key(other, calib) != key
+    copy = tmp_path / episode.name
+    shutil.copyfile(episode, copy)
+    assert label_key(copy, calib) == key  # content, not the path
+    with open(copy, "r+b") as f:  # one byte of the image data changed
+        f.seek(copy.stat().st_size // 2)
+        b = f.read(1)
+        f.seek(-1, 1)
+        f.write(bytes([b[0] ^ 1]))
+    assert label_key(copy, calib) != key
+
+
+def test_a_failed_run_leaves_no_empty_cache(raw, tmp_path):
+    from gripflow.errors import EpisodeError
+
+    empty = tmp_path / "nothing"
+    empty.mkdir()
+    with pytest.raises(EpisodeError, match="holds no"):
+        label_directory(empty, raw / "calib.json", tmp_path / "ds")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nothing"]
+
+
+def test_overwrite_replaces_only_a_gripflow_dataset(raw, tmp_path):
+    from gripflow.errors import OutputError
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    with pytest.raises(OutputError, match="not a gripflow dataset"):
+        label_directory(raw / "raw", raw / "calib.json", mine, overwrite=True)
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    with pytest.raises(OutputError, match="is the input"):
+        label_directory(raw / "raw", raw / "calib.json", raw / "raw", overwrite=True)
+    assert sorted((raw / "raw" / "episodes").glob("*.mcap"))
