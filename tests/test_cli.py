@@ -33,7 +33,7 @@ def test_collect_help_lists_every_option():
 
 @pytest.mark.parametrize("args, message", [
     (["collect", "nope", "--episodes", "1", "--out", "x"], "known cards: calibration"),
-    (["collect", "rope-thin", "--episodes", "0", "--out", "x"], "--episodes must be between 1 and 1,000,000"),
+    (["collect", "rope-thin", "--episodes", "0", "--out", "x"], "--episodes: must be from 1 to 1000000"),
     (["collect", "rope-thin", "--episodes", "1", "--out", "x", "--set", "rope.links=1"], "rope.links"),
     (["info", "/nonexistent/ep.mcap"], "cannot open episode"),
     (["view", "/nonexistent/thing"], "no such file or directory"),
@@ -68,9 +68,10 @@ def test_cards_lists_and_resolves(capsys):
 
 
 def test_every_command_has_help():
-    for cmd in (["train", "graphdlo"], ["eval", "graphdlo", "r"], ["view"], ["stats"]):
-        r = _run(*cmd[:1], "--help")
-        assert r.returncode == 0 and "usage: gripflow " + cmd[0] in r.stdout
+    for cmd in (["train", "graphdlo"], ["eval", "graphdlo", "r"], ["view"], ["stats"], ["info"], ["label"],
+                ["calibrate"], ["cards"], ["demo"]):
+        r = _run(*cmd, "--help")
+        assert r.returncode == 0 and "usage: gripflow " + cmd[0] in r.stdout, r.stderr
 
 
 def test_train_and_eval_with_units(label_raw, tmp_path, capsys):

@@ -32,3 +32,19 @@ def test_bad_arguments_are_refused():
         list(run_tasks(_pid_times, [(1,)], workers=0))
     with pytest.raises(CollectError, match="backend"):
         list(run_tasks(_pid_times, [(1,)], backend="slurm"))
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_calls_are_consumed_lazily(workers):
+    pulled = []
+
+    def calls():
+        for i in range(10 ** 9):  # as good as endless: a materialised list would never finish
+            pulled.append(i)
+            yield (i,)
+
+    runner = run_tasks(_pid_times, calls(), workers=workers)
+    first = [next(runner) for _ in range(3)]
+    runner.close()
+    assert all(v % 3 == 0 and v // 3 in pulled for _, v in first)
+    assert len(pulled) <= 3 + 2 * workers

@@ -143,3 +143,32 @@ def test_stats_of_several_datasets_add_up(label_dataset, tmp_path):
     assert two.frames == 2 * one.frames and two.episodes == 2 * one.episodes
     assert len(two.length_px["rope-thin"]) == 2 * len(one.length_px["rope-thin"])
     assert sum(two.reasons.values()) == 2 * sum(one.reasons.values())
+
+
+def test_serve_stops_its_viewer_on_ctrl_c_and_leaves_nothing(label_raw):
+    import re
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import psutil
+
+    episode = sorted((label_raw / "raw" / "episodes").glob("*.mcap"))[0]
+    proc = subprocess.Popen([sys.executable, "-m", "gripflow.cli", "view", str(episode), "--serve", "--port", "0",
+                             "--web-port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("serving "), line + proc.stderr.read()
+        assert "127.0.0.1" in line
+        rrd = Path(re.match(r"serving (\S+)", line).group(1))
+        assert rrd.exists() and rrd.parent.name.startswith("gripflow-view-")
+        viewers = psutil.Process(proc.pid).children(recursive=True)
+        assert viewers
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+    finally:
+        proc.kill()
+    gone, alive = psutil.wait_procs(viewers, timeout=10)
+    assert not alive, "the viewer server outlived gripflow"
+    assert not rrd.parent.exists(), "the temporary recording was left behind"

@@ -67,12 +67,17 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
         raise CardError(str(path), [f"not valid TOML: {exc}"]) from None
     except OSError as exc:
         raise CardError(str(path), [f"cannot read: {exc.strerror}"]) from None
+    except UnicodeDecodeError as exc:
+        raise CardError(str(path), [f"not a text file (byte {exc.start} is not UTF-8); a card is a TOML file"]) from None
     parent = data.pop("extends", None)
     if parent is None:
         return data
     if not isinstance(parent, str):
         raise CardError(str(path), ["extends: must be a card name or a path to a .toml file"])
-    base_path = _card_file(parent, relative_to=path.parent) if parent.endswith(".toml") else _card_file(parent)
+    try:
+        base_path = _card_file(parent, relative_to=path.parent) if parent.endswith(".toml") else _card_file(parent)
+    except CardError as exc:
+        raise CardError(str(path), [f"extends: {p}" for p in exc.problems]) from None
     return _merge(_read_toml(base_path, seen + (path.resolve(),)), data)
 
 

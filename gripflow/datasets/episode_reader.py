@@ -87,15 +87,22 @@ class EpisodeReader:
         return self._n_frames
 
     def frames(self, *, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Frame]:
-        """Frames with ``start_ns <= t_ns < end_ns`` in time order (the chunk index does the seeking)."""
+        """Frames with ``start_ns <= t_ns < end_ns`` in time order (the chunk index does the seeking).
+
+        Reading the whole episode checks that it yields as many frames as the file's statistics
+        count: a damaged file whose chunks lost frames raises :class:`EpisodeError` at the end
+        rather than passing for whole.
+        """
         pending: dict = {}
         t_cur = None
+        count = 0
         try:
             for schema, channel, message in self._reader.iter_messages(starting_at=start_ns, ending_before=end_ns,
                                                                        log_time_order=True):
                 if channel.topic in _SKIP:
                     continue
                 if t_cur is not None and message.log_time != t_cur:
+                    count += 1
                     yield self._make_frame(t_cur, pending)
                     pending = {}
                 t_cur = message.log_time
@@ -105,7 +112,11 @@ class EpisodeReader:
         except Exception as exc:  # noqa: BLE001 (mcap and its decompressors raise many kinds for damaged chunks)
             raise EpisodeError(self.path, f"corrupt data while reading messages ({type(exc).__name__}: {exc})") from None
         if t_cur is not None:
+            count += 1
             yield self._make_frame(t_cur, pending)
+        if start_ns is None and end_ns is None and count != self._n_frames:
+            raise EpisodeError(self.path, f"read {count} frames where the file's statistics count {self._n_frames}: "
+                                          "the file is damaged; record it again")
 
     def frame_at(self, t_ns: int) -> Frame:
         """The last frame at or before ``t_ns``."""

@@ -13,17 +13,49 @@ __all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info"]
 
 
 def read_info(root: str | Path) -> dict:
-    """``meta/info.json`` of a LeRobot v3.0 dataset."""
+    """``meta/info.json`` of a LeRobot v3.0 dataset, its structure checked.
+
+    Raises
+    ------
+    DatasetError
+        Naming the file and every problem: the version, ``fps``, the paths, each feature's dtype and shape.
+    """
     path = Path(root) / "meta" / "info.json"
     try:
         info = json.loads(path.read_text())
     except OSError as exc:
         raise DatasetError(f"{path}: cannot read ({exc.strerror}); is {root} a LeRobot dataset?") from None
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:
         raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(info, dict):
+        raise DatasetError(f"{path}: not a JSON object; is {root} a LeRobot dataset?")
     if info.get("codebase_version") != "v3.0":
         raise DatasetError(f"{path}: codebase_version {info.get('codebase_version')!r}, this loader reads 'v3.0'")
+    problems = _info_problems(info)
+    if problems:
+        raise DatasetError(f"{path}: malformed LeRobot info: {'; '.join(problems)}")
     return info
+
+
+def _info_problems(info: dict) -> list[str]:
+    out = []
+    if type(info.get("fps")) is not int or info["fps"] < 1:
+        out.append(f"fps is {info.get('fps')!r}, expected a whole number >= 1")
+    if not isinstance(info.get("data_path"), str):
+        out.append("data_path: expected a string")
+    features = info.get("features")
+    if not isinstance(features, dict) or not features:
+        return out + ["features: expected an object of features"]
+    for name, f in features.items():
+        if not isinstance(f, dict) or not isinstance(f.get("dtype"), str):
+            out.append(f"features.{name}: expected an object with a dtype")
+            continue
+        shape = f.get("shape")
+        if not isinstance(shape, list) or not all(type(n) is int and n >= 0 for n in shape):
+            out.append(f"features.{name}.shape: expected a list of whole numbers, got {shape!r}")
+        if f["dtype"] == "video" and not isinstance(info.get("video_path"), str):
+            out.append(f"video_path: expected a string (features.{name} is a video)")
+    return out
 
 
 def read_columns(root: str | Path, names: list[str]) -> dict[str, np.ndarray]:
@@ -41,16 +73,19 @@ def read_columns(root: str | Path, names: list[str]) -> dict[str, np.ndarray]:
     for path in files:
         try:
             table = pq.read_table(pa.memory_map(str(path)), columns=names, memory_map=True)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise DatasetError(f"{path}: corrupted parquet file ({exc}); re-export the dataset") from None
-        for name in names:
-            col = table[name].combine_chunks()
-            if pa.types.is_fixed_size_list(col.type):
-                width = col.type.list_size
-                values = col.flatten().to_numpy(zero_copy_only=False).reshape(-1, width)
-            else:
-                values = col.to_numpy(zero_copy_only=False).reshape(-1, 1)
-            parts[name].append(values)
+            for name in names:
+                col = table[name].combine_chunks()
+                if pa.types.is_fixed_size_list(col.type):
+                    width = col.type.list_size
+                    values = col.flatten().to_numpy(zero_copy_only=False).reshape(-1, width)
+                else:
+                    values = col.to_numpy(zero_copy_only=False).reshape(-1, 1)
+                if values.dtype.kind not in "biuf":
+                    raise TypeError(f"column {name} holds {values.dtype} values, not numbers")
+                parts[name].append(values)
+        except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
+            raise DatasetError(f"{path}: corrupted parquet file ({type(exc).__name__}: {exc}); "
+                               "re-export the dataset") from None
     return {n: np.concatenate(p) if len(p) > 1 else p[0] for n, p in parts.items()}
 
 
@@ -66,9 +101,18 @@ def read_episode_table(root: str | Path) -> dict[int, dict]:
     for path in files:
         try:
             table = pq.read_table(path, columns=None)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise DatasetError(f"{path}: corrupted parquet file ({exc}); re-export the dataset") from None
-        keep = [c for c in table.column_names if not c.startswith("stats/")]
-        for row in table.select(keep).to_pylist():
-            rows[int(row["episode_index"])] = row
+            keep = [c for c in table.column_names if not c.startswith("stats/")]
+            for row in table.select(keep).to_pylist():
+                for key in _EPISODE_INTS:
+                    if type(row.get(key)) is not int or row[key] < 0:
+                        raise ValueError(f"{key} is {row.get(key)!r}, expected a whole number >= 0")
+                if row["dataset_to_index"] < row["dataset_from_index"]:
+                    raise ValueError(f"episode {row['episode_index']} ends before it starts")
+                rows[row["episode_index"]] = row
+        except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
+            raise DatasetError(f"{path}: corrupted episode table ({type(exc).__name__}: {exc}); "
+                               "re-export the dataset") from None
     return rows
+
+
+_EPISODE_INTS = ("episode_index", "dataset_from_index", "dataset_to_index")

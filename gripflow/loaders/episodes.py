@@ -85,16 +85,25 @@ def iter_episodes(root: str | Path, *, features=None, images=True, episodes=None
         lo, hi = int(row["dataset_from_index"]), int(row["dataset_to_index"])
         if hi > len(ep) or not (ep[lo:hi] == e).all():
             raise DatasetError(f"{root}: episode {e}'s rows {lo}:{hi} in meta/episodes do not match the data files")
-        data = {n: cols[n][lo:hi].reshape((hi - lo, *info["features"][n]["shape"])) for n in names}
-        task = (row.get("tasks") or [""])[0] if not isinstance(row.get("tasks"), str) else row["tasks"]
+        try:
+            data = {n: cols[n][lo:hi].reshape((hi - lo, *info["features"][n]["shape"])) for n in names}
+        except ValueError:
+            raise DatasetError(f"{root}: episode {e}'s columns do not have the shapes meta/info.json gives") from None
+        tasks_of = row.get("tasks")
+        task = tasks_of if isinstance(tasks_of, str) else (tasks_of or [""])[0] if isinstance(tasks_of, list) else ""
         yield Episode(e, hi - lo, int(info["fps"]), str(task or tasks.get(0, "")), data, videos)
 
 
 def _tasks(root: Path) -> dict:
     import pyarrow.parquet as pq
 
+    import pyarrow as pa
+
     path = root / "meta" / "tasks.parquet"
     if not path.exists():
         return {}
-    t = pq.read_table(path).to_pandas()
-    return {int(i): str(task) for task, i in zip(t.index, t["task_index"])}
+    try:
+        t = pq.read_table(path).to_pandas()
+        return {int(i): str(task) for task, i in zip(t.index, t["task_index"])}
+    except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
+        raise DatasetError(f"{path}: corrupted tasks table ({type(exc).__name__}: {exc}); re-export the dataset") from None

@@ -41,9 +41,12 @@ class _Decoder:
 
         try:
             self.container = av.open(str(path))
-        except (OSError, av.error.FFmpegError) as exc:
+        except (OSError, av.error.FFmpegError, ValueError) as exc:  # ValueError: PyAV decoding damaged metadata
             raise DatasetError(f"{path}: cannot open video ({exc})") from None
         self.path = path
+        if not self.container.streams.video:
+            self.container.close()
+            raise DatasetError(f"{path}: holds no video stream; re-export the dataset")
         self.stream = self.container.streams.video[0]
         self.stream.thread_type = "AUTO"
         self._frames = None
@@ -57,17 +60,25 @@ class _Decoder:
 
     def frame(self, t_s: float, tolerance_s: float) -> np.ndarray:
         """The RGB frame (H, W, 3) uint8 whose timestamp is within ``tolerance_s`` of ``t_s``."""
-        if self._frames is None or t_s <= self._last_s or t_s - self._last_s > self.SEEK_AHEAD_S:
-            self._seek(t_s)
-        for f in self._frames:
-            ts = float(f.pts * self.stream.time_base)
-            self._last_s = ts
-            if ts < t_s - tolerance_s:
-                continue
-            if ts > t_s + tolerance_s:
-                break
-            # threads=1: a pooled swscale context from the parent would hang in a forked DataLoader worker
-            return f.reformat(format="rgb24", threads=1).to_ndarray()
+        import av
+
+        try:
+            if self._frames is None or t_s <= self._last_s or t_s - self._last_s > self.SEEK_AHEAD_S:
+                self._seek(t_s)
+            for f in self._frames:
+                if f.pts is None:
+                    continue
+                ts = float(f.pts * self.stream.time_base)
+                self._last_s = ts
+                if ts < t_s - tolerance_s:
+                    continue
+                if ts > t_s + tolerance_s:
+                    break
+                # threads=1: a pooled swscale context from the parent would hang in a forked DataLoader worker
+                return f.reformat(format="rgb24", threads=1).to_ndarray()
+        except (av.error.FFmpegError, ValueError) as exc:  # ValueError: PyAV decoding damaged metadata
+            self._frames = None
+            raise DatasetError(f"{self.path}: damaged video near {t_s:.3f} s ({exc}); re-export the dataset") from None
         self._frames = None
         raise DatasetError(f"{self.path}: no frame at {t_s:.3f} s (the video is shorter than its episode table says)")
 

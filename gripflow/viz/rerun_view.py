@@ -36,7 +36,7 @@ from gripflow.datasets.outputs import check_not_input
 from gripflow.errors import ViewError
 from gripflow.viz.sources import resolve_source
 
-__all__ = ["WEB_PORT", "ViewSummary", "free_port", "order_colours", "serve_command", "view"]
+__all__ = ["ViewSummary", "WEB_PORT", "free_port", "order_colours", "serve_command", "view"]
 
 TEAL, GOLD = np.array([0, 150, 150]), np.array([240, 190, 20])
 AXIS_M = 0.015  # gripper axes drawn 15 mm long
@@ -453,11 +453,24 @@ def _serve(rrd: str, bind: str, port: int, web_port: int) -> str:
         proc.wait()
         return url
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        _stop_group(proc)
         proc.stderr.close()
+
+
+def _stop_group(proc) -> None:
+    """Stop the server and whatever it started (its own process group): nothing outlives gripflow."""
+    import signal
+
+    for sig, wait_s in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            continue
+        try:  # the leader is gone; give the rest of its group the same signal's chance
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break

@@ -212,3 +212,54 @@ def test_a_cold_kernel_cache_is_announced_once_before_recording(tmp_path, small_
     collect(small_rope_card, tmp_path / "b", episodes=1, notice=heard.append)
     collect(small_rope_card, tmp_path / "a", episodes=1, notice=heard.append)  # nothing to record: no wait
     assert len(heard) == 1
+
+
+def test_a_copied_in_episode_of_another_card_is_refused_not_kept(tmp_path, small_rope_card, small_calibration_card):
+    collect(small_calibration_card, tmp_path / "cal", episodes=1, seed=5)
+    out = tmp_path / "c"
+    collect(small_rope_card, out, episodes=1, seed=5)
+    foreign = out / "episodes" / "episode_000001.mcap"
+    foreign.write_bytes((tmp_path / "cal" / "episodes" / "episode_000000.mcap").read_bytes())
+    before = foreign.read_bytes()
+    with pytest.raises(CollectError, match="episode_000001.mcap: an episode of card 'calibration'"):
+        collect(small_rope_card, out, episodes=2, seed=5)
+    assert foreign.read_bytes() == before
+
+
+def test_overwrite_removes_only_what_gripflow_wrote(tmp_path, small_rope_card):
+    notes = tmp_path / "notes"
+    (notes / "episodes").mkdir(parents=True)
+    (notes / "episodes" / "field-notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="not a gripflow collection"):
+        collect(small_rope_card, notes, episodes=1, overwrite=True)
+    assert (notes / "episodes" / "field-notes.txt").read_text() == "mine"
+    out = tmp_path / "c"
+    collect(small_rope_card, out, episodes=2, seed=5)
+    (out / "episodes" / "README.txt").write_text("kept")
+    (out / "calibration.json").write_text("{}")
+    s = collect(small_rope_card, out, episodes=1, seed=6, overwrite=True)
+    assert s.recorded == 1
+    assert sorted(p.name for p in (out / "episodes").iterdir()) == ["README.txt", "episode_000000.mcap"]
+    assert (out / "calibration.json").read_text() == "{}"
+
+
+def test_an_absurd_episode_count_is_refused_at_once(tmp_path, small_rope_card):
+    t0 = time.perf_counter()
+    with pytest.raises(CollectError, match="between 1 and 1,000,000"):
+        collect(small_rope_card, tmp_path / "c", episodes=10 ** 12)
+    with pytest.raises(CollectError, match="--seed"):
+        collect(small_rope_card, tmp_path / "c", episodes=1, seed=-1)
+    assert time.perf_counter() - t0 < 1 and not (tmp_path / "c").exists()
+
+
+def test_non_finite_card_values_are_refused(small_rope_card):
+    from gripflow.datasets import load_card
+    from gripflow.errors import CardError
+
+    with pytest.raises(CardError) as info:
+        load_card("rope-thin", overrides={"episode.push_share": float("nan"), "camera.fx_px": float("inf"),
+                                          "real_pose_period_s": float("inf"), "camera.position_m": [0.1, -float("inf"), -0.1]})
+    message = str(info.value)
+    assert "4 problems" in message and "\n" not in message
+    for field in ("episode.push_share", "camera.fx_px", "real_pose_period_s", "camera.position_m[1]"):
+        assert f"{field}: " in message and "not a finite number" in message
