@@ -267,7 +267,9 @@ def _cmd_demo(args) -> int:
     from gripflow.labelers.calibrate import calibrate_directory
     from gripflow.labelers.run import label_directory
 
-    out = Path(args.out)
+    from gripflow.datasets.outputs import writable_dir
+
+    out = writable_dir(args.out)
     rows = []
     t0 = time.perf_counter()
     for name in known_cards():

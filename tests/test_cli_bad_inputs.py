@@ -57,6 +57,8 @@ ROWS = [
     ("label {raw} --calibration {calib_shape} --out {new} --quiet", "grid_px: shape"),
     ("label {raw} --calibration {calib_type} --out {new} --quiet", "homography: expected"),
     ("label {raw} --calibration {raw} --out {new} --quiet", "is a directory"),
+    ("label {raw} --calibration {calib_json} --out {reversed_json} --overwrite --quiet", "a file, not a directory"),
+    ("label {raw} --calibration {calib_json} --out {readonly}/ds --quiet", "cannot create the lock file"),
     ("label {new}-missing --calibration {calib_json} --out {new} --quiet", "no such file or directory"),
     ("label {meta_only} --calibration {calib_json} --out {new} --quiet", "no episode could be labelled"),
     ("label {non_json} --calibration {calib_json} --out {new} --quiet", "malformed gripflow episode metadata"),
@@ -72,6 +74,12 @@ ROWS = [
     ("view {ds_cut_video} --save {new}.rrd", "cannot read episode 0's video"),
     ("view {raw}/episodes/episode_000000.mcap --save {raw}/episodes/episode_000000.mcap", "is the input"),
     ("view {raw} --serve --port {taken_port}", "in use"),
+    # cards
+    ("cards nope", "unknown card 'nope'"),
+    ("cards {calib_json}", "not valid TOML"),
+    # demo
+    ("demo --out {calib_json}", "is a file, not a directory"),
+    ("demo --episodes 0", "--episodes: must be from 1 to 1000"),
     # stats
     ("stats {ds} --out {ds}", "is the input"),
     ("stats {ds} --out {calib}", "not a gripflow report"),
@@ -138,7 +146,7 @@ def world(label_raw, label_dataset, tmp_path_factory):
     plant_checkpoint(root / "evil_run" / "model.pt", root / "PWNED")
     (root / "empty_dir").mkdir()
     paths = {name: str(root / name) for name in ("raw", "calib", "ds", "run", "evil_run", "empty_dir")}
-    paths.update(root=str(root), calib_json=str(root / "calib.json"))
+    paths.update(root=str(root), calib_json=str(root / "calib.json"), reversed_json=str(root / "reversed.json"))
     calib = root / "calib.json"
     paths["calib_reversed"] = _calibration_variant(calib, root / "reversed.json", lambda d: d["grid_x_m"].reverse())
     paths["calib_nan"] = _calibration_variant(calib, root / "nan.json", lambda d: d.update(grid_y_m=[float("nan")] * len(d["grid_y_m"])))

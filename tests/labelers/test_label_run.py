@@ -353,3 +353,24 @@ def test_overwrite_replaces_only_a_gripflow_dataset(raw, tmp_path):
     with pytest.raises(OutputError, match="is the input"):
         label_directory(raw / "raw", raw / "calib.json", raw / "raw", overwrite=True)
     assert sorted((raw / "raw" / "episodes").glob("*.mcap"))
+
+
+def test_a_second_labelling_into_the_same_dataset_is_refused(raw, tmp_path):
+    import sys
+
+    from gripflow.datasets.lock import sibling_lock_path
+    from gripflow.errors import LockedError
+
+    out = tmp_path / "ds"
+    hold = ("import sys, time\nfrom gripflow.datasets.lock import OutputLock\n"
+            "OutputLock(sys.argv[1], 'x').acquire()\nprint('held', flush=True)\ntime.sleep(60)\n")
+    holder = subprocess.Popen([sys.executable, "-c", hold, str(sibling_lock_path(out))], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(LockedError, match=f"PID {holder.pid}"):
+            label_directory(raw / "raw", raw / "calib.json", out)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not out.exists() and not (tmp_path / "ds.labels").exists()
