@@ -124,6 +124,10 @@ def _cmd_label(args) -> int:
     card = None
     if args.card:
         from gripflow.datasets.card import load_card
+        from gripflow.datasets.outputs import check_not_input
+
+        if Path(args.card).exists():
+            check_not_input(args.out, [args.card])
 
         card = load_card(args.card)
     s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
@@ -161,8 +165,8 @@ def _cmd_info(args) -> int:
             print(f"  {p}")
         if problems and args.check:
             raise GripflowError(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''} with the "
-                                "episode files (listed above); re-run the same `gripflow collect` to record "
-                                "missing or torn episodes again")
+                                "episode files (listed above): re-run the same `gripflow collect` to record "
+                                "missing or torn episodes again; move foreign or unlisted files away")
         return 0
     with open_episode(path) as ep:
         h, s = ep.header, ep.summary
@@ -218,7 +222,8 @@ def _cmd_eval(args) -> int:
         check_not_input(args.json, [args.run, args.dataset], option="--json")
         if Path(args.json).exists():
             try:
-                ours = "errors" in json.loads(Path(args.json).read_text())
+                table = json.loads(Path(args.json).read_text())
+                ours = isinstance(table, dict) and "errors" in table
             except (OSError, ValueError, TypeError):
                 ours = False
             if not ours:

@@ -51,11 +51,15 @@ class CardError(GripflowError):
 
 
 class EpisodeError(GripflowError):
-    """An episode file that cannot be read as a gripflow episode."""
+    """An episode file that cannot be read as a gripflow episode.
 
-    def __init__(self, path: str | Path, reason: str):
+    ``torn`` is True when the file is an MCAP file cut short (no footer or summary), as a crash leaves one.
+    """
+
+    def __init__(self, path: str | Path, reason: str, *, torn: bool = False):
         self.path = Path(path)
         self.reason = reason
+        self.torn = torn
         super().__init__(f"{self.path}: {reason}")
 
 

@@ -11,6 +11,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
 from gripflow.errors import CollectError, GripflowError
 
@@ -63,6 +64,7 @@ def _local(fn, calls, workers) -> Iterator:
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
     todo = iter(calls)
     running: set = set()
+    finished = False
     try:
         while True:
             for args in todo:
@@ -70,11 +72,22 @@ def _local(fn, calls, workers) -> Iterator:
                 if len(running) >= 2 * workers:
                     break
             if not running:
+                finished = True
                 return
             done, running = wait(running, return_when=FIRST_COMPLETED)
             for fut in done:
-                yield fut.result()
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    raise CollectError("a worker process died (killed, or out of memory?); finished work is "
+                                       "kept: run the same command again to resume") from None
+                yield result
     finally:
+        if not finished:  # stopped early (Ctrl-C, an error, close()): stop the workers rather than wait for them
+            for fut in running:
+                fut.cancel()
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
 

@@ -58,7 +58,7 @@ ROWS = [
     ("label {raw} --calibration {calib_type} --out {new} --quiet", "homography: expected"),
     ("label {raw} --calibration {raw} --out {new} --quiet", "is a directory"),
     ("label {raw} --calibration {calib_json} --out {reversed_json} --overwrite --quiet", "a file, not a directory"),
-    ("label {raw} --calibration {calib_json} --out {readonly}/ds --quiet", "cannot create the lock file"),
+    ("label {raw} --calibration {calib_json} --out {readonly}/ds --quiet", "cannot create the dataset's folder"),
     ("label {new}-missing --calibration {calib_json} --out {new} --quiet", "no such file or directory"),
     ("label {meta_only} --calibration {calib_json} --out {new} --quiet", "no episode could be labelled"),
     ("label {non_json} --calibration {calib_json} --out {new} --quiet", "malformed gripflow episode metadata"),

@@ -21,7 +21,7 @@ from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
-__all__ = ["Appearance", "Renderer", "sample_appearance"]
+__all__ = ["Appearance", "Renderer", "polygon_centroid", "sample_appearance"]
 
 _SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
 _NOISE_BANK = 4

@@ -9,6 +9,7 @@ resumes to exactly the dataset an uninterrupted one gives.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import time
 from collections.abc import Callable
@@ -128,11 +129,13 @@ def _finished(out: Path, manifest: Manifest, episodes: int) -> dict[int, Episode
             continue
         try:
             why = _check_episode(path, manifest, index)
-        except EpisodeError:
+        except EpisodeError as exc:
+            if not exc.torn:
+                raise CollectError(f"{path}: {exc.reason}; it is not this collection's to replace: move it away") from None
             path.unlink()  # torn (finished name but no footer): record again
             continue
         if why:
-            raise CollectError(f"{path}: {why}; move it away (or pass --overwrite to start the collection again)")
+            raise CollectError(f"{path}: {why}; move it away")
         entry = known.get(index)
         if entry is None:
             with open_episode(path) as ep:
@@ -224,19 +227,19 @@ def _collect(card, out: Path, episodes, seed, workers, backend, address, overwri
     runner = run_tasks(record_one, ((card_data, seed, i, str(out)) for i in pending), workers=workers,
                        backend=backend, address=address)
     try:
-        for done, result in enumerate(runner, start=1):
-            entries[result.episode_index] = EpisodeEntry(result.episode_index, seed,
-                                                         episode_filename(result.episode_index), result.frames,
-                                                         result.status, result.reason, result.robot_time_s)
-            manifest = replace(manifest, episodes=tuple(entries.values()))
-            write_manifest(out, manifest)
-            frames += result.frames
-            robot_s += result.robot_time_s
-            unphysical += result.status != "ok"
-            if progress is not None:
-                progress(result, done, n_pending)
+        with contextlib.closing(runner):  # every worker stopped before the lock is let go, whatever happens
+            for done, result in enumerate(runner, start=1):
+                entries[result.episode_index] = EpisodeEntry(result.episode_index, seed,
+                                                             episode_filename(result.episode_index), result.frames,
+                                                             result.status, result.reason, result.robot_time_s)
+                manifest = replace(manifest, episodes=tuple(entries.values()))
+                write_manifest(out, manifest)
+                frames += result.frames
+                robot_s += result.robot_time_s
+                unphysical += result.status != "ok"
+                if progress is not None:
+                    progress(result, done, n_pending)
     except KeyboardInterrupt:
-        runner.close()
         for partial in (out / EPISODES_DIR).glob(f"episode_*{PARTIAL_SUFFIX}"):
             partial.unlink(missing_ok=True)
         raise CollectInterrupted(f"interrupted: {len(entries)} of {episodes} episodes are finished in {out}; "

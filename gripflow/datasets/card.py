@@ -167,7 +167,11 @@ def _type_name(t) -> str:
 
 def _check_scalar(value, t, meta: dict, where: str, problems: list[str]):
     if t is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            problems.append(f"{where}: {value} is too large for a number")
+            return None
     if t in (int, float) and (isinstance(value, bool) or not isinstance(value, t)):
         problems.append(f"{where}: expected {_type_name(t)}, got {type(value).__name__} {value!r}")
         return None

@@ -55,10 +55,11 @@ class EpisodeReader:
         except (McapError, ValueError, EOFError, OSError, Exception) as exc:  # mcap raises several kinds
             self._file.close()
             raise EpisodeError(self.path, f"not a complete MCAP file ({type(exc).__name__}: {exc}); it may be torn "
-                                          "by a crash: re-run `gripflow collect` to record it again") from None
+                                          "by a crash: re-run `gripflow collect` to record it again",
+                               torn=_is_mcap(self.path)) from None
         if summary is None:
             self._file.close()
-            raise EpisodeError(self.path, "MCAP file has no summary section (torn or unfinished)")
+            raise EpisodeError(self.path, "MCAP file has no summary section (torn or unfinished)", torn=True)
         if META_EPISODE not in meta:
             self._file.close()
             raise EpisodeError(self.path, f"not a gripflow episode: no {META_EPISODE!r} metadata record "
@@ -196,6 +197,15 @@ def read_episode(path: str | Path, *, start_ns: int | None = None, end_ns: int |
     """
     with open_episode(path) as reader:
         yield from reader.frames(start_ns=start_ns, end_ns=end_ns)
+
+
+def _is_mcap(path: Path) -> bool:
+    """Whether the file starts with the MCAP magic (so a failure to read it is a torn MCAP, not a stranger)."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(8) == b"\x89MCAP0\r\n"
+    except OSError:
+        return False
 
 
 def _parse_header(m: dict) -> EpisodeHeader:

@@ -14,7 +14,9 @@ import numpy as np
 
 from gripflow.datasets.camera import CameraModel
 
-__all__ = ["EpisodeHeader", "EpisodeSummary", "Frame", "GripperCommand", "GripperState", "Image"]
+__all__ = ["EpisodeHeader", "EpisodeSummary", "FORMAT_VERSION", "Frame", "GripperCommand", "GripperState", "Image",
+           "META_EPISODE", "META_SUMMARY", "SIM_PREFIX", "TOPIC_CAMERA", "TOPIC_COMMAND", "TOPIC_GRIPPER",
+           "TOPIC_IMAGE", "TOPIC_SIM_ANNOTATIONS", "TOPIC_TF"]
 
 #: Topic names of the episode format (see README, "Episode format").
 TOPIC_IMAGE = "/camera/base/image"

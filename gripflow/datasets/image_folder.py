@@ -9,6 +9,7 @@ columns ``x_m, y_m, theta_rad, opening`` and optionally ``z_m`` and ``t_s``.
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 from gripflow.datasets.camera import CameraModel
@@ -41,11 +42,20 @@ def _read_states(path: Path, n: int) -> list[dict]:
     if len(rows) != n:
         raise EpisodeError(path, f"has {len(rows)} rows for {n} images; give one row per image, in name order")
     out = []
+    last_t = -math.inf
     for i, row in enumerate(rows, start=2):
         try:
-            out.append({k: float(v) for k, v in row.items() if k in (*_REQUIRED, "z_m", "t_s") and v != ""})
+            values = {k: float(v) for k, v in row.items() if k in (*_REQUIRED, "z_m", "t_s") and v != ""}
         except ValueError as exc:
             raise EpisodeError(path, f"line {i}: {exc}") from None
+        bad = [k for k, v in values.items() if not math.isfinite(v)]
+        if bad:
+            raise EpisodeError(path, f"line {i}: {', '.join(bad)} not a finite number")
+        if "t_s" in values:
+            if not 0 <= values["t_s"] < 1e9 or values["t_s"] <= last_t:
+                raise EpisodeError(path, f"line {i}: t_s {values['t_s']} must be >= 0 and increase row by row")
+            last_t = values["t_s"]
+        out.append(values)
     return out
 
 

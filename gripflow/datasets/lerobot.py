@@ -162,6 +162,10 @@ class LeRobotWriter:
                  extra_info: Mapping | None = None, codec: str = "libsvtav1", before_finish=None):
         self.root = Path(root)
         self.work = self.root.with_name(self.root.name + ".partial")
+        try:
+            self.root.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{self.root.parent}: cannot create the dataset's folder ({exc.strerror})") from None
         self._lock = OutputLock(sibling_lock_path(self.root), f"{self.root} (a dataset being written)").acquire()
         try:
             check_replaceable(self.root, "dataset")
@@ -280,9 +284,9 @@ class LeRobotWriter:
                                                                      indent=2))
         if self.before_finish is not None:
             self.before_finish(self.work)
-        (self.work / PARTIAL_MARKER).unlink()
         remove_output(self.root, "dataset")
         os.replace(self.work, self.root)
+        (self.root / PARTIAL_MARKER).unlink()  # only now: until the rename, the work folder stays recognisable
         self._lock.release()
         return self.root
 
@@ -341,10 +345,17 @@ class LeRobotWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.finish()
-        else:
-            self.abort()
+        try:
+            if exc_type is None:
+                try:
+                    self.finish()
+                except BaseException:
+                    self.abort()
+                    raise
+            else:
+                self.abort()
+        finally:
+            self._lock.release()
 
 
 def _arrow_column(values: np.ndarray, dtype: str, shape: tuple[int, ...]):

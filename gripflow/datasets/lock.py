@@ -41,15 +41,19 @@ class OutputLock:
         self.path = Path(path)
         self.what = what
         self._key = str(self.path.absolute())
+        self._mine = False  # whether this instance holds one count of the process's hold
 
     def acquire(self) -> "OutputLock":
+        if self._mine:
+            return self
         held = _HELD.get(self._key)
         if held is not None:
             held[1] += 1
+            self._mine = True
             return self
         while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:  # never through a symlink: a planted link must not make us truncate what it points at
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
             except OSError as exc:
                 raise OutputError(f"{self.path}: cannot create the lock file ({exc.strerror}); "
                                   "choose another --out or fix its permissions") from None
@@ -67,15 +71,23 @@ class OutputLock:
             if same:
                 break
             os.close(fd)
+        text = os.pread(fd, 64, 0)
+        if text.strip() and not text.strip().isdigit():
+            os.close(fd)
+            raise OutputError(f"{self.path}: exists and is not a gripflow lock file (it holds something other "
+                              "than a PID); move it away")
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         _HELD[self._key] = [fd, 1]
+        self._mine = True
         return self
 
     def release(self) -> None:
+        """Give up this instance's hold (a second call does nothing); the last hold unlocks."""
         held = _HELD.get(self._key)
-        if held is None:
+        if not self._mine or held is None:
             return
+        self._mine = False
         held[1] -= 1
         if held[1] > 0:
             return

@@ -63,7 +63,7 @@ def load_manifest(directory: str | Path) -> Manifest | None:
         raise CollectError(f"{path}: cannot read the manifest ({exc.strerror or exc})") from None
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise CollectError(f"{path}: not a readable gripflow manifest ({exc}); "
-                           "move it away or pass --overwrite to start the collection again") from None
+                           "restore it, or move it away to start the collection again") from None
 
 
 def _entry(e) -> EpisodeEntry:

@@ -20,13 +20,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from collections.abc import Iterable
 from pathlib import Path
 
 from gripflow.errors import OutputError
 
-__all__ = ["KINDS", "check_not_input", "check_replaceable", "is_output", "remove_output", "writable_dir"]
+__all__ = ["KINDS", "LABEL_CACHE_MARKER", "PARTIAL_MARKER", "REPORT_TITLE", "check_not_input", "check_replaceable",
+           "is_output", "remove_output", "writable_dir"]
 
 LABEL_CACHE_MARKER = ".gripflow-label-cache"
 PARTIAL_MARKER = ".gripflow-partial"
@@ -34,7 +36,7 @@ REPORT_TITLE = "# gripflow dataset report"
 
 #: kind → the entries gripflow writes at the top of such an output (anything else there is not ours)
 KINDS = {
-    "dataset": {"data", "meta", "videos", "view.rrd"},
+    "dataset": {"data", "meta", "videos", "view.rrd", PARTIAL_MARKER},  # the marker, if killed just after the rename
     "label cache": {LABEL_CACHE_MARKER, "source"},  # plus NNNNNN_*.npz and their .tmp.npz
     "partial dataset": {PARTIAL_MARKER, "data", "meta", "videos"},
     "report": None,  # *.png and summary.md
@@ -74,10 +76,19 @@ def is_output(path: str | Path, kind: str) -> bool:
     raise ValueError(f"unknown output kind {kind!r}")
 
 
+_DATASET_FILES = re.compile(r"(data/chunk-\d+/file-\d+\.parquet|videos/[^/]+/chunk-\d+/file-\d+\.mp4"
+                            r"|meta/episodes/chunk-\d+/file-\d+\.parquet"
+                            r"|meta/(info|stats|gripflow|calibration)\.json|meta/(tasks|gripflow_reasons)\.parquet"
+                            r"|view\.rrd|" + re.escape(PARTIAL_MARKER) + ")")
+
+
 def _foreign_entries(path: Path, kind: str) -> list[str]:
     names = sorted(e.name for e in path.iterdir())
+    if kind == "dataset":  # every file, at every depth, must be one a dataset holds
+        files = (p.relative_to(path).as_posix() for p in sorted(path.rglob("*")) if not p.is_dir())
+        return [f for f in files if not _DATASET_FILES.fullmatch(f)]
     if kind == "label cache":
-        return [n for n in names if n not in KINDS[kind] and not (n.endswith(".npz") and n[:6].isdigit())]
+        return [n for n in names if n not in KINDS[kind] and not n.endswith(".npz")]
     if kind == "report":
         return [n for n in names if not (n.endswith(".png") or n == "summary.md")]
     return [n for n in names if n not in KINDS[kind]]

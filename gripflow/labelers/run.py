@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
 import os
 import re
-import shutil
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +23,7 @@ from gripflow.datasets.lerobot import Feature, LeRobotWriter
 from gripflow.datasets.lock import OutputLock, sibling_lock_path
 from gripflow.datasets.outputs import (LABEL_CACHE_MARKER, check_not_input, check_replaceable, is_output,
                                        remove_output)
+from gripflow.datasets.side_files import CALIBRATION_COPY, REASONS_FILE, reason_category, write_reasons
 from gripflow.errors import EpisodeError, GripflowError, OutputError
 from gripflow.labelers.calibration import load_calibration
 from gripflow.labelers.episode import LABELLER_VERSION, EpisodeLabels, Normaliser, label_episode
@@ -34,25 +35,6 @@ from gripflow.runtime import frame_worker
 __all__ = ["LabelSummary", "label_directory", "label_key"]
 
 VIDEO_KEY = "observation.images.base"
-CALIBRATION_COPY = "meta/calibration.json"  # the calibration that made the dataset, copied in
-REASONS_FILE = "meta/gripflow_reasons.parquet"  # why each flagged frame was flagged
-
-
-def _write_reasons(path: Path, labels: list) -> None:
-    """One row per flagged frame: episode_index, frame_index, reason."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    eps, frames, reasons = [], [], []
-    for e, lab in enumerate(labels):
-        for f, r in enumerate(lab.reasons):
-            if r:
-                eps.append(e)
-                frames.append(f)
-                reasons.append(str(r))
-    table = pa.table({"episode_index": pa.array(eps, pa.int64()), "frame_index": pa.array(frames, pa.int64()),
-                      "reason": pa.array(reasons, pa.string())})
-    pq.write_table(table, path)
 
 
 def _header(path):
@@ -103,8 +85,17 @@ def label_key(path: str | Path, calibration_sha256: str) -> str:
         card = card_from_dict(ep.header.card)
     params = RopeParams.from_card(card)
     parts = {"episode": _sha256(path), "calibration": calibration_sha256, "card": card_digest(card),
-             "labeller": f"{LABELLER_VERSION} gripflow {_version()}", "options": repr(params)}
+             "labeller": f"{LABELLER_VERSION} gripflow {_version()}", "libraries": _library_versions(),
+             "options": repr(params)}
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _library_versions() -> dict[str, str]:
+    """The libraries whose results shape the labels: a resume after upgrading one relabels."""
+    from importlib.metadata import version
+
+    return {name: version(name) for name in ("numpy", "scipy", "scikit-image", "numba")} | {"opencv": cv2.__version__}
 
 
 def _label_task(path: str, calibration_file: str, calibration_sha256: str, cache: str) -> tuple[str, str, str]:
@@ -118,6 +109,8 @@ def _label_task(path: str, calibration_file: str, calibration_sha256: str, cache
         key = label_key(path, calibration_sha256)
         if target.exists() and EpisodeLabels.load(target, key=key) is not None:
             return path, "", key
+        if _sha256(calibration_file) != calibration_sha256:
+            return path, f"{calibration_file}: changed while the run was labelling; run the command again", ""
         labels = label_episode(path, _calibration(calibration_file))
     except GripflowError as exc:
         return path, str(exc), ""
@@ -181,30 +174,41 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
         When another live process is labelling into ``out``.
     """
     out, raw_dir = Path(out), Path(raw_dir)
+    if out.name in ("", ".", ".."):
+        out = out.resolve()
     cache = out.with_name(out.name + ".labels")
     inputs = [raw_dir, calibration_file, states_csv]
     for target in (out, cache, out.with_name(out.name + ".partial")):
         check_not_input(target, inputs)
-    if out.exists() and not overwrite:
-        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
-    if out.exists():
-        check_replaceable(out, "dataset")
+    _check_out(out, overwrite)
     calib = load_calibration(calibration_file)  # fail early on a bad calibration file
     if not raw_dir.exists():
         raise EpisodeError(raw_dir, "no such file or directory")
+    if not out.parent.is_dir():
+        try:
+            out.parent.mkdir(parents=True)
+        except OSError as exc:
+            raise OutputError(f"{out.parent}: cannot create the dataset's folder ({exc.strerror})") from None
     with OutputLock(sibling_lock_path(out), f"{out} (a dataset being labelled)"):
+        _check_out(out, overwrite)  # again, holding the lock: another run may have finished meanwhile
         if cache.exists() and overwrite:
             remove_output(cache, "label cache")
         elif cache.exists() and any(cache.iterdir()) and not is_output(cache, "label cache"):
             raise OutputError(f"{cache}: exists and is not a gripflow label cache; move it away")
-        created = not cache.exists()
         try:
             return _label(raw_dir, calibration_file, calib, out, cache, workers, backend, address, progress, card,
                           states_csv, notice)
         except GripflowError:
-            if created or not any(cache.glob("[0-9]*.npz")):  # nothing worth keeping for a resume
-                shutil.rmtree(cache, ignore_errors=True)
+            if cache.is_dir() and not any(cache.glob("*.npz")):  # nothing worth keeping for a resume
+                remove_output(cache, "label cache")
             raise
+
+
+def _check_out(out: Path, overwrite: bool) -> None:
+    if out.exists() and not overwrite:
+        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+    if out.exists():
+        check_replaceable(out, "dataset")
 
 
 def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, workers, backend, address, progress,
@@ -214,20 +218,22 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
     for stale in cache.glob("*.tmp.npz"):
         stale.unlink()
     files = _sources(raw_dir, cache, card, states_csv)
-    calib_sha = _sha256(calibration_file)
-    calls = [(str(f), str(calibration_file), calib_sha, str(cache / f"{i:06d}_{f.stem}.npz"))
-             for i, f in enumerate(files)]
+    calib_bytes = Path(calibration_file).read_bytes()  # the very bytes hashed, labelled with and copied
+    calib_sha = hashlib.sha256(calib_bytes).hexdigest()
+    # cached by file name: an episode added or removed elsewhere in the list leaves the others' labels valid
+    calls = [(str(f), str(calibration_file), calib_sha, str(cache / f"{f.stem}.npz")) for f in files]
     if notice is not None and not kernels_cached():
         notice("compiling the labeller's kernels (once per installation, about 15 s)")
     warm_up()  # compiled once here, not in every worker
     failed, keys = {}, {}
-    for done, (path, error, key) in enumerate(run_tasks(_label_task, calls, workers=workers, backend=backend,
-                                                        address=address), start=1):
-        if error:
-            failed[path] = error
-        keys[path] = key
-        if progress is not None:
-            progress(done, len(calls))
+    with contextlib.closing(run_tasks(_label_task, calls, workers=workers, backend=backend,
+                                      address=address)) as runner:
+        for done, (path, error, key) in enumerate(runner, start=1):
+            if error:
+                failed[path] = error
+            keys[path] = key
+            if progress is not None:
+                progress(done, len(calls))
     labelled = []
     for c in calls:
         if c[0] in failed:
@@ -254,7 +260,7 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
         "failed": failed, "summary": {"frames": summary.frames, "flagged": summary.flagged,
                                       "reasons": summary.reasons, "length_px": summary.length_px}}
     with LeRobotWriter(out, fps=first.fps, features=feats, robot_type="cloudgripper", extra_info=provenance,
-                       before_finish=lambda work: _side_files(work, calibration_file, labelled)) as w:
+                       before_finish=lambda work: _side_files(work, calib_bytes, labelled)) as w:
         for path, lab in labelled:
             w.add_episode({k: lab.arrays[k] for k in numeric},
                           {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
@@ -263,10 +269,10 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
     return summary
 
 
-def _side_files(work: Path, calibration_file, labelled) -> None:
+def _side_files(work: Path, calibration: bytes, labelled) -> None:
     """The calibration copy and the reasons table, written into the dataset before it is renamed into place."""
-    shutil.copyfile(calibration_file, work / CALIBRATION_COPY)
-    _write_reasons(work / REASONS_FILE, [lab for _, lab in labelled])
+    (work / CALIBRATION_COPY).write_bytes(calibration)
+    write_reasons(work / REASONS_FILE, [lab.reasons for _, lab in labelled])
 
 
 def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
@@ -300,11 +306,6 @@ def _summarise(out: Path, labelled, failed) -> LabelSummary:
                    "p95": float(np.percentile(v, 95)), "frames": len(v)} for card, v in lengths.items() if v}
     share = {k: v / frames for k, v in reasons.most_common()}
     return LabelSummary(str(out), len(labelled), frames, flagged, share, dist, failed)
-
-
-def reason_category(reason: str) -> str:
-    """A reason without its particulars: "unresolvable crossing (a junction of 5 branches)" → "unresolvable crossing"."""
-    return re.sub(r"\d+(\.\d+)?", "N", reason.split(" (")[0])
 
 
 def _version() -> str:

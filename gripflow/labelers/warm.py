@@ -13,7 +13,7 @@ import time
 import cv2
 import numpy as np
 
-__all__ = ["warm_up"]
+__all__ = ["kernels_cached", "warm_up"]
 
 
 def warm_up() -> float:

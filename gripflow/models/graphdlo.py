@@ -288,7 +288,9 @@ def load_checkpoint(run_dir: str | Path, expected: GraphDLOConfig | None = None)
         state = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise CheckpointError(f"{path}: missing; the run has no weights (did training finish?)") from None
-    except pickle.UnpicklingError:
+    except pickle.UnpicklingError as exc:
+        if "Unsupported global" not in str(exc) and "unsupported GLOBAL" not in str(exc):
+            raise CheckpointError(f"{path}: not a readable checkpoint (damaged, or not a torch file)") from None
         # torch's own message suggests weights_only=False: that would run whatever code the file carries
         raise CheckpointError(f"{path}: refused: the file holds more than tensors (loading it would run code "
                               "from it); gripflow loads plain weights only: train the run again or take the "

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets.layout import episode_index_of
 from gripflow.datasets.outputs import check_not_input
 from gripflow.errors import ViewError
 from gripflow.viz.sources import resolve_source
@@ -181,6 +182,8 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
     info = read_info(root)
     table = read_episode_table(root)
     valid = sorted(table)
+    if not valid:
+        raise ViewError(f"{root}: the dataset has no episodes")
     e = valid[0] if episode is None else episode
     if e not in table:
         raise ViewError(f"{root}: episode {e} out of range; the dataset holds episodes "
@@ -284,16 +287,13 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
 
 def _reasons(root: Path, episode: int, n_frames: int) -> list[str] | None:
     """Per-frame flag reasons, from ``meta/gripflow_reasons.parquet`` when the dataset has it."""
-    import pyarrow.parquet as pq
+    from gripflow.datasets.side_files import read_reasons
 
-    from gripflow.labelers.run import REASONS_FILE
-
-    path = root / REASONS_FILE
-    if not path.exists():
+    found = read_reasons(root, episode)
+    if found is None:
         return None
-    t = pq.read_table(path, filters=[("episode_index", "=", episode)]).to_pydict()
     out = [""] * n_frames
-    for f, r in zip(t["frame_index"], t["reason"]):
+    for (_, f), r in found.items():
         if 0 <= f < n_frames:
             out[f] = r
     return out
@@ -384,7 +384,8 @@ def view(path: str | Path, *, episode: int | None = None, run: str | None = None
             rec.save(str(partial))
         if src.kind == "episode":
             n_frames, entities = log_episode_file(rr, rec, src.path)
-            ep = episode or 0
+            ep = episode_index_of(src.path) if episode is None else episode
+            ep = 0 if ep is None else ep
             bp = blueprint(True, False, False)
         else:
             ep, n_frames, entities = log_dataset_episode(rr, rec, src.path, episode, run)
@@ -409,6 +410,7 @@ def free_port(bind: str, port: int) -> int:
     """``port`` when nothing listens on it at ``bind`` (0: a free one); else a :class:`ViewError`."""
     family = socket.AF_INET6 if ":" in bind else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as a server binds: TIME_WAIT counts as free
         try:
             sock.bind((bind, port))
         except OSError as exc:
@@ -424,37 +426,45 @@ def serve_command(rrd: str, bind: str, port: int, web_port: int = WEB_PORT) -> l
     return [exe, rrd, "--serve-web", "--bind", bind, "--port", str(port), "--web-viewer-port", str(web_port)]
 
 
-def _die_with_parent() -> None:  # runs in the child before exec: no orphaned viewer when gripflow dies
+def _parent_death_signal():
+    """A pre-exec hook that makes the child die with gripflow (Linux ``PR_SET_PDEATHSIG``), or None.
+
+    Resolved here, in the parent: the forked child must not import anything before it execs.
+    """
     try:
         import ctypes
         import signal
 
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL("libc.so.6", use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    sigterm = int(signal.SIGTERM)
+    return lambda: prctl(1, sigterm)  # PR_SET_PDEATHSIG
 
 
 def _serve(rrd: str, bind: str, port: int, web_port: int) -> str:
     """Serve ``rrd`` until Ctrl-C (``KeyboardInterrupt`` is re-raised after the server is stopped)."""
     cmd = serve_command(rrd, bind, port, web_port)
-    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=_die_with_parent,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
+    with tempfile.TemporaryFile() as log:  # the server's own output, never a pipe nobody drains
+        proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=_parent_death_signal(),
+                                stdout=subprocess.DEVNULL, stderr=log)
         try:
-            rc = proc.wait(timeout=2.0)  # a server that cannot start says so at once
-        except subprocess.TimeoutExpired:
-            rc = None
-        if rc is not None:
-            err = (proc.stderr.read() or b"").decode(errors="replace").strip().splitlines()
-            raise ViewError(f"the Rerun viewer server stopped at once (status {rc}"
-                            f"{': ' + err[-1] if err else ''}); nothing is served")
-        url = f"http://{bind}:{web_port}"
-        print(f"serving {rrd} at {url} (gRPC on port {port}, {bind} only); Ctrl-C stops", flush=True)
-        proc.wait()
-        return url
-    finally:
-        _stop_group(proc)
-        proc.stderr.close()
+            try:
+                rc = proc.wait(timeout=2.0)  # a server that cannot start says so at once
+            except subprocess.TimeoutExpired:
+                rc = None
+            url = f"http://{bind}:{web_port}"
+            if rc is None:
+                print(f"serving {rrd} at {url} (gRPC on port {port}, {bind} only); Ctrl-C stops", flush=True)
+                rc = proc.wait()
+            if rc != 0:
+                log.seek(0)
+                err = log.read().decode(errors="replace").strip().splitlines()
+                raise ViewError(f"the Rerun viewer server stopped (status {rc}"
+                                f"{': ' + err[-1][:200] if err else ''}); nothing is served")
+            return url
+        finally:
+            _stop_group(proc)
 
 
 def _stop_group(proc) -> None:

@@ -8,13 +8,14 @@ truth when the dataset carries it.
 from __future__ import annotations
 
 import re
+import shutil
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from gripflow.datasets.outputs import REPORT_TITLE, remove_output, writable_dir
+from gripflow.datasets.outputs import REPORT_TITLE, check_replaceable, writable_dir
 from gripflow.errors import ViewError
 
 __all__ = ["DatasetStats", "compute_stats", "merge_stats", "write_report"]
@@ -79,14 +80,12 @@ def compute_stats(root: str | Path) -> DatasetStats:
             w = wp[ep == e]
             changes = np.any(np.abs(np.diff(w, axis=0)) > 1e-6, axis=1).sum() if len(w) > 1 else 0
             waypoints[i] = changes + (1 if len(w) else 0)
+    from gripflow.datasets.side_files import read_reasons, reason_category
+
+    found = read_reasons(root)
     reasons = Counter()
-    from gripflow.labelers.run import REASONS_FILE, reason_category
-
-    path = root / REASONS_FILE
-    if path.exists():
-        import pyarrow.parquet as pq
-
-        reasons = Counter(reason_category(r) for r in pq.read_table(path).column("reason").to_pylist())
+    if found is not None:
+        reasons = Counter(reason_category(r) for r in found.values())
     elif (~ok).any():
         reasons = Counter({"flagged (no reasons recorded)": int((~ok).sum())})
     err = None
@@ -146,7 +145,8 @@ def write_report(stats: DatasetStats, out: str | Path) -> dict[str, Path]:
     ``out`` must be new, empty, or an earlier report (which is replaced); anything else is refused.
     """
     out = Path(out)
-    remove_output(out, "report", option="writing the report")
+    if check_replaceable(out, "report", option="writing the report"):
+        shutil.rmtree(out)
     writable_dir(out)
     files = {}
     plt, fig, ax = _figure()

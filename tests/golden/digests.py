@@ -3,7 +3,8 @@
 Every rope card and the calibration card, two episodes each at fixed seeds, are
 collected with short episodes; the ropes are labelled through a calibration made
 from the calibration card. Episode files are hashed byte for byte; datasets by
-their parquet values (column by column) and their decoded video frames.
+their parquet values (column by column), their ``meta/`` files (but the
+provenance, which names absolute paths) and their decoded video frames.
 
 Run as a program to print the digests (``python -m tests.golden.digests``; ``--write`` records them).
 """
@@ -25,7 +26,7 @@ def _sha(data: bytes) -> str:
 
 
 def dataset_digest(root: Path) -> dict:
-    """Parquet values per column and decoded video frames of a LeRobot dataset."""
+    """Parquet values per column, the ``meta/`` files' bytes and decoded video frames of a LeRobot dataset."""
     import av
     import numpy as np
     import pyarrow.parquet as pq
@@ -37,6 +38,10 @@ def dataset_digest(root: Path) -> dict:
             values = table[name].combine_chunks()
             flat = values.flatten() if hasattr(values, "flatten") else values
             out[f"data:{name}"] = _sha(np.ascontiguousarray(flat.to_numpy(zero_copy_only=False)).tobytes())
+    for path in sorted((root / "meta").rglob("*")):
+        # the provenance and the calibration's copy name absolute (temporary) paths
+        if path.is_file() and path.name not in ("gripflow.json", "calibration.json"):
+            out[f"meta:{path.relative_to(root / 'meta')}"] = _sha(path.read_bytes())
     for path in sorted((root / "videos").rglob("*.mp4")):
         h = hashlib.sha256()
         n = 0

@@ -253,7 +253,7 @@ def _interrupted(raw_dir, calibration, out):
 
     with pytest.raises(KeyboardInterrupt):
         label_directory(raw_dir, calibration, out, progress=stop)
-    cached = sorted(out.with_name(out.name + ".labels").glob("[0-9]*.npz"))
+    cached = sorted(out.with_name(out.name + ".labels").glob("episode_*.npz"))
     assert len(cached) == 1
     return cached[0]
 
