@@ -157,6 +157,7 @@ def test_serve_stops_its_viewer_on_ctrl_c_and_leaves_nothing(label_raw):
     episode = sorted((label_raw / "raw" / "episodes").glob("*.mcap"))[0]
     proc = subprocess.Popen([sys.executable, "-m", "gripflow.cli", "view", str(episode), "--serve", "--port", "0",
                              "--web-port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    viewers = []
     try:
         line = proc.stdout.readline()
         assert line.startswith("serving "), line + proc.stderr.read()
@@ -167,8 +168,13 @@ def test_serve_stops_its_viewer_on_ctrl_c_and_leaves_nothing(label_raw):
         assert viewers
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 130
-    finally:
+        gone, alive = psutil.wait_procs(viewers, timeout=10)
+        assert not alive, "the viewer server outlived gripflow"
+    finally:  # whatever failed above, leave no server spinning on the test machine
         proc.kill()
-    gone, alive = psutil.wait_procs(viewers, timeout=10)
-    assert not alive, "the viewer server outlived gripflow"
+        for v in viewers:
+            try:
+                v.kill()
+            except psutil.NoSuchProcess:
+                pass
     assert not rrd.parent.exists(), "the temporary recording was left behind"
