@@ -263,73 +263,11 @@ def _cmd_stats(args) -> int:
     return 0
 
 
-_DEMO_TRAIN_CARD = "rope-standard"  # the rope the demo trains GraphDLO on
-
-
 def _cmd_demo(args) -> int:
-    from gripflow.collectors.run import collect
-    from gripflow.datasets.card import known_cards, load_card
-    from gripflow.labelers.calibrate import calibrate_directory
-    from gripflow.labelers.run import label_directory
+    from gripflow.demo import run_demo
 
-    from gripflow.datasets.outputs import writable_dir
-
-    out = writable_dir(args.out)
-    rows = []
-    t0 = time.perf_counter()
-    for name in known_cards():
-        card = load_card(name)
-        n = 1 if card.kind == "calibration" else args.episodes
-        if name == _DEMO_TRAIN_CARD:  # GraphDLO needs more than a couple of episodes to learn anything
-            n = max(n, args.train_episodes)
-        s = collect(card, out / name, episodes=n, workers=args.workers, progress=_progress_bar(name, False))
-        rows.append(s)
-    wall = time.perf_counter() - t0
-    print(f"\ngripflow demo: wrote {out}/")
-    print(f"{'card':16s} {'episodes':>8s} {'frames':>7s} {'robot h':>8s} {'wall s':>7s} {'pace':>7s}  unphysical")
-    for s in rows:
-        print(f"{s.card_name:16s} {s.episodes:8d} {s.frames:7d} {s.robot_time_s / 3600:8.2f} {s.wall_s:7.1f} "
-              f"{s.pace:6.0f}x  {s.unphysical}")
-    frames = sum(s.frames for s in rows)
-    robot = sum(s.robot_time_s for s in rows)
-    print(f"{'total':16s} {sum(s.episodes for s in rows):8d} {frames:7d} {robot / 3600:8.2f} {wall:7.1f} "
-          f"{robot / wall if wall else 0:6.0f}x")
-    calib = calibrate_directory(out / "calibration")
-    calib_file = calib.save(out / "calibration.json")
-    r = calib.residuals
-    print(f"\ncalibration: {calib_file} ({r['loo_mm_rms']:.3f} mm leave-one-out RMS, "
-          f"homography {r['homography_mm_rms']:.3f} mm)")
-    for name in known_cards():
-        if name == "calibration":
-            continue
-        s = label_directory(out / name, calib_file, out / f"{name}-lerobot", workers=args.workers, overwrite=True)
-        lengths = s.length_px.get(name, {})
-        print(f"labelled:    {s.out} (LeRobot v3.0): {s.frames} frames, {s.flagged_share:.0%} flagged, "
-              f"rope length {lengths.get('mean', float('nan')):.0f} +- {lengths.get('std', float('nan')):.0f} px")
-    from gripflow.models.evaluate import evaluate_graphdlo
-    from gripflow.models.graphdlo import GraphDLOConfig
-    from gripflow.models.train import TrainSettings, train_graphdlo
-    from gripflow.viz.rerun_view import view
-    from gripflow.viz.stats import compute_stats, merge_stats, write_report
-
-    dataset, run = out / f"{_DEMO_TRAIN_CARD}-lerobot", out / "graphdlo-run"
-    print(f"\ntraining GraphDLO on {dataset} for {args.train_minutes:g} min ...")
-    r = train_graphdlo(dataset, run, GraphDLOConfig(horizon=10), TrainSettings(minutes=args.train_minutes),
-                       overwrite=True)
-    ev = evaluate_graphdlo(run, dataset)
-    mm = ev.errors.get("mm", ev.errors["norm"])
-    unit = "mm" if "mm" in ev.errors else "(normalised)"
-    print(f"trained:     {run} ({r.epochs} epochs, {r.train_windows} windows); held-out node error at t+10: "
-          f"model {mm['model'][-1]:.2f} {unit}, static rope {mm['static'][-1]:.2f}, rigid follow "
-          f"{mm['rigid_follow'][-1]:.2f} (ratio to best baseline {ev.ratio(ev.horizon):.2f})")
-    report = out / "report"
-    ropes = [out / f"{n}-lerobot" for n in known_cards() if (out / f"{n}-lerobot").is_dir()]
-    write_report(merge_stats([compute_stats(d) for d in ropes]), report)
-    print(f"stats:       {report}/summary.md and plots")
-    rrd = view(dataset, episode=ev.episodes[0] if ev.episodes else 0, run=str(run), save=str(out / "view.rrd"))
-    print(f"view:        {rrd.saved} (rerun {rrd.saved})")
-    print(f"\nNext: gripflow info {out}/rope-thin/episodes/episode_000000.mcap; "
-          f"gripflow eval graphdlo {run} {dataset}; gripflow view {out}/rope-thin --spawn")
+    run_demo(args.out, episodes=args.episodes, workers=args.workers, train_minutes=args.train_minutes,
+             train_episodes=args.train_episodes, progress=lambda name: _progress_bar(name, False))
     return 0
 
 

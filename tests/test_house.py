@@ -76,3 +76,65 @@ def test_all_names_what_exists_and_what_others_import():
                     left_out.append(f"{name}:{line} imports {source}.{n}, which its __all__ leaves out")
     assert not missing, f"__all__ names what does not exist: {missing}"
     assert not left_out, "\n".join(left_out)
+
+
+#: Which top-level parts of gripflow each part may import (README, "How the house is built").
+#: Shared plumbing (errors, runtime, parallel) is below every stage; stages import downstream only.
+ALLOWED = {
+    "errors": set(),
+    "runtime": {"errors"},
+    "parallel": {"errors"},
+    "datasets": {"errors"},
+    "collectors": {"datasets", "errors", "parallel", "runtime"},
+    "labelers": {"datasets", "errors", "parallel", "runtime"},
+    "loaders": {"datasets", "errors", "labelers"},
+    "models": {"datasets", "errors", "loaders"},
+    "viz": {"datasets", "errors", "labelers", "loaders", "models"},
+    "demo": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "viz"},
+    "cli_parser": set(),
+    "cli": {"cli_parser", "collectors", "datasets", "demo", "errors", "labelers", "models", "viz"},
+    "__init__": {"errors"},
+}
+
+
+def _part(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def test_imports_point_one_way_and_never_into_another_parts_private_modules():
+    wrong, private = [], []
+    for name in _modules():
+        here = _part(name)
+        for source, names, line in _imports(name):
+            there = _part(source)
+            if there == here or source == "gripflow":  # the top-level package holds __version__ and the errors
+                continue
+            if there not in ALLOWED[here]:
+                wrong.append(f"{name}:{line} imports {source} ({here} may import {sorted(ALLOWED[here])})")
+            if any(p.startswith("_") for p in source.split(".")[1:]):
+                private.append(f"{name}:{line} imports {source}, private to {there}")
+    assert not wrong, "\n".join(wrong)
+    assert not private, "\n".join(private)
+
+
+def test_the_allowed_parts_are_the_packages_parts():
+    parts = {_part(n) for n in _modules()}
+    assert parts == set(ALLOWED), parts ^ set(ALLOWED)
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    finder = doctest.DocTestFinder()
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    ran = 0
+    for name in _modules():
+        module = importlib.import_module(name)
+        for test in finder.find(module, name):
+            if test.examples:
+                ran += len(test.examples)
+                runner.run(test)
+    summary = runner.summarize(verbose=False)
+    assert summary.failed == 0, f"{summary.failed} of {summary.attempted} docstring examples failed (printed above)"
+    assert ran >= 5

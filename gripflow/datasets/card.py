@@ -114,9 +114,9 @@ def load_card(name_or_path: str | Path, *, overrides: Mapping[str, object] | lis
 
     Examples
     --------
-    >>> card = load_card("rope-thin", overrides={"episode.waypoints_max": 4})
+    >>> card = load_card("rope-thin", overrides={"episode.waypoints_min": 4, "episode.waypoints_max": 6})
     >>> card.episode.waypoints_max
-    4
+    6
     """
     path = _card_file(name_or_path)
     data = _read_toml(path)
