@@ -87,7 +87,7 @@ ALLOWED = {
     "datasets": {"errors"},
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
-    "loaders": {"datasets", "errors", "labelers"},
+    "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
     "viz": {"datasets", "errors", "labelers", "loaders", "models"},
     "demo": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "viz"},

@@ -9,18 +9,17 @@ same points is kept beside the tables, to show what lens distortion costs it.
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets.calibration_file import MIN_POINTS, CalibrationGrid, read_calibration, write_calibration
 from gripflow.errors import CalibrationError
 from gripflow.labelers.kernels import table_bilinear
 
 __all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "load_calibration"]
 
-MIN_POINTS = 12
 _TABLE_STEP_PX = 2.0  # pixel→world table spacing
 _LOO_SAMPLE = 150
 
@@ -38,32 +37,10 @@ class Lookup:
 
 
 @dataclass(frozen=True)
-class Calibration:
-    """A pixel ↔ world calibration of the base camera (plate plane, metres).
-
-    Attributes
-    ----------
-    grid_x_m : (nx,) ndarray
-    grid_y_m : (ny,) ndarray
-        The commanded grid's coordinates.
-    grid_px : (ny, nx, 2) ndarray
-        The cube centroid at each grid point, NaN where it was rejected.
-    residuals : dict
-        Leave-one-out errors (``loo_px_rms``, ``loo_px_max``, ``loo_mm_rms``,
-        ``loo_mm_max``), the homography's (``homography_mm_rms``), coverage.
-    homography : (3, 3) ndarray
-        Least-squares pixel → world homography of the same points.
-    rejected : list of (int, str)
-        Frame index and reason of every calibration frame left out.
+class Calibration(CalibrationGrid):
+    """A pixel ↔ world calibration of the base camera (plate plane, metres): the file's grid
+    (:class:`gripflow.datasets.calibration_file.CalibrationGrid`) with lookups both ways.
     """
-
-    grid_x_m: np.ndarray
-    grid_y_m: np.ndarray
-    grid_px: np.ndarray
-    homography: np.ndarray
-    residuals: dict = field(default_factory=dict)
-    rejected: tuple = ()
-    source: str = ""
 
     @property
     def points(self) -> tuple[np.ndarray, np.ndarray]:
@@ -138,8 +115,8 @@ class Calibration:
 
     def world_to_pixel(self, xy: np.ndarray) -> Lookup:
         """Pixels (u, v) of world points (N, 2) in metres; NaN outside the calibrated grid."""
-        q = np.atleast_2d(np.asarray(xy, dtype=np.float64))
-        return Lookup(*_query(self._w2p(), q[:, ::-1]))  # the table is indexed (y, x)
+        values = self.grid_to_pixel(xy)
+        return Lookup(values, int(np.any(~np.isfinite(values), axis=1).sum()))
 
     def homography_pixel_to_world(self, uv: np.ndarray) -> np.ndarray:
         """The homography's answer, for comparison (it extrapolates everywhere)."""
@@ -155,27 +132,9 @@ class Calibration:
             object.__setattr__(self, "_p2w_interp", cached)
         return cached
 
-    def _w2p(self):
-        cached = self.__dict__.get("_w2p_interp")
-        if cached is None:
-            from scipy.interpolate import RegularGridInterpolator
-
-            cached = RegularGridInterpolator((self.grid_y_m, self.grid_x_m), self.grid_px, bounds_error=False,
-                                             fill_value=np.nan)
-            object.__setattr__(self, "_w2p_interp", cached)
-        return cached
-
-    # -- files -------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write as JSON (exact floats; NaN as null)."""
-        d = {"format": "gripflow.calibration/1", "source": self.source, "grid_x_m": self.grid_x_m.tolist(),
-             "grid_y_m": self.grid_y_m.tolist(),
-             "grid_px": [[None if not np.isfinite(p).all() else p.tolist() for p in row] for row in self.grid_px],
-             "homography": self.homography.tolist(), "residuals": self.residuals,
-             "rejected": [list(r) for r in self.rejected]}
-        path = Path(path)
-        path.write_text(json.dumps(d, indent=1))
-        return path
+        """Write as a calibration file (exact floats; NaN as null)."""
+        return write_calibration(path, self)
 
 
 def _linear(points: np.ndarray, values: np.ndarray):
@@ -230,67 +189,6 @@ def _extrapolate(q: np.ndarray, values: np.ndarray, px: np.ndarray, world: np.nd
     return out, int(len(rows))
 
 
-def _numbers(value, name: str, problems: list[str], *, ndim: int) -> np.ndarray | None:
-    """``value`` as a float array of ``ndim`` dimensions (None entries as NaN), or None with a problem noted."""
-    try:
-        if ndim == 3:  # grid_px: rows of [u, v] or null
-            value = [[[np.nan, np.nan] if p is None else p for p in row] for row in value]
-        if isinstance(value, (str, bytes, dict)) or value is None:
-            raise TypeError
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        problems.append(f"{name}: expected {'a list' if ndim == 1 else 'nested lists'} of numbers")
-        return None
-    if a.ndim != ndim:
-        problems.append(f"{name}: expected {ndim} dimension{'s' if ndim > 1 else ''}, got shape {a.shape}")
-        return None
-    return a
-
-
-def _check_file(d) -> tuple[list[str], tuple]:
-    """Every problem of a parsed calibration file, and its arrays (grid_x, grid_y, grid_px, homography)."""
-    if not isinstance(d, dict):
-        return ["the file is not a JSON object"], ()
-    if d.get("format") != "gripflow.calibration/1":
-        return [f"format is {d.get('format')!r}, expected 'gripflow.calibration/1'"], ()
-    problems: list[str] = []
-    missing = [k for k in ("grid_x_m", "grid_y_m", "grid_px", "homography") if k not in d]
-    if missing:
-        return [f"{k}: missing" for k in missing], ()
-    gx = _numbers(d["grid_x_m"], "grid_x_m", problems, ndim=1)
-    gy = _numbers(d["grid_y_m"], "grid_y_m", problems, ndim=1)
-    for name, g in (("grid_x_m", gx), ("grid_y_m", gy)):
-        if g is None:
-            continue
-        if len(g) < 2 or not np.isfinite(g).all():
-            problems.append(f"{name}: needs at least 2 finite coordinates")
-        elif not np.all(np.diff(g) > 0):
-            problems.append(f"{name}: coordinates must increase strictly (the grid is reversed or repeated)")
-    px = _numbers(d["grid_px"], "grid_px", problems, ndim=3)
-    if px is not None and gx is not None and gy is not None and px.shape != (len(gy), len(gx), 2):
-        problems.append(f"grid_px: shape {px.shape}, expected (len(grid_y_m), len(grid_x_m), 2) = "
-                        f"({len(gy)}, {len(gx)}, 2)")
-    elif px is not None:
-        if np.isinf(px).any():
-            problems.append("grid_px: holds infinite pixel coordinates (a rejected point is null)")
-        ok = np.isfinite(px).all(axis=-1)
-        if (np.isnan(px).any(axis=-1) & ~np.isnan(px).all(axis=-1)).any():
-            problems.append("grid_px: a point with one coordinate missing (a rejected point is null)")
-        if ok.sum() < MIN_POINTS:
-            problems.append(f"grid_px: {int(ok.sum())} accepted points, at least {MIN_POINTS} are needed")
-    hom = _numbers(d["homography"], "homography", problems, ndim=2)
-    if hom is not None and (hom.shape != (3, 3) or not np.isfinite(hom).all()):
-        problems.append(f"homography: expected a 3 x 3 matrix of finite numbers, got shape {hom.shape}")
-    if not isinstance(d.get("residuals", {}), dict):
-        problems.append("residuals: expected an object")
-    rejected = d.get("rejected", [])
-    if not isinstance(rejected, list) or not all(isinstance(r, list) for r in rejected):
-        problems.append("rejected: expected a list of [frame, reason] pairs")
-    if not isinstance(d.get("source", ""), str):
-        problems.append("source: expected a string")
-    return problems, (gx, gy, px, hom)
-
-
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration file written by :meth:`Calibration.save`, checking every array.
 
@@ -299,23 +197,7 @@ def load_calibration(path: str | Path) -> Calibration:
     CalibrationError
         Naming the file and listing every problem: format, shapes, order and finiteness of the grid.
     """
-    path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except IsADirectoryError:
-        raise CalibrationError(f"{path}: is a directory; give the calibration file from `gripflow calibrate`") from None
-    except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read calibration ({exc.strerror or exc})") from None
-    except (ValueError, RecursionError) as exc:
-        raise CalibrationError(f"{path}: not a gripflow calibration file (not JSON: {exc}); make one with "
-                               "`gripflow calibrate`") from None
-    problems, arrays = _check_file(d)
-    if problems:
-        raise CalibrationError(f"{path}: not a usable gripflow calibration file: {'; '.join(problems)}; "
-                               "make one with `gripflow calibrate`")
-    gx, gy, px, hom = arrays
-    return Calibration(gx, gy, px, hom, d.get("residuals", {}), tuple(tuple(r) for r in d.get("rejected", [])),
-                       d.get("source", ""))
+    return read_calibration(path, Calibration)
 
 
 def build_calibration(commanded_m: np.ndarray, centroids_px: np.ndarray, *, rejected=(), source: str = "") -> Calibration:

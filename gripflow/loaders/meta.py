@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets.calibration_file import read_calibration
 from gripflow.loaders.columns import DatasetError
 
 __all__ = ["DatasetUnits", "dataset_units"]
@@ -26,7 +27,8 @@ class DatasetUnits:
     Attributes
     ----------
     x_m, y_m : (low, high) metres the normalised [0, 1] range spans, or None when unknown.
-    calibration : gripflow Calibration, or None.
+    calibration : CalibrationGrid, or None
+        The dataset's copy of its calibration (``meta/calibration.json``).
     """
 
     x_m: tuple[float, float] | None
@@ -53,7 +55,7 @@ class DatasetUnits:
         if m is None or self.calibration is None:
             return None
         flat = m.reshape(-1, 2)
-        px = np.asarray(self.calibration.world_to_pixel(flat), np.float64)
+        px = self.calibration.grid_to_pixel(flat)
         return px.reshape(m.shape)
 
 
@@ -73,7 +75,5 @@ def dataset_units(root: str | Path) -> DatasetUnits:
     calibration = None
     copy = (d.get("calibration") or {}).get("copy")
     if copy and (root / copy).exists():
-        from gripflow.labelers.calibration import load_calibration
-
-        calibration = load_calibration(root / copy)
+        calibration = read_calibration(root / copy)
     return DatasetUnits(x_m, y_m, calibration if x_m is not None else None)

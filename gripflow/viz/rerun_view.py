@@ -251,7 +251,7 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
         _send_axes(rr, rec, "world/gripper", t, xy * 1000, xt * 1000, yt * 1000, 0.6)
         entities.append("world/gripper")
         if units.calibration is not None:
-            to_px = lambda m: np.asarray(units.calibration.world_to_pixel(m))  # noqa: E731
+            to_px = units.calibration.grid_to_pixel
             _send_axes(rr, rec, "image/gripper", t, to_px(xy), to_px(xt), to_px(yt), 1.5)
             entities.append("image/gripper")
         _send_scalars(rr, rec, "gripper/opening", t, st[:, 3])
@@ -262,7 +262,7 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
         _send_points(rr, rec, "world/waypoint", t, wp[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
         entities.append("world/waypoint")
         if units.calibration is not None:
-            _send_points(rr, rec, "image/waypoint", t, np.asarray(units.calibration.world_to_pixel(wp))[:, None],
+            _send_points(rr, rec, "image/waypoint", t, units.calibration.grid_to_pixel(wp)[:, None],
                          radius=5.0, colours=[250, 250, 250])
             entities.append("image/waypoint")
     if "label.ok" in cols:
