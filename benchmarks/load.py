@@ -30,7 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _summary import write_summary  # noqa: E402
 
-from gripflow.datasets.lerobot import Feature, LeRobotWriter  # noqa: E402
+from gripflow.datasets.lerobot import LeRobotWriter  # noqa: E402
+from gripflow.datasets.rope import schema as rope_schema  # noqa: E402
 from gripflow.loaders import GraphDLODataset, collate_batches  # noqa: E402
 
 DATA = ROOT / ".bench" / "load" / "numeric-10k"
@@ -44,22 +45,19 @@ def make_dataset(root: Path) -> Path:
     if (root / "meta" / "info.json").exists():
         return root
     rng = np.random.default_rng(0)
-    xy = tuple(f"{a}{i}" for i in range(N_NODES) for a in "xy")
-    feats = {"observation.state": Feature("float32", (4,), ("x", "y", "theta", "opening")),
-             "observation.rope.nodes": Feature("float32", (2 * N_NODES,), xy),
-             "observation.rope.grasp_node": Feature("int64", (1,), ("node",)),
-             "action": Feature("float32", (3,), ("x", "y", "theta")), "label.ok": Feature("bool", (1,), ("ok",))}
+    used = (rope_schema.STATE, rope_schema.NODES, rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.OK)
+    feats = {k: f for k, f in rope_schema.rope_features(N_NODES, 1, 1, with_sim=False).items() if k in used}
     tmp = root.with_name(root.name + ".partial")
     with LeRobotWriter(tmp, fps=2, features=feats) as w:
         for _ in range(EPISODES):
             walk = rng.normal(0, 0.003, (FRAMES, 2)).cumsum(0) + 0.5
             nodes = walk[:, None] + np.linspace(-0.3, 0.3, N_NODES)[None, :, None] * [1, 0.2]
             state = np.c_[walk, rng.random((FRAMES, 2))]
-            w.add_episode({"observation.state": state.astype(np.float32),
-                           "observation.rope.nodes": nodes.reshape(FRAMES, -1).astype(np.float32),
-                           "observation.rope.grasp_node": rng.integers(-1, N_NODES, (FRAMES, 1)),
-                           "action": np.r_[state[1:, :3], state[-1:, :3]].astype(np.float32),
-                           "label.ok": np.ones((FRAMES, 1), bool)}, {}, task="push the rope")
+            w.add_episode({rope_schema.STATE: state.astype(np.float32),
+                           rope_schema.NODES: nodes.reshape(FRAMES, -1).astype(np.float32),
+                           rope_schema.GRASP_NODE: rng.integers(-1, N_NODES, (FRAMES, 1)),
+                           rope_schema.ACTION: np.r_[state[1:, :3], state[-1:, :3]].astype(np.float32),
+                           rope_schema.OK: np.ones((FRAMES, 1), bool)}, {}, task="push the rope")
     tmp.replace(root)
     return root
 
@@ -119,7 +117,7 @@ def lerobot(root: Path, seconds: float) -> dict:
         subprocess.run(["make", ".venv-lerobot/.installed"], cwd=ROOT, check=True)
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     p = subprocess.run([str(LEROBOT_PY), str(Path(__file__).with_name("_lerobot_load.py")), str(root),
-                        "observation.rope.nodes", "action", str(HORIZON), str(seconds)],
+                        rope_schema.NODES, rope_schema.ACTION, str(HORIZON), str(seconds)],
                        capture_output=True, text=True, env=env, timeout=900)
     if p.returncode != 0:
         raise SystemExit(f"lerobot side failed:\n{p.stderr[-3000:]}")

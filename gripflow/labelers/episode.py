@@ -16,6 +16,7 @@ import numpy as np
 
 from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
 from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
 from gripflow.labelers.world import to_world
@@ -126,9 +127,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         params = params or RopeParams.from_card(card)
         norm = Normaliser.from_card(card)
         n = params.n_nodes
-        cols = {k: [] for k in ("observation.state", "observation.rope.nodes", "observation.rope.nodes_px",
-                                "observation.rope.grasp_node", "action", "command.waypoint", "label.ok",
-                                "label.length_px", "label.extrapolated_nodes")}
+        cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,
+                                rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.WAYPOINT, rope_schema.OK,
+                                rope_schema.LENGTH_PX, rope_schema.EXTRAPOLATED)}
         sim_nodes, sim_px, reasons = [], [], []
         prev: RopeLabel | None = None
         held = -1
@@ -154,24 +155,24 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
             c = frame.command
             waypoint = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
-            cols["observation.state"].append(state)
-            cols["observation.rope.nodes"].append(norm.xy(world).ravel())
-            cols["observation.rope.nodes_px"].append(label.nodes_px.ravel())
-            cols["observation.rope.grasp_node"].append([held])
-            cols["command.waypoint"].append(waypoint)
-            cols["label.ok"].append([label.ok])
-            cols["label.length_px"].append([label.length_px])
-            cols["label.extrapolated_nodes"].append([extrapolated])
+            cols[rope_schema.STATE].append(state)
+            cols[rope_schema.NODES].append(norm.xy(world).ravel())
+            cols[rope_schema.NODES_PX].append(label.nodes_px.ravel())
+            cols[rope_schema.GRASP_NODE].append([held])
+            cols[rope_schema.WAYPOINT].append(waypoint)
+            cols[rope_schema.OK].append([label.ok])
+            cols[rope_schema.LENGTH_PX].append([label.length_px])
+            cols[rope_schema.EXTRAPOLATED].append([extrapolated])
             reasons.append(label.reason)
             if "rope/nodes_m" in frame.sim:
                 sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
                 sim_px.append(frame.sim["rope/nodes_px"].ravel())
         if not reasons:
             raise EpisodeError(path, "the episode has no frames (only metadata); nothing to label")
-        cols["action"] = _next_poses(cols["observation.state"], cols["command.waypoint"])
-        dtypes = {"observation.rope.grasp_node": np.int64, "label.ok": np.bool_, "label.extrapolated_nodes": np.int64}
+        cols[rope_schema.ACTION] = _next_poses(cols[rope_schema.STATE], cols[rope_schema.WAYPOINT])
+        dtypes = {rope_schema.GRASP_NODE: np.int64, rope_schema.OK: np.bool_, rope_schema.EXTRAPOLATED: np.int64}
         arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}
         if sim_nodes and len(sim_nodes) == len(reasons):
-            arrays["sim.rope.nodes"] = np.asarray(sim_nodes, np.float32)
-            arrays["sim.rope.nodes_px"] = np.asarray(sim_px, np.float32)
+            arrays[rope_schema.SIM_NODES] = np.asarray(sim_nodes, np.float32)
+            arrays[rope_schema.SIM_NODES_PX] = np.asarray(sim_px, np.float32)
         return EpisodeLabels(str(path), card.name, ep.header.fps, arrays, reasons)

@@ -18,10 +18,11 @@ from gripflow.datasets.card import card_digest, card_from_dict
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.image_folder import find_images, images_to_episode
 from gripflow.datasets.layout import find_episodes
-from gripflow.datasets.lerobot import Feature, LeRobotWriter
+from gripflow.datasets.lerobot import LeRobotWriter
 from gripflow.datasets.lock import OutputLock, sibling_lock_path
 from gripflow.datasets.outputs import (LABEL_CACHE_MARKER, check_not_input, check_replaceable, is_output,
                                        remove_output)
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.datasets.side_files import CALIBRATION_COPY, REASONS_FILE, reason_category, write_reasons
 from gripflow.errors import EpisodeError, GripflowError, OutputError
 from gripflow.labelers.calibration import load_calibration
@@ -32,9 +33,6 @@ from gripflow.parallel import run_tasks
 from gripflow.runtime import frame_worker
 
 __all__ = ["LabelSummary", "label_directory", "label_key"]
-
-VIDEO_KEY = "observation.images.base"
-
 
 def _header(path):
     with open_episode(path) as ep:
@@ -117,26 +115,6 @@ def _label_task(path: str, calibration_file: str, calibration_sha256: str, cache
     labels.save(tmp, key=key)
     os.replace(tmp, target)
     return path, "", key
-
-
-def _features(n_nodes: int, with_sim: bool, height: int, width: int) -> dict[str, Feature]:
-    xy = tuple(f"{a}{i}" for i in range(n_nodes) for a in ("x", "y"))
-    feats = {
-        VIDEO_KEY: Feature("video", (height, width, 3), ("height", "width", "channels")),
-        "observation.state": Feature("float32", (4,), ("x", "y", "theta", "opening")),
-        "observation.rope.nodes": Feature("float32", (2 * n_nodes,), xy),
-        "observation.rope.nodes_px": Feature("float32", (2 * n_nodes,), xy),
-        "observation.rope.grasp_node": Feature("int64", (1,), ("node",)),
-        "action": Feature("float32", (3,), ("x", "y", "theta")),
-        "command.waypoint": Feature("float32", (3,), ("x", "y", "theta")),
-        "label.ok": Feature("bool", (1,), ("ok",)),
-        "label.length_px": Feature("float32", (1,), ("length_px",)),
-        "label.extrapolated_nodes": Feature("int64", (1,), ("nodes",)),
-    }
-    if with_sim:
-        feats["sim.rope.nodes"] = Feature("float32", (2 * n_nodes,), xy)
-        feats["sim.rope.nodes_px"] = Feature("float32", (2 * n_nodes,), xy)
-    return feats
 
 
 def _frames_rgb(path: str, shape: tuple[int, int]):
@@ -245,11 +223,11 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
     if not labelled:
         raise EpisodeError(raw_dir, "no episode could be labelled: " + "; ".join(failed.values()))
     first = labelled[0][1]
-    n_nodes = first.arrays["observation.rope.nodes"].shape[1] // 2
-    with_sim = all("sim.rope.nodes" in lab.arrays for _, lab in labelled)
+    n_nodes = first.arrays[rope_schema.NODES].shape[1] // 2
+    with_sim = all(rope_schema.SIM_NODES in lab.arrays for _, lab in labelled)
     header = _header(labelled[0][0])
     cam = header.camera
-    feats = _features(n_nodes, with_sim, cam.height_px, cam.width_px)
+    feats = rope_schema.rope_features(n_nodes, cam.height_px, cam.width_px, with_sim=with_sim)
     numeric = [k for k, f in feats.items() if f.dtype != "video"]
     summary = _summarise(out, labelled, failed)
     norm = Normaliser.from_card(card_from_dict(header.card))
@@ -262,7 +240,7 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
                        before_finish=lambda work: _side_files(work, calib_bytes, labelled)) as w:
         for path, lab in labelled:
             w.add_episode({k: lab.arrays[k] for k in numeric},
-                          {VIDEO_KEY: _frames_rgb(path, (cam.height_px, cam.width_px))},
+                          {rope_schema.VIDEO: _frames_rgb(path, (cam.height_px, cam.width_px))},
                           task=f"manipulate the rope ({lab.card_name})")
     remove_output(cache, "label cache")
     return summary
@@ -299,8 +277,8 @@ def _summarise(out: Path, labelled, failed) -> LabelSummary:
                 flagged += 1
                 for part in r.split("; "):
                     reasons[reason_category(part)] += 1
-        ok = lab.arrays["label.ok"].ravel()
-        lengths.setdefault(lab.card_name, []).extend(lab.arrays["label.length_px"].ravel()[ok].tolist())
+        ok = lab.arrays[rope_schema.OK].ravel()
+        lengths.setdefault(lab.card_name, []).extend(lab.arrays[rope_schema.LENGTH_PX].ravel()[ok].tolist())
     dist = {card: {"mean": float(np.mean(v)), "std": float(np.std(v)), "p05": float(np.percentile(v, 5)),
                    "p95": float(np.percentile(v, 95)), "frames": len(v)} for card, v in lengths.items() if v}
     share = {k: v / frames for k, v in reasons.most_common()}

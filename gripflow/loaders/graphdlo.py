@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.loaders.columns import DatasetError, read_columns, read_info
 
 __all__ = ["GraphDLODataset", "GraphDLOFeatures", "collate_batches"]
@@ -34,11 +35,11 @@ class GraphDLOFeatures:
     column, the gripper's opening, gives samples an ``opening`` key.
     """
 
-    nodes: str = "observation.rope.nodes"
-    action: str = "action"
-    grasp_node: str | None = "observation.rope.grasp_node"
-    ok: str | None = "label.ok"
-    state: str | None = "observation.state"
+    nodes: str = rope_schema.NODES
+    action: str = rope_schema.ACTION
+    grasp_node: str | None = rope_schema.GRASP_NODE
+    ok: str | None = rope_schema.OK
+    state: str | None = rope_schema.STATE
 
 
 def collate_batches(batch):

@@ -34,6 +34,7 @@ import numpy as np
 
 from gripflow.datasets.layout import episode_index_of
 from gripflow.datasets.outputs import check_not_input
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import ViewError
 from gripflow.viz.sources import resolve_source
 
@@ -191,9 +192,9 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
     row = table[e]
     lo, hi = int(row["dataset_from_index"]), int(row["dataset_to_index"])
     feats = info["features"]
-    wanted = [k for k in ("observation.rope.nodes", "observation.rope.nodes_px", "sim.rope.nodes_px",
-                          "sim.rope.nodes", "observation.rope.grasp_node", "observation.state", "command.waypoint",
-                          "action", "label.ok", "label.length_px") if k in feats]
+    wanted = [k for k in (rope_schema.NODES, rope_schema.NODES_PX, rope_schema.SIM_NODES_PX,
+                          rope_schema.SIM_NODES, rope_schema.GRASP_NODE, rope_schema.STATE, rope_schema.WAYPOINT,
+                          rope_schema.ACTION, rope_schema.OK, rope_schema.LENGTH_PX) if k in feats]
     cols = read_columns(root, wanted + ["timestamp"])
     units = dataset_units(root)
     t = cols["timestamp"][lo:hi, 0].astype(np.float64)
@@ -218,34 +219,34 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
         rr.send_columns("image", indexes=_times(rr, t), columns=rr.VideoFrameReference.columns_nanos(ts_ns),
                         recording=rec)
         entities.append("image")
-    px = _flat_nodes(cols, "observation.rope.nodes_px", lo, hi)
+    px = _flat_nodes(cols, rope_schema.NODES_PX, lo, hi)
     if px is not None:
         _send_points(rr, rec, "image/nodes", t, px, radius=3.0)
         _send_rope(rr, rec, "image/rope", t, px, radius=1.5)
         entities += ["image/nodes", "image/rope"]
-    truth = _flat_nodes(cols, "sim.rope.nodes_px", lo, hi)
+    truth = _flat_nodes(cols, rope_schema.SIM_NODES_PX, lo, hi)
     if truth is not None:
         _send_points(rr, rec, "image/truth", t, truth, radius=2.0, colours=[255, 255, 255])
         entities.append("image/truth")
-    norm = _flat_nodes(cols, "observation.rope.nodes", lo, hi)
+    norm = _flat_nodes(cols, rope_schema.NODES, lo, hi)
     world = units.to_m(norm) * 1000 if norm is not None and units.x_m is not None else None
     if world is not None:
         _send_points(rr, rec, "world/nodes", t, world, radius=1.5)
         _send_rope(rr, rec, "world/rope", t, world, radius=0.8)
         entities += ["world/nodes", "world/rope"]
-        sim = _flat_nodes(cols, "sim.rope.nodes", lo, hi)
+        sim = _flat_nodes(cols, rope_schema.SIM_NODES, lo, hi)
         if sim is not None:
             _send_points(rr, rec, "world/truth", t, units.to_m(sim) * 1000, radius=1.0, colours=[255, 255, 255])
             entities.append("world/truth")
-    if "observation.rope.grasp_node" in cols and px is not None:
-        g = cols["observation.rope.grasp_node"][lo:hi, 0]
+    if rope_schema.GRASP_NODE in cols and px is not None:
+        g = cols[rope_schema.GRASP_NODE][lo:hi, 0]
         held = np.full((n_frames, 1, 2), np.nan)
         sel = g >= 0
         held[sel, 0] = px[np.flatnonzero(sel), g[sel]]
         _send_points(rr, rec, "image/grasped", t, held, radius=7.0, colours=[255, 60, 200])
         entities.append("image/grasped")
-    if "observation.state" in cols and units.x_m is not None:
-        st = cols["observation.state"][lo:hi].astype(np.float64)
+    if rope_schema.STATE in cols and units.x_m is not None:
+        st = cols[rope_schema.STATE][lo:hi].astype(np.float64)
         xy = units.to_m(st[:, :2])
         xt, yt = _axes_points(xy, st[:, 2] * math.pi)
         _send_axes(rr, rec, "world/gripper", t, xy * 1000, xt * 1000, yt * 1000, 0.6)
@@ -256,7 +257,7 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
             entities.append("image/gripper")
         _send_scalars(rr, rec, "gripper/opening", t, st[:, 3])
         entities.append("gripper/opening")
-    wp_key = "command.waypoint" if "command.waypoint" in cols else "action" if "action" in cols else None
+    wp_key = next((k for k in (rope_schema.WAYPOINT, rope_schema.ACTION) if k in cols), None)
     if wp_key and units.x_m is not None:
         wp = units.to_m(cols[wp_key][lo:hi, :2].astype(np.float64))
         _send_points(rr, rec, "world/waypoint", t, wp[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
@@ -265,8 +266,8 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
             _send_points(rr, rec, "image/waypoint", t, units.calibration.grid_to_pixel(wp)[:, None],
                          radius=5.0, colours=[250, 250, 250])
             entities.append("image/waypoint")
-    if "label.ok" in cols:
-        ok = cols["label.ok"][lo:hi, 0].astype(bool)
+    if rope_schema.OK in cols:
+        ok = cols[rope_schema.OK][lo:hi, 0].astype(bool)
         _send_scalars(rr, rec, "quality/ok", t, ok.astype(np.float64))
         entities.append("quality/ok")
         reasons = _reasons(root, e, n_frames)
@@ -277,8 +278,8 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
                             columns=rr.TextLog.columns(text=[reasons[i] or "flagged" for i in bad],
                                                        level=["WARN"] * len(bad)), recording=rec)
             entities.append("quality/reason")
-    if "label.length_px" in cols:
-        _send_scalars(rr, rec, "rope/length_px", t, cols["label.length_px"][lo:hi, 0].astype(np.float64))
+    if rope_schema.LENGTH_PX in cols:
+        _send_scalars(rr, rec, "rope/length_px", t, cols[rope_schema.LENGTH_PX][lo:hi, 0].astype(np.float64))
         entities.append("rope/length_px")
     if run is not None:
         entities += _log_predictions(rr, rec, root, e, run, t, px, units)

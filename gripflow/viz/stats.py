@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.outputs import REPORT_TITLE, check_replaceable, writable_dir
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import ViewError
 
 __all__ = ["DatasetStats", "compute_stats", "merge_stats", "write_report"]
@@ -53,9 +54,9 @@ def compute_stats(root: str | Path) -> DatasetStats:
     info = read_info(root)
     feats = info["features"]
     table = read_episode_table(root)
-    needed = [k for k in ("label.length_px", "label.ok", "command.waypoint", "observation.rope.nodes_px",
-                          "sim.rope.nodes_px") if k in feats]
-    if "label.length_px" not in needed:
+    needed = [k for k in (rope_schema.LENGTH_PX, rope_schema.OK, rope_schema.WAYPOINT, rope_schema.NODES_PX,
+                          rope_schema.SIM_NODES_PX) if k in feats]
+    if rope_schema.LENGTH_PX not in needed:
         raise DatasetError(f"{root}: no label.length_px feature; it has {', '.join(sorted(feats))}")
     cols = read_columns(root, needed + ["episode_index", "frame_index"])
     ep = cols["episode_index"].ravel()
@@ -65,8 +66,8 @@ def compute_stats(root: str | Path) -> DatasetStats:
     for e in order:
         tasks = table[e].get("tasks")
         ropes.append(_rope_name(tasks[0] if isinstance(tasks, list) and tasks else str(tasks or "")))
-    ok = cols["label.ok"].ravel().astype(bool) if "label.ok" in cols else np.ones(len(ep), bool)
-    length = cols["label.length_px"].ravel()
+    ok = cols[rope_schema.OK].ravel().astype(bool) if rope_schema.OK in cols else np.ones(len(ep), bool)
+    length = cols[rope_schema.LENGTH_PX].ravel()
     by_rope: dict[str, list] = {}
     rope_of = dict(zip(order, ropes))
     for e in order:
@@ -74,8 +75,8 @@ def compute_stats(root: str | Path) -> DatasetStats:
         by_rope.setdefault(rope_of[e], []).append(length[sel])
     length_px = {r: np.concatenate(v) for r, v in by_rope.items()}
     waypoints = np.full(len(order), np.nan)
-    if "command.waypoint" in cols:
-        wp = cols["command.waypoint"]
+    if rope_schema.WAYPOINT in cols:
+        wp = cols[rope_schema.WAYPOINT]
         for i, e in enumerate(order):
             w = wp[ep == e]
             changes = np.any(np.abs(np.diff(w, axis=0)) > 1e-6, axis=1).sum() if len(w) > 1 else 0
@@ -89,9 +90,9 @@ def compute_stats(root: str | Path) -> DatasetStats:
     elif (~ok).any():
         reasons = Counter({"flagged (no reasons recorded)": int((~ok).sum())})
     err = None
-    if "sim.rope.nodes_px" in cols and "observation.rope.nodes_px" in cols:
-        a = cols["observation.rope.nodes_px"].reshape(len(ep), -1, 2)
-        b = cols["sim.rope.nodes_px"].reshape(len(ep), -1, 2)
+    if rope_schema.SIM_NODES_PX in cols and rope_schema.NODES_PX in cols:
+        a = cols[rope_schema.NODES_PX].reshape(len(ep), -1, 2)
+        b = cols[rope_schema.SIM_NODES_PX].reshape(len(ep), -1, 2)
         if a.shape == b.shape:
             e_px = np.linalg.norm(a - b, axis=-1).mean(axis=1)
             err = e_px[ok & np.isfinite(e_px)]
