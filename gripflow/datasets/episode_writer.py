@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from gripflow.datasets import _protobuf as pb
+from gripflow.datasets._lifecycle import FinishOrAbort
 from gripflow.datasets.frames import (FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA,
                                       TOPIC_COMMAND, TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF,
                                       EpisodeHeader, EpisodeSummary, GripperCommand, GripperState)
@@ -71,7 +72,7 @@ def group_truth(sim: Mapping[str, object]) -> dict[str, dict[str, object]]:
     return groups
 
 
-class EpisodeWriter:
+class EpisodeWriter(FinishOrAbort):
     """Write one episode; use as a context manager.
 
     Parameters
@@ -201,15 +202,3 @@ class EpisodeWriter:
         finally:
             self.partial_path.unlink(missing_ok=True)
 
-    def __enter__(self) -> "EpisodeWriter":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            try:
-                self.finish()
-            except BaseException:
-                self.abort()
-                raise
-        else:
-            self.abort()

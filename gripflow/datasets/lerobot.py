@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets._lifecycle import FinishOrAbort
 from gripflow.datasets.lock import OutputLock, sibling_lock_path
 from gripflow.datasets.outputs import PARTIAL_MARKER, check_replaceable, remove_output
 from gripflow.errors import OutputError
@@ -135,7 +136,7 @@ class _VideoStream:
                 "video.is_depth_map": False, "video.fps": self.fps, "video.channels": 3, "has_audio": False}
 
 
-class LeRobotWriter:
+class LeRobotWriter(FinishOrAbort):
     """Write a LeRobot v3.0 dataset, one episode at a time; use as a context manager.
 
     Parameters
@@ -341,19 +342,9 @@ class LeRobotWriter:
         shutil.rmtree(self.work, ignore_errors=True)
         self._lock.release()
 
-    def __enter__(self) -> "LeRobotWriter":
-        return self
-
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            if exc_type is None:
-                try:
-                    self.finish()
-                except BaseException:
-                    self.abort()
-                    raise
-            else:
-                self.abort()
+            super().__exit__(exc_type, exc, tb)
         finally:
             self._lock.release()
 
