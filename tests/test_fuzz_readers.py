@@ -92,14 +92,20 @@ def _target(tmp_path: Path, name: str) -> Path:
     return d / name
 
 
+def _fuzzed(samples, tmp_path: Path, kind: str, name: str, mutation, data: bytes | None = None) -> Path:
+    """A fresh file ``name`` holding the sample of ``kind`` (or ``data``) after ``mutation``."""
+    files, _, others = samples
+    path = _target(tmp_path, name)
+    path.write_bytes(_mutate(files[kind].read_bytes() if data is None else data, mutation, others))
+    return path
+
+
 @FUZZ
 @given(mutation=_mutation)
 def test_episode_reader(samples, tmp_path, mutation):
     from gripflow.datasets.episode_reader import open_episode
 
-    files, _, others = samples
-    path = _target(tmp_path, "episode_000000.mcap")
-    path.write_bytes(_mutate(files["episode"].read_bytes(), mutation, others))
+    path = _fuzzed(samples, tmp_path, "episode", "episode_000000.mcap", mutation)
 
     def read():
         with open_episode(path) as ep:
@@ -114,10 +120,8 @@ def test_episode_reader(samples, tmp_path, mutation):
 def test_card_loader(samples, tmp_path, mutation):
     from gripflow.datasets.card import load_card
 
-    files, _, others = samples
-    path = _target(tmp_path, "card.toml")
-    text = files["card"].read_bytes().replace(b'extends = "_workcell"', b'extends = "rope-thin"')
-    path.write_bytes(_mutate(text, mutation, others))
+    text = samples[0]["card"].read_bytes().replace(b'extends = "_workcell"', b'extends = "rope-thin"')
+    path = _fuzzed(samples, tmp_path, "card", "card.toml", mutation, text)
     _check(lambda: load_card(path), path)
 
 
@@ -126,9 +130,7 @@ def test_card_loader(samples, tmp_path, mutation):
 def test_calibration_file(samples, tmp_path, mutation):
     from gripflow.labelers.calibration import load_calibration
 
-    files, _, others = samples
-    path = _target(tmp_path, "calib.json")
-    path.write_bytes(_mutate(files["calibration"].read_bytes(), mutation, others))
+    path = _fuzzed(samples, tmp_path, "calibration", "calib.json", mutation)
 
     def read():
         calib = load_calibration(path)
@@ -143,9 +145,7 @@ def test_calibration_file(samples, tmp_path, mutation):
 def test_manifest(samples, tmp_path, mutation):
     from gripflow.datasets.manifest import MANIFEST_NAME, load_manifest
 
-    files, _, others = samples
-    path = _target(tmp_path, MANIFEST_NAME)
-    path.write_bytes(_mutate(files["manifest"].read_bytes(), mutation, others))
+    path = _fuzzed(samples, tmp_path, "manifest", MANIFEST_NAME, mutation)
     _check(lambda: load_manifest(path.parent), path)
 
 
