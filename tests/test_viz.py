@@ -65,7 +65,7 @@ def test_view_dataset_with_predictions(label_dataset, tmp_path):
 def test_dataset_video_clip_is_the_episode_without_reencoding(label_dataset):
     import av
 
-    from gripflow.loaders.columns import read_episode_table, read_info
+    from gripflow.datasets.lerobot_reader import read_episode_table, read_info
     from gripflow.loaders.video import VideoFrames
     from gripflow.viz.video_clip import clip_episode
 

@@ -5,7 +5,7 @@
 - :func:`iter_episodes` (``gripflow.loaders.episodes``): whole episodes, images decoded in order.
 """
 
-from gripflow.loaders.columns import DatasetError
+from gripflow.datasets.lerobot_reader import DatasetError
 from gripflow.loaders.episodes import Episode, iter_episodes
 from gripflow.loaders.frames import FrameDataset
 from gripflow.loaders.graphdlo import GraphDLODataset, GraphDLOFeatures, collate_batches

@@ -8,7 +8,7 @@ from typing import Iterator
 
 import numpy as np
 
-from gripflow.loaders.columns import DatasetError, read_columns, read_episode_table, read_info
+from gripflow.datasets.lerobot_reader import DatasetError, read_columns, read_episode_table, read_info, read_tasks
 from gripflow.loaders.frames import _select, numeric_features, video_features
 
 __all__ = ["Episode", "iter_episodes"]
@@ -69,7 +69,7 @@ def iter_episodes(root: str | Path, *, features=None, images=True, episodes=None
     cameras = _select(root, info, images, video_features(info), "video")
     cols = read_columns(root, names + ["episode_index"])
     table = read_episode_table(root)
-    tasks = _tasks(root)
+    tasks = read_tasks(root)
     videos = {}
     if cameras:
         from gripflow.loaders.video import VideoFrames
@@ -92,18 +92,3 @@ def iter_episodes(root: str | Path, *, features=None, images=True, episodes=None
         tasks_of = row.get("tasks")
         task = tasks_of if isinstance(tasks_of, str) else (tasks_of or [""])[0] if isinstance(tasks_of, list) else ""
         yield Episode(e, hi - lo, int(info["fps"]), str(task or tasks.get(0, "")), data, videos)
-
-
-def _tasks(root: Path) -> dict:
-    import pyarrow.parquet as pq
-
-    import pyarrow as pa
-
-    path = root / "meta" / "tasks.parquet"
-    if not path.exists():
-        return {}
-    try:
-        t = pq.read_table(path).to_pandas()
-        return {int(i): str(task) for task, i in zip(t.index, t["task_index"])}
-    except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
-        raise DatasetError(f"{path}: corrupted tasks table ({type(exc).__name__}: {exc}); re-export the dataset") from None

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gripflow.loaders.columns import DatasetError, read_columns, read_episode_table, read_info
+from gripflow.datasets.lerobot_reader import DatasetError, read_columns, read_episode_table, read_info
 
 __all__ = ["FrameDataset", "numeric_features", "video_features"]
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.rope import schema as rope_schema
-from gripflow.loaders.columns import DatasetError, read_columns, read_info
+from gripflow.datasets.lerobot_reader import DatasetError, read_columns, read_info
 
 __all__ = ["GraphDLODataset", "GraphDLOFeatures", "collate_batches"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.calibration_file import read_calibration
-from gripflow.loaders.columns import DatasetError
+from gripflow.datasets.lerobot_reader import DatasetError
 
 __all__ = ["DatasetUnits", "dataset_units"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gripflow.loaders.columns import DatasetError
+from gripflow.datasets.lerobot_reader import DatasetError
 
 __all__ = ["VideoFrames"]
 

@@ -91,7 +91,7 @@ def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = 
     episodes = None
     if split == "val":
         if not same:
-            from gripflow.loaders.columns import DatasetError
+            from gripflow.datasets.lerobot_reader import DatasetError
 
             raise DatasetError(f"{dataset}: not the dataset {run_dir} was trained on, so it has no held-out split "
                                f"of that run; use split 'all'")

@@ -177,7 +177,7 @@ def _flat_nodes(cols: dict, key: str, lo: int, hi: int) -> np.ndarray | None:
 
 def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | None = None) -> tuple[int, int, list]:
     """One episode of a LeRobot v3.0 dataset (labels, truth, gripper, quality; predictions with ``run``)."""
-    from gripflow.loaders.columns import read_columns, read_episode_table, read_info
+    from gripflow.datasets.lerobot_reader import read_columns, read_episode_table, read_info
     from gripflow.loaders.meta import dataset_units
 
     info = read_info(root)

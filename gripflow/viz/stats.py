@@ -45,7 +45,7 @@ def _rope_name(task: str) -> str:
 
 
 def compute_stats(root: str | Path) -> DatasetStats:
-    from gripflow.loaders.columns import DatasetError, read_columns, read_episode_table, read_info
+    from gripflow.datasets.lerobot_reader import DatasetError, read_columns, read_episode_table, read_info
 
     root = Path(root)
     if not (root / "meta" / "info.json").exists():

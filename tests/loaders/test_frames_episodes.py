@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader
 
 from gripflow.datasets import open_episode
 from gripflow.loaders import DatasetError, FrameDataset, iter_episodes
-from gripflow.loaders.columns import read_columns
+from gripflow.datasets.lerobot_reader import read_columns
 
 
 def _source_image(raw, episode: int, frame: int) -> np.ndarray:

@@ -7,7 +7,7 @@ from torch.utils.data import DataLoader
 
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
 from gripflow.loaders import GraphDLODataset, GraphDLOFeatures, collate_batches
-from gripflow.loaders.columns import DatasetError
+from gripflow.datasets.lerobot_reader import DatasetError
 
 N = 4
 LENGTHS = (30, 12, 25, 8)

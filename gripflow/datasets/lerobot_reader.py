@@ -1,4 +1,9 @@
-"""Reading a LeRobot v3.0 dataset's numeric columns as memory-mapped numpy arrays (no copy per worker)."""
+"""Reading a LeRobot v3.0 dataset (the reader beside :mod:`gripflow.datasets.lerobot`, the writer).
+
+``meta/info.json`` and the episode table with their structure checked, and the numeric columns
+as memory-mapped numpy arrays (no copy per worker). Every damaged file gives a
+:class:`~gripflow.errors.DatasetError` naming it.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import numpy as np
 
 from gripflow.errors import DatasetError
 
-__all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info"]
+__all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info", "read_tasks"]
 
 
 def read_info(root: str | Path) -> dict:
@@ -116,3 +121,19 @@ def read_episode_table(root: str | Path) -> dict[int, dict]:
 
 
 _EPISODE_INTS = ("episode_index", "dataset_from_index", "dataset_to_index")
+
+
+def read_tasks(root: str | Path) -> dict[int, str]:
+    """``meta/tasks.parquet``: task index → task text ({} when the dataset has no tasks file)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = Path(root) / "meta" / "tasks.parquet"
+    if not path.exists():
+        return {}
+    try:
+        t = pq.read_table(path).to_pandas()
+        return {int(i): str(task) for task, i in zip(t.index, t["task_index"])}
+    except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
+        raise DatasetError(f"{path}: corrupted tasks table ({type(exc).__name__}: {exc}); "
+                           "re-export the dataset") from None
