@@ -100,7 +100,7 @@ def test_bad_paths_and_episode_out_of_range(label_raw, label_dataset, tmp_path):
 
 
 def test_serve_binds_to_localhost_unless_told(tmp_path):
-    from gripflow.viz.rerun_view import serve_command
+    from gripflow.viz.serve import serve_command
 
     cmd = serve_command(str(tmp_path / "v.rrd"), "127.0.0.1", 9876)
     assert cmd[cmd.index("--bind") + 1] == "127.0.0.1"
