@@ -79,21 +79,12 @@ def _cmd_cards(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from gripflow.datasets.outputs import check_not_input, is_output
-    from gripflow.errors import OutputError
+    from gripflow.datasets.outputs import check_file_output, check_not_input
     from gripflow.labelers.calibrate import calibrate_directory
 
     out = Path(args.out)
     check_not_input(out, [args.calib_dir])
-    if out.is_dir():
-        raise OutputError(f"{out}: is a directory; --out names the calibration file to write, e.g. {out}.json")
-    if out.exists() and not args.overwrite:
-        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
-    if out.exists() and not is_output(out, "calibration"):
-        raise OutputError(f"{out}: not a gripflow calibration file; --overwrite replaces only one of those: "
-                          "choose another --out")
-    if not out.parent.is_dir():
-        raise OutputError(f"{out.parent}: no such directory; create it or choose another --out")
+    check_file_output(out, "calibration", overwrite=args.overwrite)
     calib = calibrate_directory(args.calib_dir)
     calib.save(out)
     r = calib.residuals
@@ -159,8 +150,7 @@ def _cmd_info(args) -> int:
         for e in bad:
             print(f"  episode {e.index}: {e.status}: {e.reason}")
         problems = verify_collection(path, m)
-        print(f"files: {'all ' + str(len(m.episodes)) + ' episodes verified' if not problems else ''}"
-              f"{str(len(problems)) + ' problems' if problems else ''}")
+        print(f"files: {len(problems)} problems" if problems else f"files: all {len(m.episodes)} episodes verified")
         for p in problems:
             print(f"  {p}")
         if problems and args.check:
@@ -214,21 +204,12 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_eval(args) -> int:
-    from gripflow.datasets.outputs import check_not_input
-    from gripflow.errors import OutputError
+    from gripflow.datasets.outputs import check_file_output, check_not_input
     from gripflow.models.evaluate import evaluate_graphdlo
 
-    if args.json:
+    if args.json:  # an earlier table is replaced, anything else refused
         check_not_input(args.json, [args.run, args.dataset], option="--json")
-        if Path(args.json).exists():
-            try:
-                table = json.loads(Path(args.json).read_text())
-                ours = isinstance(table, dict) and "errors" in table
-            except (OSError, ValueError, TypeError):
-                ours = False
-            if not ours:
-                raise OutputError(f"{args.json}: exists and is not an earlier `gripflow eval` table; "
-                                  "choose another --json")
+        check_file_output(args.json, "eval table", overwrite=True, option="--json")
     r = evaluate_graphdlo(args.run, args.dataset, split=args.split)
     print(f"{args.run} on {args.dataset} ({r.split}: {len(r.episodes)} episodes, {r.windows} windows): "
           f"mean node error per horizon")

@@ -42,7 +42,7 @@ ROWS = [
      "is the input"),
     ("calibrate {calib} --out {empty_dir}", "is a directory"),
     ("calibrate {calib} --out {calib_json}", "exists; pass --overwrite"),
-    ("calibrate {calib} --out {raw}/manifest.json --overwrite", "not a gripflow calibration file"),
+    ("calibrate {calib} --out {raw}/manifest.json --overwrite", "not a gripflow calibration"),
     ("calibrate {calib} --out {new}/c.json", "no such directory"),
     ("calibrate {raw} --out {new}.json", "not a calibration run"),
     ("calibrate {meta_only} --out {new}.json", "not a calibration run"),
@@ -91,7 +91,7 @@ ROWS = [
     ("train graphdlo {ds} --out {new} --lr 0 --quiet", "--lr: must be a finite number above 0"),
     # eval
     ("eval graphdlo {evil_run} {ds}", "refused: the file holds more than tensors"),
-    ("eval graphdlo {run} {ds} --json {ds}/meta/info.json", "not an earlier `gripflow eval` table"),
+    ("eval graphdlo {run} {ds} --json {ds}/meta/info.json", "not a gripflow eval table"),
     ("eval graphdlo {run} {ds} --json {ds}", "is the input"),
 ]
 

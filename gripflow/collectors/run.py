@@ -20,15 +20,14 @@ from gripflow.collectors.record import EpisodeResult
 from gripflow.collectors.warm import kernels_cached, warm_up
 from gripflow.datasets.card import card_digest, card_from_dict, card_to_dict
 from gripflow.datasets.card_specs import Card
-from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
 from gripflow.datasets.layout import (EPISODES_DIR, LOCK_NAME, MANIFEST_NAME, MAX_EPISODES, episode_filename,
                                       episode_index_of)
 from gripflow.datasets.lock import OutputLock
-from gripflow.datasets.manifest import EpisodeEntry, Manifest, load_manifest, write_manifest
+from gripflow.datasets.manifest import EpisodeEntry, Manifest, check_episode, load_manifest, write_manifest
 from gripflow.datasets.outputs import is_output, writable_dir
 from gripflow.runtime import frame_worker
-from gripflow.errors import CollectError, CollectInterrupted, EpisodeError, GripflowError, OutputError
+from gripflow.errors import CollectError, CollectInterrupted, EpisodeError, OutputError
 from gripflow.parallel import BACKENDS, MAX_WORKERS, run_tasks
 
 __all__ = ["BACKENDS", "CollectInterrupted", "CollectSummary", "collect", "record_one"]
@@ -72,21 +71,6 @@ def record_one(card_data: dict, seed: int, index: int, out_dir: str) -> EpisodeR
         raise OutputError(f"{path}: cannot write episode ({exc.strerror or exc})") from None
 
 
-def _check_episode(path: Path, manifest: Manifest, index: int) -> str:
-    """"" when ``path`` is episode ``index`` of this collection's card and seed, else why it is not."""
-    with open_episode(path) as ep:
-        h = ep.header
-        try:
-            digest = card_digest(card_from_dict(h.card))
-        except GripflowError:
-            digest = "unreadable"
-        if digest != manifest.card_digest or h.seed != manifest.seed or h.episode_index != index:
-            return (f"an episode of card {h.card_name!r} (digest {digest}), seed {h.seed}, index {h.episode_index}, "
-                    f"not of this collection (card {manifest.card_name!r}, digest {manifest.card_digest}, "
-                    f"seed {manifest.seed}, index {index})")
-    return ""
-
-
 def _clear(out: Path) -> None:
     """``--overwrite``: remove the manifest and the episode files gripflow wrote, nothing else."""
     if not is_output(out, "collection") and any(e.name != LOCK_NAME for e in out.iterdir()):
@@ -128,21 +112,17 @@ def _finished(out: Path, manifest: Manifest, episodes: int) -> dict[int, Episode
         if index is None or index >= episodes:
             continue
         try:
-            why = _check_episode(path, manifest, index)
+            why, s = check_episode(path, manifest, index)
         except EpisodeError as exc:
             if not exc.torn:
-                raise CollectError(f"{path}: {exc.reason}; it is not this collection's to replace: move it away") from None
+                raise CollectError(f"{path}: {exc.reason}; it is not this collection's to replace: "
+                                   "move it away") from None
             path.unlink()  # torn (finished name but no footer): record again
             continue
         if why:
             raise CollectError(f"{path}: {why}; move it away")
-        entry = known.get(index)
-        if entry is None:
-            with open_episode(path) as ep:
-                s = ep.summary
-                entry = EpisodeEntry(index, manifest.seed, episode_filename(index), s.frames, s.status, s.reason,
-                                     s.robot_time_s)
-        found[index] = entry
+        found[index] = known.get(index) or EpisodeEntry(index, manifest.seed, episode_filename(index), s.frames,
+                                                        s.status, s.reason, s.robot_time_s)
     return found
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 from gripflow.datasets.layout import EPISODES_DIR, MANIFEST_NAME, episode_filename
 from gripflow.errors import CollectError
 
-__all__ = ["EPISODES_DIR", "MANIFEST_NAME", "EpisodeEntry", "Manifest", "episode_filename", "load_manifest",
-           "verify_collection", "write_manifest"]
+__all__ = ["EPISODES_DIR", "MANIFEST_NAME", "EpisodeEntry", "Manifest", "check_episode", "episode_filename",
+           "load_manifest", "verify_collection", "write_manifest"]
 
 FORMAT = "gripflow.collection/1"
 
@@ -89,6 +89,38 @@ def write_manifest(directory: str | Path, manifest: Manifest) -> Path:
     return path
 
 
+def check_episode(path: str | Path, manifest: Manifest, index: int):
+    """Whether the file at ``path`` is episode ``index`` of this collection's card and seed.
+
+    Returns
+    -------
+    why : str
+        "" when it is, else what it is instead (card, digest, seed, index).
+    summary : EpisodeSummary
+        The file's summary record.
+
+    Raises
+    ------
+    EpisodeError
+        When the file cannot be read (``torn`` tells a crash's leftover from a stranger).
+    """
+    from gripflow.datasets.card import card_digest, card_from_dict
+    from gripflow.datasets.episode_reader import open_episode
+    from gripflow.errors import GripflowError
+
+    with open_episode(path) as ep:
+        h, summary = ep.header, ep.summary
+    try:
+        digest = card_digest(card_from_dict(h.card))
+    except GripflowError:
+        digest = "unreadable"
+    if (digest, h.seed, h.episode_index) == (manifest.card_digest, manifest.seed, index):
+        return "", summary
+    return (f"an episode of card {h.card_name!r} (digest {digest}), seed {h.seed}, index {h.episode_index}, "
+            f"not of this collection (card {manifest.card_name!r}, digest {manifest.card_digest}, "
+            f"seed {manifest.seed}, index {index})"), summary
+
+
 def verify_collection(directory: str | Path, manifest: Manifest) -> list[str]:
     """Every problem of the collection's files against its manifest, one line each (empty: whole).
 
@@ -96,8 +128,6 @@ def verify_collection(directory: str | Path, manifest: Manifest) -> list[str]:
     read), and is that episode of that card and seed; and names episode files that the
     manifest does not list.
     """
-    from gripflow.datasets.card import card_digest, card_from_dict
-    from gripflow.datasets.episode_reader import open_episode
     from gripflow.datasets.layout import episode_index_of
     from gripflow.errors import GripflowError
 
@@ -110,18 +140,15 @@ def verify_collection(directory: str | Path, manifest: Manifest) -> list[str]:
             problems.append(f"episode {index}: missing ({entry.file})")
             continue
         try:
-            with open_episode(path) as ep:
-                h = ep.header
-                digest = card_digest(card_from_dict(h.card))
-                frames = ep.summary.frames
+            why, summary = check_episode(path, manifest, index)
         except GripflowError as exc:
             problems.append(f"episode {index}: torn or unreadable ({exc})")
             continue
-        if (digest, h.seed, h.episode_index) != (manifest.card_digest, manifest.seed, index):
-            problems.append(f"episode {index}: {entry.file} is episode {h.episode_index} of card {h.card_name!r} "
-                            f"(digest {digest}) with seed {h.seed}, not of this collection")
-        elif frames != entry.frames:
-            problems.append(f"episode {index}: {entry.file} holds {frames} frames, the manifest says {entry.frames}")
+        if why:
+            problems.append(f"episode {index}: {entry.file} is {why}")
+        elif summary.frames != entry.frames:
+            problems.append(f"episode {index}: {entry.file} holds {summary.frames} frames, the manifest says "
+                            f"{entry.frames}")
     for path in sorted((d / EPISODES_DIR).glob("*.mcap")):
         index = episode_index_of(path)
         if index not in listed:

@@ -9,6 +9,7 @@ label cache     ``.gripflow-label-cache`` (``DATASET.labels/``)
 partial dataset ``.gripflow-partial`` (``DATASET.partial/``)
 training run    ``config.json`` with ``"model"`` and ``"config"``
 calibration     a JSON file with ``"format": "gripflow.calibration/1"``
+eval table      a JSON object with ``"errors"`` (``gripflow eval --json``)
 report          ``summary.md`` whose first line is ``# gripflow dataset report``
 ==============  ==========================================================
 
@@ -27,8 +28,8 @@ from pathlib import Path
 
 from gripflow.errors import OutputError
 
-__all__ = ["KINDS", "LABEL_CACHE_MARKER", "PARTIAL_MARKER", "REPORT_TITLE", "check_not_input", "check_replaceable",
-           "is_output", "remove_output", "writable_dir"]
+__all__ = ["KINDS", "LABEL_CACHE_MARKER", "PARTIAL_MARKER", "REPORT_TITLE", "check_file_output", "check_not_input",
+           "check_replaceable", "is_output", "remove_output", "writable_dir"]
 
 LABEL_CACHE_MARKER = ".gripflow-label-cache"
 PARTIAL_MARKER = ".gripflow-partial"
@@ -67,6 +68,8 @@ def is_output(path: str | Path, kind: str) -> bool:
         return "model" in d and "config" in d
     if kind == "calibration":
         return (_json(p) or {}).get("format") == "gripflow.calibration/1"
+    if kind == "eval table":
+        return "errors" in (_json(p) or {})
     if kind == "report":
         try:
             with open(p / "summary.md") as f:
@@ -135,6 +138,27 @@ def check_replaceable(path: str | Path, kind: str, *, option: str = "--overwrite
         raise OutputError(f"{p}: holds {', '.join(foreign[:5])}{' ...' if len(foreign) > 5 else ''}, which gripflow "
                           f"did not write; {option} removes only what gripflow wrote: move those away first")
     return True
+
+
+def check_file_output(path: str | Path, kind: str, *, overwrite: bool, option: str = "--out") -> None:
+    """Refuse to write the file ``path`` over anything but an earlier gripflow output of ``kind``.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` is a directory, its folder is missing, or it exists and either ``overwrite``
+        is off or it is not a gripflow ``kind``.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"{p}: is a directory; {option} names the file to write, e.g. {p}.json")
+    if p.exists() and not overwrite:
+        raise OutputError(f"{p}: exists; pass --overwrite to replace it")
+    if p.exists() and not is_output(p, kind):
+        raise OutputError(f"{p}: exists and is not a gripflow {kind}; only one of those is replaced: "
+                          f"choose another {option}")
+    if not p.parent.is_dir():
+        raise OutputError(f"{p.parent}: no such directory; create it or choose another {option}")
 
 
 def check_not_input(out: str | Path, inputs: Iterable[str | Path], *, option: str = "--out") -> None:

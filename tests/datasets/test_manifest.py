@@ -52,6 +52,7 @@ def test_verify_names_missing_torn_foreign_and_unlisted_files(label_raw, tmp_pat
     assert problems[1].startswith("episode 1: torn or unreadable")
     assert problems[2] == "episodes/episode_000005.mcap: not listed in manifest.json"
     shutil.copyfile(tmp_path / "moved.mcap", eps / "episode_000001.mcap")  # episode 0's file under episode 1's name
-    assert "is episode 0 of card" in verify_collection(root, m)[1]
+    assert "is an episode of card 'rope-thin'" in verify_collection(root, m)[1]
+    assert "index 0, not of this collection" in verify_collection(root, m)[1]
     d = json.loads((root / "manifest.json").read_text())
     assert d["format"] == "gripflow.collection/1"
