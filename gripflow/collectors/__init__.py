@@ -1,23 +1,36 @@
 """Simulated workcells that record episodes, and the collection runner.
 
-Workcells import PyBullet; they are loaded on first use so that importing
-:mod:`gripflow.collectors` stays cheap.
+Each task's workcell lives in its folder, ``gripflow/collectors/<kind>/``, whose
+``WORKCELL`` names it as ``"module:Class"``. Workcells import PyBullet; they are
+loaded on first use so that importing :mod:`gripflow.collectors` stays cheap.
+The parts every workcell shares: :mod:`~gripflow.collectors.cell` (engine, walls,
+plate, gripper bodies), :mod:`~gripflow.collectors.gripper` (finger geometry),
+:mod:`~gripflow.collectors.imaging` (appearance, noise, frames, JPEG),
+:mod:`~gripflow.collectors.motion` (gripper motions).
 """
 
 from __future__ import annotations
 
 from importlib import import_module
 
-__all__ = ["WORKCELLS", "make_workcell"]
+from gripflow.datasets.tasks import task
+from gripflow.errors import CollectError
 
-#: Workcell kind → "module:class"; a card's ``kind`` picks one.
-WORKCELLS = {
-    "rope": "gripflow.collectors.rope:RopeWorkcell",
-    "calibration": "gripflow.collectors.calibration:CalibrationWorkcell",
-}
+__all__ = ["make_workcell", "workcell_class"]
+
+
+def workcell_class(kind: str) -> type:
+    """The workcell class of task ``kind`` (from ``gripflow.collectors.<kind>.WORKCELL``)."""
+    task(kind)
+    try:
+        target = import_module(f"gripflow.collectors.{kind}").WORKCELL
+    except (ModuleNotFoundError, AttributeError):
+        raise CollectError(f"task {kind!r} has no simulated workcell (gripflow/collectors/{kind}/ "
+                           "with WORKCELL); it cannot be collected") from None
+    module, cls = target.split(":")
+    return getattr(import_module(module), cls)
 
 
 def make_workcell(card, seed: int, episode_index: int):
     """The workcell for ``card.kind``, set up for one episode."""
-    module, cls = WORKCELLS[card.kind].split(":")
-    return getattr(import_module(module), cls)(card, seed, episode_index)
+    return workcell_class(card.kind)(card, seed, episode_index)

@@ -1,4 +1,4 @@
-"""Sampling rope shapes and gripper motions (pure functions of a random generator).
+"""Sampling gripper motions (pure functions of a random generator).
 
 Follows the CloudGripper rope protocol: grasp a node ``i_g ~ U(0, N-1)`` with
 ``theta_g = mod(theta_local, pi)``, rotate, move to the node, close, follow
@@ -15,7 +15,7 @@ import numpy as np
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.frames import GripperState
 
-__all__ = ["interpolate", "local_heading", "random_step", "sample_rope_shape", "workspace_bounds"]
+__all__ = ["grasp_angle", "interpolate", "local_heading", "random_step", "workspace_bounds"]
 
 _THETA_MAX = math.pi - 1e-6
 
@@ -37,38 +37,6 @@ def interpolate(a: GripperState, b: GripperState, n: int) -> list[GripperState]:
                                   zip((a.x_m, a.y_m, a.z_m, a.theta_rad, a.opening),
                                       (b.x_m, b.y_m, b.z_m, b.theta_rad, b.opening)))))
     return out
-
-
-def sample_rope_shape(card: Card, rng: np.random.Generator, *, max_bend_rad: float,
-                      tries: int = 500) -> tuple[np.ndarray, np.ndarray]:
-    """A random smooth rope lying inside the enclosure, no joint bent more than ``max_bend_rad``.
-
-    Returns
-    -------
-    angles : (links,) ndarray
-        Absolute heading of each link, rad.
-    start_m : (2,) ndarray
-        Position of the taped tip.
-    """
-    rope, ws = card.rope, card.workspace
-    n, seg = rope.links, rope.length_m / rope.links
-    s = (np.arange(n) + 0.5) / n
-    clearance = rope.radius_m + 0.003
-    lo = np.array([ws.enclosure_x_m[0], ws.enclosure_y_m[0]]) + clearance
-    hi = np.array([ws.enclosure_x_m[1], ws.enclosure_y_m[1]]) - clearance
-    for attempt in range(tries):
-        scale = 6.0 + 30.0 * attempt / tries  # curl more if a loose shape does not fit
-        amp = rng.uniform(-scale, scale, 3) / rope.length_m
-        freq = rng.uniform(0.3, 2.0, 3)
-        phase = rng.uniform(0, 2 * np.pi, 3)
-        curvature = (amp[:, None] * np.sin(2 * np.pi * freq[:, None] * s[None, :] + phase[:, None])).sum(0)
-        angles = rng.uniform(0, 2 * np.pi) + np.cumsum(curvature * seg)
-        xy = np.vstack([[0.0, 0.0], np.cumsum(seg * np.column_stack([np.cos(angles), np.sin(angles)]), axis=0)])
-        span = xy.max(0) - xy.min(0)
-        if np.all(span < hi - lo) and np.abs(np.diff(angles)).max() <= max_bend_rad:
-            offset = lo - xy.min(0) + rng.uniform(0, 1, 2) * (hi - lo - span)
-            return angles, offset
-    raise RuntimeError(f"card {card.name!r}: no rope shape fits the enclosure; the rope is too long for it")
 
 
 def local_heading(nodes: np.ndarray, i: int) -> float:

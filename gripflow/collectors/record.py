@@ -9,7 +9,7 @@ from pathlib import Path
 
 import cv2
 
-from gripflow.collectors.jpeg import encode_jpeg
+from gripflow.collectors.imaging import encode
 from gripflow.collectors.workcell import Workcell
 from gripflow.datasets.card import card_to_dict
 from gripflow.datasets.episode_writer import EpisodeWriter
@@ -71,7 +71,7 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     with EpisodeWriter(path, header) as writer:
         for i, frame in enumerate(workcell.frames()):
             t0 = time.perf_counter()
-            jpeg = encode_jpeg(frame.image, quality)
+            jpeg = encode(frame.image, quality)
             t1 = time.perf_counter()
             writer.write_frame(i * period_ns, jpeg, gripper=frame.gripper, command=frame.command,
                                sim=frame.sim, annotations_px=frame.annotations_px)

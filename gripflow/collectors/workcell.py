@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gripflow.collectors.jpeg import TiledImage
+from gripflow.collectors.imaging import TiledImage
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.frames import GripperCommand, GripperState
@@ -30,7 +30,7 @@ class SimFrame:
     Attributes
     ----------
     image : (H, W, 3) uint8 ndarray or TiledImage
-        The base-camera frame; a :class:`~gripflow.collectors.jpeg.TiledImage` (a noisy
+        The base-camera frame; a :class:`~gripflow.collectors.imaging.TiledImage` (a noisy
         background plus the tiles drawn on) is encoded tile by tile. :attr:`image_bgr` is the array.
     gripper : GripperState
     command : GripperCommand or None

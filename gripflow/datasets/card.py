@@ -21,9 +21,10 @@ from importlib import resources
 from pathlib import Path
 
 from gripflow.datasets.card_specs import Card
+from gripflow.datasets.tasks import TASKS
 from gripflow.errors import CardError
 
-__all__ = ["card_digest", "card_from_dict", "card_to_dict", "known_cards", "load_card"]
+__all__ = ["card_digest", "card_from_dict", "card_to_dict", "known_cards", "load_card", "upgrade_layout"]
 
 _CARDS = resources.files("gripflow.datasets") / "cards"
 
@@ -69,6 +70,7 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
         raise CardError(str(path), [f"cannot read: {exc.strerror}"]) from None
     except UnicodeDecodeError as exc:
         raise CardError(str(path), [f"not a text file (byte {exc.start} is not UTF-8); a card is a TOML file"]) from None
+    data = upgrade_layout(data)
     parent = data.pop("extends", None)
     if parent is None:
         return data
@@ -79,6 +81,38 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     except CardError as exc:
         raise CardError(str(path), [f"extends: {p}" for p in exc.problems]) from None
     return _merge(_read_toml(base_path, seen + (path.resolve(),)), data)
+
+
+#: Keys of the first card layout (gripflow 0.1) that now live in their task's section: old → new.
+_MOVED = {("gt_nodes",): ("rope", "gt_nodes"), ("appearance", "rope_color_jitter"): ("rope", "color_jitter"),
+          ("sim", "length_tolerance"): ("rope", "length_tolerance")}
+
+
+def upgrade_layout(data: Mapping) -> dict:
+    """Card data of the first layout (rope keys at the top, as old episode headers carry) in today's.
+
+    ``gt_nodes``, ``appearance.rope_color_jitter`` and ``sim.length_tolerance`` move into
+    ``[rope]`` (as ``gt_nodes``, ``color_jitter`` and ``length_tolerance``); on a card of
+    another kind they meant nothing and are dropped. Data already in today's layout is
+    returned as it is (a copy).
+
+    Examples
+    --------
+    >>> upgrade_layout({"kind": "rope", "gt_nodes": 16, "rope": {"links": 24}})
+    {'kind': 'rope', 'rope': {'links': 24, 'gt_nodes': 16}}
+    """
+    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    for old, (section, key) in _MOVED.items():
+        *parents, name = old
+        table = out
+        for part in parents:
+            table = table.get(part) if isinstance(table, dict) else None
+        if not isinstance(table, dict) or name not in table:
+            continue
+        value = table.pop(name)
+        if out.get("kind", "rope") == "rope" and isinstance(out.get(section, {}), dict):
+            out.setdefault(section, {}).setdefault(key, value)
+    return out
 
 
 def _parse_override(text: str) -> tuple[list[str], object]:
@@ -136,7 +170,7 @@ def load_card(name_or_path: str | Path, *, overrides: Mapping[str, object] | lis
 def card_from_dict(data: Mapping, *, source: str = "<card>") -> Card:
     """Build a :class:`Card` from plain data, reporting every problem at once."""
     problems: list[str] = []
-    card = _build(Card, data, "", problems)
+    card = _build(Card, upgrade_layout(data), "", problems)
     if card is not None:
         problems.extend(_cross_checks(card))
     if problems:
@@ -249,21 +283,12 @@ def _cross_checks(card: Card) -> list[str]:
         lo, hi = getattr(ws, f"enclosure_{axis}_m")
         if hi - lo <= 2 * ws.margin_m:
             out.append(f"workspace.enclosure_{axis}_m: the enclosure must be wider than twice workspace.margin_m")
-    if card.kind == "rope":
-        if card.rope is None:
-            out.append("rope: missing (required when kind = 'rope')")
-        if card.episode is None:
-            out.append("episode: missing (required when kind = 'rope')")
-    if card.kind == "calibration" and card.calibration is None:
-        out.append("calibration: missing (required when kind = 'calibration')")
-    if card.rope is not None and card.rope.tape_length_m >= card.rope.length_m / 2:
-        out.append("rope.tape_length_m: the tape must cover less than half the rope")
-    ep = card.episode
-    if ep is not None:
-        if ep.waypoints_min > ep.waypoints_max:
-            out.append("episode.waypoints_min: must not exceed episode.waypoints_max")
-        if ep.grasp_waypoints_min > ep.grasp_waypoints_max:
-            out.append("episode.grasp_waypoints_min: must not exceed episode.grasp_waypoints_max")
+    t = TASKS.get(card.kind)
+    missing = [name for name in t.sections if getattr(card, name) is None]
+    for name in missing:
+        out.append(f"{name}: missing (required when kind = {card.kind!r})")
+    if not missing:
+        out.extend(t.check(card))
     ap = card.appearance
     for name in ("light", "noise_std"):
         lo, hi = getattr(ap, name)

@@ -9,28 +9,15 @@ Units are in the names: ``_m`` metres, ``_s`` seconds, ``_px`` pixels,
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, field
+from dataclasses import dataclass
 
+from gripflow.datasets._spec import spec_field as _f
+from gripflow.datasets.calibration.card import CalibrationSpec
+from gripflow.datasets.rope.card import EpisodeSpec, RopeSpec
+from gripflow.datasets.tasks import TASKS
 
-def _f(default=MISSING, **bounds):
-    """A dataclass field with validation bounds in its metadata."""
-    return field(default=default, metadata=bounds)
-
-
-@dataclass(frozen=True, kw_only=True)
-class RopeSpec:
-    """The rope: a chain of ``links`` capsules lying on the plate."""
-
-    length_m: float = _f(gt=0.02, max=1.0)
-    radius_m: float = _f(gt=0.0002, max=0.02)
-    links: int = _f(min=4, max=64)
-    mass_kg: float = _f(gt=0.0, max=1.0)
-    bend_friction_nm: float = _f(min=0.0, max=1.0)  # torque a joint resists bending with (N m)
-    damping: float = _f(min=0.0, max=100.0)  # linear and angular damping (1/s)
-    friction: float = _f(min=0.0, max=5.0)
-    color_rgb: tuple[int, int, int] = _f(len=3, min=0, max=255)
-    tape_length_m: float = _f(gt=0.0, max=0.2)
-    tape_color_rgb: tuple[int, int, int] = _f(len=3, min=0, max=255)
+__all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSpec", "GripperSpec", "RopeSpec",
+           "SimSpec", "WorkspaceSpec"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,21 +65,6 @@ class AppearanceSpec:
     background_rgb_low: tuple[int, int, int] = _f(len=3, min=0, max=255)
     background_rgb_high: tuple[int, int, int] = _f(len=3, min=0, max=255)
     noise_std: tuple[float, float] = _f(len=2, min=0.0, max=50.0)  # sensor noise, grey levels
-    rope_color_jitter: float = _f(min=0.0, max=128.0)  # per-channel jitter, grey levels
-
-
-@dataclass(frozen=True, kw_only=True)
-class EpisodeSpec:
-    """The shape of one rope episode."""
-
-    waypoints_min: int = _f(min=1, max=10000)
-    waypoints_max: int = _f(min=1, max=10000)
-    poses_per_transition: int = _f(min=1, max=100)
-    push_share: float = _f(min=0.0, max=1.0)  # share of interactions that are pushes
-    grasp_waypoints_min: int = _f(min=1, max=1000)  # waypoints followed per grasp
-    grasp_waypoints_max: int = _f(min=1, max=1000)
-    step_max_m: float = _f(gt=0.0, max=0.5)  # longest move between two waypoints
-    rotation_max_rad: float = _f(min=0.0, max=3.1416)  # largest turn between two waypoints
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,35 +76,23 @@ class SimSpec:
     solver_iterations: int = _f(min=1, max=500)
     settle_steps: int = _f(min=0, max=10000)
     max_speed_m_s: float = _f(gt=0.0)  # faster than this is an explosion
-    length_tolerance: float = _f(gt=0.0, max=0.5)  # relative change of rope length allowed
     penetration_tolerance_m: float = _f(gt=0.0, max=0.05)  # depth into plate or wall allowed
-
-
-@dataclass(frozen=True, kw_only=True)
-class CalibrationSpec:
-    """The red-cube calibration grid."""
-
-    grid_nx: int = _f(min=2, max=500)
-    grid_ny: int = _f(min=2, max=500)
-    cube_size_m: float = _f(gt=0.0, max=0.1)
-    cube_color_rgb: tuple[int, int, int] = _f(len=3, min=0, max=255)
-    position_noise_m: float = _f(min=0.0, max=0.01)  # gripper repeatability (std)
 
 
 @dataclass(frozen=True, kw_only=True)
 class Card:
     """A complete dataset card: everything that defines a simulated dataset.
 
-    ``kind`` picks the workcell: ``"rope"`` needs ``rope`` and ``episode``,
-    ``"calibration"`` needs ``calibration``.
+    ``kind`` picks the task (:data:`gripflow.datasets.tasks.TASKS`), which names the task
+    sections it needs: ``"rope"`` needs ``rope`` and ``episode``, ``"calibration"`` needs
+    ``calibration``. The other sections are the workcell every task shares.
     """
 
     name: str = _f()
-    kind: str = _f(choices=("rope", "calibration"))
+    kind: str = _f(choices=tuple(TASKS))
     description: str = _f("")
     fps: int = _f(min=1, max=1000)
     real_pose_period_s: float = _f(0.6, gt=0.0)  # robot time per recorded pose on the real cell
-    gt_nodes: int = _f(min=2, max=1000)
     camera: CameraSpec = _f()
     workspace: WorkspaceSpec = _f()
     gripper: GripperSpec = _f()

@@ -62,7 +62,7 @@ class RopeParams:
             r, g, b = (np.asarray(rgb, float) * gain)
             return max(r, g, b) + 3 * (r - b)
 
-        rope_min = ropeness(rope.color_rgb, 0.72 * ap.light[0]) - 3 * ap.rope_color_jitter
+        rope_min = ropeness(rope.color_rgb, 0.72 * ap.light[0]) - 3 * rope.color_jitter
         bg_mean = ropeness(np.add(ap.background_rgb_low, ap.background_rgb_high) / 2, 1.0)
         cam = CameraModel.from_spec(card.camera)
         ws = card.workspace
@@ -75,8 +75,8 @@ class RopeParams:
         # so it measures shorter by the parallax factor h / (h + r)
         height = abs(card.camera.position_m[2])
         r, _, b = rope.color_rgb
-        warm = max(r - b, 0) * ap.light[1] + ap.rope_color_jitter * 2
-        return cls(min_ropeness=(rope_min + bg_mean) / 2, rope_ropeness=rope_min, max_warm=warm, n_nodes=card.gt_nodes, length_band_px=band,
+        warm = max(r - b, 0) * ap.light[1] + rope.color_jitter * 2
+        return cls(min_ropeness=(rope_min + bg_mean) / 2, rope_ropeness=rope_min, max_warm=warm, n_nodes=rope.gt_nodes, length_band_px=band,
                    length_m=rope.length_m * height / (height + rope.radius_m))
 
 

@@ -1,7 +1,7 @@
 import cv2
 import numpy as np
 
-from gripflow.collectors.calibration import CalibrationWorkcell, grid_points
+from gripflow.collectors.calibration.workcell import CalibrationWorkcell, grid_points
 
 
 def test_grid_covers_the_workspace_once(small_calibration_card):

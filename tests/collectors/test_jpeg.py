@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from gripflow.collectors.jpeg import JpegBase, TiledImage, encode_jpeg, jpeg_params, tile_grid, tile_major
-from gripflow.collectors.rope import RopeWorkcell
+from gripflow.collectors.gripper import draw_fingers
+from gripflow.collectors.rope.draw import RopePainter
+from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.collectors.tile_kernels import TILE_H, TILE_W, changed_tiles, fill_tiles, restart_offsets
 from gripflow.datasets import load_card
 
@@ -189,8 +191,8 @@ def test_a_camera_off_the_tile_grid_renders_and_encodes_the_same_frames():
             assert img.shape == (452, 600, 3)
             g = f.gripper
             full = r.new_frame()
-            r.draw_fingers(full, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
-            r.draw_rope(full, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
+            draw_fingers(r, full, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
+            RopePainter(r).draw(full, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
             r.finish(full, i)
             np.testing.assert_array_equal(img, full, err_msg=f"frame {i}")
             if i % 10 == 0:

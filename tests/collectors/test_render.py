@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from gripflow.collectors import raster_kernels
-from gripflow.collectors.rope import RopeWorkcell
+from gripflow.collectors.rope.draw import RopePainter
+from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.datasets import load_card
 from gripflow.labelers.centreline import sample
 
@@ -84,7 +85,7 @@ def test_drawn_rope_ends_and_sides_match_the_simulated_rope(width_px):
             start = np.array([320.3, 240.7]) - 60.0 * d
             px = start + np.linspace(0.0, 120.0, 7)[:, None] * d
             img = np.zeros((480, 640, 3), np.uint8)
-            r.draw_rope_px(img, px, np.full(len(px), width_px), 3)
+            RopePainter(r).draw_px(img, px, np.full(len(px), width_px), 3)
             f = img.max(axis=2).astype(np.float32)
             n = np.array([-d[1], d[0]])
 

@@ -5,7 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gripflow.collectors.rope import RopeWorkcell, check_rope
+from gripflow.collectors.gripper import draw_fingers
+from gripflow.collectors.rope.draw import RopePainter
+from gripflow.collectors.rope.workcell import RopeWorkcell, check_rope
 from gripflow.datasets import load_card
 from gripflow.datasets.geometry import polyline_length
 from tests.conftest import SMALL
@@ -49,10 +51,10 @@ def test_ground_truth_is_consistent(episode):
     cam = CameraModel.from_spec(card.camera)
     for f in frames:
         nodes_m, nodes_px = f.sim["rope/nodes_m"], f.sim["rope/nodes_px"]
-        assert nodes_m.shape == (card.gt_nodes, 3) and nodes_px.shape == (card.gt_nodes, 2)
+        assert nodes_m.shape == (card.rope.gt_nodes, 3) and nodes_px.shape == (card.rope.gt_nodes, 2)
         np.testing.assert_allclose(cam.project(nodes_m), nodes_px)
         gaps = np.linalg.norm(np.diff(nodes_m, axis=0), axis=1)
-        assert gaps.max() <= card.rope.length_m / (card.gt_nodes - 1) + 1e-9
+        assert gaps.max() <= card.rope.length_m / (card.rope.gt_nodes - 1) + 1e-9
 
 
 def test_grasp_holds_the_sampled_node(episode):
@@ -120,8 +122,8 @@ def test_noise_only_where_drawn_gives_the_full_frame_pixels(episode):
             f = frames[i]
             g = f.gripper
             img = r.new_frame()
-            r.draw_fingers(img, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
-            r.draw_rope(img, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
+            draw_fingers(r, img, g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening)
+            RopePainter(r).draw(img, f.sim["rope/centreline_m"], card.rope.radius_m, card.rope.tape_length_m)
             r.finish(img, i)
             np.testing.assert_array_equal(img, f.image_bgr, err_msg=f"frame {i}")
 

@@ -10,8 +10,11 @@ from dataclasses import replace
 import numpy as np
 
 from gripflow.collectors import motion
-from gripflow.collectors.render import Renderer, sample_appearance
-from gripflow.collectors.rope_sim import BEND_LIMIT_RAD, RopeSim
+from gripflow.collectors.gripper import draw_fingers_px, finger_polygons_m
+from gripflow.collectors.imaging import Renderer, sample_appearance
+from gripflow.collectors.rope.draw import ROPE_COLOURS, RopePainter, rope_points_m
+from gripflow.collectors.rope.shape import sample_rope_shape
+from gripflow.collectors.rope.sim import BEND_LIMIT_RAD, RopeSim
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
 from gripflow.datasets.geometry import resample_polyline
@@ -27,7 +30,7 @@ def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_
 
     Checks: finite values; resting on the plate; the capsules inside the
     enclosure walls (within ``sim.penetration_tolerance_m``); length within
-    ``sim.length_tolerance``; no point faster than ``sim.max_speed_m_s`` (an explosion).
+    ``rope.length_tolerance``; no point faster than ``sim.max_speed_m_s`` (an explosion).
 
     Parameters
     ----------
@@ -56,7 +59,7 @@ def check_rope(centre_m: np.ndarray, prev_m: np.ndarray | None, card, frame_sim_
             return f"rope passed {depth * 1e3:.1f} mm into the enclosure wall ({'xy'[axis]} axis)"
     d = centre_m[1:] - centre_m[:-1]
     rel = abs(float(np.sqrt((d * d).sum(axis=1)).sum()) / length_m - 1.0)
-    if rel > sim.length_tolerance:
+    if rel > card.rope.length_tolerance:
         return f"rope length changed by {rel * 100:.2f}%"
     if prev_m is not None:
         step = centre_m - prev_m
@@ -81,10 +84,14 @@ class RopeWorkcell(Workcell):
         super().__init__(card, seed, episode_index)
         self.rng = episode_rng(seed, episode_index, 0)
         look_rng = episode_rng(seed, episode_index, 1)
-        angles, start = motion.sample_rope_shape(card, self.rng, max_bend_rad=0.6 * BEND_LIMIT_RAD)
+        angles, start = sample_rope_shape(card, self.rng, max_bend_rad=0.6 * BEND_LIMIT_RAD)
         self.sim = RopeSim(card, angles, start)
         self.sim.step(card.sim.settle_steps)
-        self.renderer = Renderer(self.camera, card, sample_appearance(card, look_rng), look_rng)
+        rope = card.rope
+        look = sample_appearance(card, look_rng, dict(zip(ROPE_COLOURS, (rope.color_rgb, rope.tape_color_rgb))),
+                                 jitter=rope.color_jitter, jittered=("rope",))
+        self.renderer = Renderer(self.camera, card, look, look_rng, scale_z_m=rope.radius_m)
+        self.painter = RopePainter(self.renderer)
         b = motion.workspace_bounds(card)
         self.pose = GripperState(float(b[0].mean()), float(b[1].mean()), card.gripper.lift_m, math.pi / 2, 1.0)
         self.n_waypoints = int(self.rng.integers(card.episode.waypoints_min, card.episode.waypoints_max + 1))
@@ -115,16 +122,16 @@ class RopeWorkcell(Workcell):
             self.sim.release()
 
     def _nodes_m(self) -> np.ndarray:
-        return resample_polyline(self.sim.centreline_m(), self.card.gt_nodes)
+        return resample_polyline(self.sim.centreline_m(), self.card.rope.gt_nodes)
 
     def _arc(self, node: int) -> float:
-        return self.card.rope.length_m * node / (self.card.gt_nodes - 1)
+        return self.card.rope.length_m * node / (self.card.rope.gt_nodes - 1)
 
     def _grasp_plan(self):
         """Rotate, move to node i_g, close on it, follow random waypoints, release."""
         ep, g = self.card.episode, self.card.gripper
         nodes = self._nodes_m()
-        i_g = int(self.rng.integers(0, self.card.gt_nodes))
+        i_g = int(self.rng.integers(0, self.card.rope.gt_nodes))
         theta_g = motion.grasp_angle(motion.local_heading(nodes[:, :2], i_g))
         x, y = float(nodes[i_g, 0]), float(nodes[i_g, 1])
         closed = min(1.0, 2 * self.card.rope.radius_m / g.max_opening_m)
@@ -146,7 +153,7 @@ class RopeWorkcell(Workcell):
         clearance = r + 0.5 * np.hypot(g.finger_length_m, 2 * g.finger_width_m) + 0.003
         centre = self.sim.centreline_m()[:, :2]
         for _ in range(_PUSH_TRIES):
-            i = int(self.rng.integers(0, self.card.gt_nodes))
+            i = int(self.rng.integers(0, self.card.rope.gt_nodes))
             normal = motion.local_heading(nodes[:, :2], i) + math.pi / 2 * (1 if self.rng.random() < 0.5 else -1)
             direction = np.array([math.cos(normal), math.sin(normal)])
             start = np.clip(nodes[i, :2] - direction * (clearance + 0.004), bounds[:, 0], bounds[:, 1])
@@ -212,9 +219,10 @@ class RopeWorkcell(Workcell):
 
     def _render(self, centre: np.ndarray, command: GripperCommand) -> SimFrame:
         cam, rope, pose, r = self.camera, self.card.rope, self.pose, self.renderer
-        rope_m, tape = r.rope_points_m(centre, rope.radius_m, rope.tape_length_m)
-        fingers_m = r.finger_polygons_m(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening).reshape(8, 3)
-        nodes_m = resample_polyline(centre, self.card.gt_nodes)
+        rope_m, tape = rope_points_m(centre, rope.tape_length_m)
+        fingers_m = finger_polygons_m(self.card.gripper, pose.x_m, pose.y_m, pose.z_m, pose.theta_rad,
+                                      pose.opening).reshape(8, 3)
+        nodes_m = resample_polyline(centre, self.card.rope.gt_nodes)
         c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
         gripper_m = np.array([[pose.x_m, pose.y_m, 0.0], [pose.x_m + 0.01 * c, pose.y_m + 0.01 * s, 0.0]])
         # one projection for everything drawn or recorded in this frame
@@ -224,8 +232,8 @@ class RopeWorkcell(Workcell):
         width_px = 2.0 * rope.radius_m * r.px_per_m(rope_m[:, :2])
         # noise is added only to the tiles drawn on; the rest comes finished from the renderer's bank
         canvas = r.canvas()
-        r.draw_fingers_px(canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
-        r.draw_rope_px(canvas, rope_px, width_px, tape)
+        draw_fingers_px(r, canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
+        self.painter.draw_px(canvas, rope_px, width_px, tape)
         img = r.finish_canvas(self._index)
         angle_px = math.atan2(g_px[1, 1] - g_px[0, 1], g_px[1, 0] - g_px[0, 0])
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,

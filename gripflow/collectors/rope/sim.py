@@ -1,4 +1,4 @@
-"""The rope, the enclosure and the gripper in PyBullet (DIRECT mode).
+"""The rope in PyBullet, in the shared cell (:mod:`gripflow.collectors.cell`: walls, gripper).
 
 The rope is one multibody chain of capsules whose root is fixed to the world
 through a planar joint (prismatic x, prismatic y, revolute z), so it lies on the
@@ -13,37 +13,20 @@ lowered, and a grasp is a fixed constraint between the gripper and one link.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-
-def _quiet_import():
-    """Import pybullet without its "build time" banner, which it prints to stderr from C."""
-    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 2)
-    try:
-        import pybullet
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
-    return pybullet
-
-
-p = _quiet_import()
-
+from gripflow.collectors.cell import OBJECT, SOLID, KinematicGripper, build_walls, connect
+from gripflow.collectors.cell import pybullet as p
 from gripflow.datasets.card_specs import Card
 
 __all__ = ["BEND_LIMIT_RAD", "RopeSim"]
 
 _ROOT_JOINTS = 2  # prismatic x, prismatic y; then one revolute joint per link
-_SOLID_GROUP, _ROPE_GROUP = 1, 2
 BEND_LIMIT_RAD = 0.9  # sharpest bend one joint may take
 _BEND_GAIN = 0.3
 _KINK_RAD = 0.12  # a bend this far from its neighbours' mean is a kink
 _GRASP_FORCE_N = 5.0
-_MIN_WALL_M = 0.05
 
 
 class RopeSim:
@@ -65,18 +48,13 @@ class RopeSim:
         self.n = rope.links
         self.seg_m = rope.length_m / self.n
         self.radius_m = rope.radius_m
-        self.cid = p.connect(p.DIRECT)
-        p.resetSimulation(physicsClientId=self.cid)
-        p.setGravity(0, 0, 0, physicsClientId=self.cid)
-        p.setPhysicsEngineParameter(fixedTimeStep=card.sim.dt_s, numSolverIterations=card.sim.solver_iterations,
-                                    deterministicOverlappingPairs=1, contactERP=0.9, erp=0.9, collisionFilterMode=0,
-                                    physicsClientId=self.cid)
-        self._build_walls(ws)
+        self.cid = connect(card.sim)
+        build_walls(self.cid, ws)
         self.rope = self._build_rope()
-        self.gripper = self._build_gripper()
+        # the rope is only ever pushed by the closed fingers: one box for both
+        self.gripper = KinematicGripper(self.cid, card.gripper, closed=True)
         self.grasp_cid: int | None = None
         self.grasp_link = -1
-        self._collide: bool | None = None  # the gripper's collision mask as last set
         self._q: np.ndarray | None = None  # joint positions as last read, until the next step
         q = np.concatenate([[start_m[0], start_m[1], angles0[0]], np.diff(angles0)])
         for j, v in enumerate(q):
@@ -85,19 +63,6 @@ class RopeSim:
         self.set_gripper(float(start_m[0]), float(start_m[1]), card.gripper.lift_m, 0.0, collide=False)
 
     # -- building ----------------------------------------------------------------------------
-    def _build_walls(self, ws) -> None:
-        (x0, x1), (y0, y1) = ws.enclosure_x_m, ws.enclosure_y_m
-        # thick collision walls: a rope pressed hard into a thin one can tunnel through in a step
-        t, h = max(ws.wall_thickness_m, _MIN_WALL_M), ws.wall_height_m
-        cx, cy, lx, ly = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2 + t, (y1 - y0) / 2 + t
-        walls = [([cx, y0 - t / 2], [lx, t / 2]), ([cx, y1 + t / 2], [lx, t / 2]),
-                 ([x0 - t / 2, cy], [t / 2, ly]), ([x1 + t / 2, cy], [t / 2, ly])]
-        for (px, py), (hx, hy) in walls:
-            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, h / 2], physicsClientId=self.cid)
-            wall = p.createMultiBody(0, shape, basePosition=[px, py, h / 2], physicsClientId=self.cid)
-            # static bodies default to a filter group the rope's mask leaves out: set both explicitly
-            p.setCollisionFilterGroupMask(wall, -1, _SOLID_GROUP, _ROPE_GROUP, physicsClientId=self.cid)
-
     def _build_rope(self) -> int:
         rope, seg, r = self.card.rope, self.seg_m, self.radius_m
         # collision shapes are placed in the link frame (at the joint); constraints in the COM frame
@@ -125,7 +90,7 @@ class RopeSim:
             p.changeDynamics(body, link, linearDamping=rope.damping, angularDamping=rope.damping,
                              lateralFriction=rope.friction, jointDamping=0.0, physicsClientId=self.cid)
             # group 2 collides with group 1 (walls, gripper) only: no rope-rope pairs in the broadphase
-            p.setCollisionFilterGroupMask(body, link, _ROPE_GROUP, _SOLID_GROUP, physicsClientId=self.cid)
+            p.setCollisionFilterGroupMask(body, link, OBJECT, SOLID, physicsClientId=self.cid)
         return body
 
     def _set_friction(self) -> None:
@@ -157,13 +122,6 @@ class RopeSim:
                                     positionGains=[_BEND_GAIN] * len(joints), velocityGains=[1.0] * len(joints),
                                     physicsClientId=self.cid)
 
-    def _build_gripper(self) -> int:
-        g = self.card.gripper
-        half = [g.finger_length_m / 2, g.finger_width_m + 0.0005, 0.015]
-        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, collisionFramePosition=[0, 0, 0.015],
-                                       physicsClientId=self.cid)
-        return p.createMultiBody(0, shape, basePosition=[0, 0, 0.1], physicsClientId=self.cid)
-
     # -- state -------------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
         """(2 + links,) generalised coordinates: root x, root y, link-0 heading, then bends (read-only).
@@ -186,12 +144,7 @@ class RopeSim:
 
     def set_gripper(self, x: float, y: float, z: float, theta: float, *, collide: bool) -> None:
         """Place the kinematic gripper; ``collide`` turns its fingers' contact with the rope on or off."""
-        quat = (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))  # a turn about z
-        p.resetBasePositionAndOrientation(self.gripper, [x, y, z], quat, physicsClientId=self.cid)
-        if collide != self._collide:
-            p.setCollisionFilterGroupMask(self.gripper, -1, _SOLID_GROUP, _ROPE_GROUP if collide else 0,
-                                          physicsClientId=self.cid)
-            self._collide = collide
+        quat = self.gripper.place(x, y, z, theta, collide=collide)
         if self.grasp_cid is not None:
             p.changeConstraint(self.grasp_cid, jointChildPivot=[x, y, self.radius_m], jointChildFrameOrientation=quat,
                                maxForce=_GRASP_FORCE_N, erp=0.9, physicsClientId=self.cid)

@@ -7,11 +7,20 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from gripflow.collectors.render import Renderer, polygon_centroid, sample_appearance
+from gripflow.collectors.gripper import draw_fingers
+from gripflow.collectors.imaging import Renderer, densify, polygon_centroid, sample_appearance
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
 
-__all__ = ["CalibrationWorkcell", "grid_points"]
+__all__ = ["CalibrationWorkcell", "cube_polygon_px", "grid_points"]
+
+
+def cube_polygon_px(camera, x: float, y: float, theta: float, size_m: float) -> np.ndarray:
+    """The cube's bottom face (on the plate) as a densified (K, 2) pixel polygon."""
+    c, s, h = np.cos(theta), np.sin(theta), size_m / 2
+    corners = [[x + c * a * h - s * b * h, y + s * a * h + c * b * h, 0.0] for a, b in
+               ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    return camera.project(densify(np.array(corners), 16, closed=True))
 
 
 def grid_points(card) -> tuple[np.ndarray, np.ndarray]:
@@ -54,7 +63,8 @@ class CalibrationWorkcell(Workcell):
         super().__init__(card, seed, episode_index)
         self.rng = episode_rng(seed, episode_index, 0)
         look_rng = episode_rng(seed, episode_index, 1)
-        self.renderer = Renderer(self.camera, card, sample_appearance(card, look_rng), look_rng)
+        look = sample_appearance(card, look_rng, {"cube": card.calibration.cube_color_rgb})
+        self.renderer = Renderer(self.camera, card, look, look_rng)
 
     def frames(self) -> Iterator[SimFrame]:
         cal, g = self.card.calibration, self.card.gripper
@@ -65,11 +75,12 @@ class CalibrationWorkcell(Workcell):
             t0 = time.perf_counter()
             x, y = float(cx + nx), float(cy + ny)
             pose = GripperState(x, y, 0.0, 0.0, opening)
-            img = self.renderer.new_frame()
-            self.renderer.draw_fingers(img, x, y, 0.0, 0.0, opening)
-            face = self.renderer.cube_polygon_px(x, y, 0.0, cal.cube_size_m)
-            self.renderer.draw_cube(img, face)
-            self.renderer.finish(img, k)
+            r = self.renderer
+            img = r.new_frame()
+            draw_fingers(r, img, x, y, 0.0, 0.0, opening)
+            face = cube_polygon_px(self.camera, x, y, 0.0, cal.cube_size_m)
+            r.fill_polygons_px(img, [face], r.look.colours_bgr["cube"])
+            r.finish(img, k)
             centroid = polygon_centroid(face)
             command = GripperCommand(float(cx), float(cy), 0.0, 0.0, opening, k, "calibrate")
             sim = {"cube/position_m": np.array([x, y, 0.0]), "cube/centroid_px": centroid,
