@@ -27,7 +27,7 @@ from _summary import write_summary  # noqa: E402
 
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import load_card  # noqa: E402
-from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
+from gripflow.labelers.calibration.calibrate import calibrate_directory  # noqa: E402
 from gripflow.labelers.run import label_directory  # noqa: E402
 
 BASE = ROOT / ".bench" / "graphdlo"

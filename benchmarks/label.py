@@ -23,9 +23,9 @@ from _summary import write_summary  # noqa: E402
 
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
-from gripflow.labelers.calibrate import calibrate_directory  # noqa: E402
+from gripflow.labelers.calibration.calibrate import calibrate_directory  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
-from gripflow.labelers.rope import RopeParams, find_tip, label_frame, segment  # noqa: E402
+from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, segment  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
 BAD_PX = 3.0  # a label whose mean node error exceeds this is a bad label

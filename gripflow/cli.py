@@ -80,7 +80,7 @@ def _cmd_cards(args) -> int:
 
 def _cmd_calibrate(args) -> int:
     from gripflow.datasets.outputs import check_file_output, check_not_input
-    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.calibration.calibrate import calibrate_directory
 
     out = Path(args.out)
     check_not_input(out, [args.calib_dir])
@@ -127,8 +127,8 @@ def _cmd_label(args) -> int:
     print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
     for reason, share in s.reasons.items():
         print(f"  {share:6.1%}  {reason}")
-    for card, d in s.length_px.items():
-        print(f"  rope length {card}: {d['mean']:.1f} +- {d['std']:.1f} px (5-95%: {d['p05']:.0f}-{d['p95']:.0f})")
+    for line in s.lines:
+        print(f"  {line}")
     for path, error in s.failed.items():
         print(f"  not labelled: {error}", file=sys.stderr)
     return EXIT_USER if s.failed else 0

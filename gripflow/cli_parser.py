@@ -131,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "resume; a torn or foreign episode is reported by name and the rest go on.")
     lab.add_argument("raw_dir", metavar="RAW_DIR",
                      help="a collection directory, a folder of .mcap episodes, or a folder of images (needs --card)")
-    lab.add_argument("--calibration", required=True, metavar="CALIB_FILE", help="from `gripflow calibrate`")
+    lab.add_argument("--calibration", metavar="CALIB_FILE",
+                     help="from `gripflow calibrate`; needed by tasks labelled in plate coordinates (rope)")
     lab.add_argument("--out", required=True, metavar="DATASET", help="dataset directory to create")
     lab.add_argument("--card", metavar="CARD", help="for a plain folder of images: the card of its camera and rope")
     lab.add_argument("--states", metavar="CSV", help="for a folder of images: gripper states, one row per image "

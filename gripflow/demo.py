@@ -47,7 +47,7 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
     from gripflow.datasets.outputs import writable_dir
-    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.calibration.calibrate import calibrate_directory
     from gripflow.labelers.run import label_directory
 
     out = writable_dir(out_dir)
@@ -79,7 +79,7 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
         if name == "calibration":
             continue
         s = label_directory(out / name, calib_file, out / f"{name}-lerobot", workers=workers, overwrite=True)
-        lengths = s.length_px.get(name, {})
+        lengths = s.details.get("length_px", {}).get(name, {})
         say(f"labelled:    {s.out} (LeRobot v3.0): {s.frames} frames, {s.flagged_share:.0%} flagged, "
               f"rope length {lengths.get('mean', float('nan')):.0f} +- {lengths.get('std', float('nan')):.0f} px")
     from gripflow.models.evaluate import evaluate_graphdlo

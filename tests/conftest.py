@@ -25,7 +25,7 @@ def small_calibration_card():
 def label_raw(tmp_path_factory):
     """A calibration (calib.json) and two short rope-thin episodes (raw/), shared by the label, loader and view tests."""
     from gripflow.collectors.run import collect
-    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.calibration.calibrate import calibrate_directory
 
     base = tmp_path_factory.mktemp("label")
     cal = load_card("calibration", overrides={"calibration.grid_nx": 18, "calibration.grid_ny": 13})

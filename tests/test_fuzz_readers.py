@@ -128,7 +128,7 @@ def test_card_loader(samples, tmp_path, mutation):
 @FUZZ
 @given(mutation=_mutation)
 def test_calibration_file(samples, tmp_path, mutation):
-    from gripflow.labelers.calibration import load_calibration
+    from gripflow.labelers.calibration.lookup import load_calibration
 
     path = _fuzzed(samples, tmp_path, "calibration", "calib.json", mutation)
 

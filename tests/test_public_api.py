@@ -5,7 +5,7 @@ import gripflow.datasets
 
 MODULES = ("gripflow", "gripflow.datasets", "gripflow.loaders", "gripflow.labelers", "gripflow.models.graphdlo",
            "gripflow.models.baselines", "gripflow.models.train", "gripflow.models.evaluate", "gripflow.viz.stats",
-           "gripflow.viz.rerun_view", "gripflow.viz.sources", "gripflow.labelers.centreline", "gripflow.labelers.world")
+           "gripflow.viz.rerun_view", "gripflow.viz.sources", "gripflow.labelers.rope.centreline", "gripflow.labelers.rope.world")
 
 
 def test_all_is_sorted_and_importable():

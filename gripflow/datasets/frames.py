@@ -117,7 +117,11 @@ class Frame:
 
 @dataclass(frozen=True)
 class EpisodeHeader:
-    """What is known when an episode starts; stored as the ``gripflow.episode`` metadata record."""
+    """What is known when an episode starts; stored as the ``gripflow.episode`` metadata record.
+
+    ``workcell`` is the cell that recorded it (a simulated task's kind, or ``"real"``);
+    :attr:`kind` is the task, from its card.
+    """
 
     workcell: str
     card_name: str
@@ -127,6 +131,12 @@ class EpisodeHeader:
     fps: int
     camera: CameraModel
     versions: Mapping[str, str]
+
+    @property
+    def kind(self) -> str:
+        """The episode's task kind: its card's ``kind`` (the workcell's name for a card without one)."""
+        kind = self.card.get("kind") if isinstance(self.card, Mapping) else None
+        return kind if isinstance(kind, str) else self.workcell
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,10 @@
-"""``gripflow label``: raw episodes in, a LeRobot v3.0 dataset out, resumable and parallel."""
+"""``gripflow label``: raw episodes in, a LeRobot v3.0 dataset out, resumable and parallel, for any task.
+
+The episodes' kind (their header's ``workcell``, or the ``--card`` of a folder of
+images) picks the task's labeller (:func:`~gripflow.labelers.labeller.labeller_for`);
+everything else here (the cache and its key, the workers, the dataset and its
+side files) is the same for every task.
+"""
 
 from __future__ import annotations
 
@@ -22,13 +28,11 @@ from gripflow.datasets.lerobot import LeRobotWriter
 from gripflow.datasets.lock import OutputLock, sibling_lock_path
 from gripflow.datasets.outputs import (LABEL_CACHE_MARKER, check_not_input, check_replaceable, is_output,
                                        remove_output)
-from gripflow.datasets.rope import schema as rope_schema
 from gripflow.datasets.side_files import CALIBRATION_COPY, REASONS_FILE, reason_category, write_reasons
 from gripflow.errors import EpisodeError, GripflowError, OutputError
-from gripflow.labelers.calibration import load_calibration
-from gripflow.labelers.episode import LABELLER_VERSION, EpisodeLabels, Normaliser, label_episode
-from gripflow.labelers.rope import RopeParams
-from gripflow.labelers.warm import kernels_cached, warm_up
+from gripflow.labelers.calibration.lookup import load_calibration
+from gripflow.labelers.labeller import Labeller, labeller_for
+from gripflow.labelers.labels import EpisodeLabels
 from gripflow.parallel import run_tasks
 from gripflow.runtime import frame_worker
 
@@ -41,15 +45,21 @@ def _header(path):
 
 @dataclass(frozen=True)
 class LabelSummary:
-    """What a labelling run produced: counts, flags per reason, rope lengths per card, failed files."""
+    """What a labelling run produced: counts, flags per reason, the task's own figures, failed files.
+
+    ``details`` holds what the task's labeller summarises (the rope's ``length_px``: card →
+    {mean, std, p05, p95, frames}); ``lines`` is how the command prints them.
+    """
 
     out: str
+    kind: str
     episodes: int
     frames: int
     flagged: int
     reasons: dict = field(default_factory=dict)
-    length_px: dict = field(default_factory=dict)  # card → {mean, std, p05, p95}
+    details: dict = field(default_factory=dict)
     failed: dict = field(default_factory=dict)  # file → error
+    lines: tuple = ()
 
     @property
     def flagged_share(self) -> float:
@@ -75,15 +85,25 @@ def _sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def label_key(path: str | Path, calibration_sha256: str) -> str:
+def label_key(path: str | Path, calibration_sha256: str, labeller: Labeller | None = None) -> str:
     """What an episode's labels depend on, hashed: the episode's bytes (its card and seed among them),
-    the calibration, the card's digest, the labeller's version and its options."""
+    the calibration, the card's digest, the labeller's version and its options.
+
+    Raises
+    ------
+    EpisodeError
+        When the episode is of another kind than ``labeller`` labels (default: its own kind's).
+    """
     with open_episode(path) as ep:
+        kind = ep.header.kind
         card = card_from_dict(ep.header.card)
-    params = RopeParams.from_card(card)
+    labeller = labeller or labeller_for(kind, where=path)
+    if kind != labeller.kind:
+        raise EpisodeError(path, f"a {kind} episode, and this run labels {labeller.kind} episodes; "
+                                 "label each kind into its own dataset")
     parts = {"episode": _sha256(path), "calibration": calibration_sha256, "card": card_digest(card),
-             "labeller": f"{LABELLER_VERSION} gripflow {_version()}", "libraries": _library_versions(),
-             "options": repr(params)}
+             "labeller": f"{labeller.version} gripflow {_version()}", "libraries": _library_versions(),
+             "options": repr(labeller.options(card))}
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
 
@@ -95,20 +115,30 @@ def _library_versions() -> dict[str, str]:
     return {name: version(name) for name in ("numpy", "scipy", "scikit-image", "numba")} | {"opencv": cv2.__version__}
 
 
-def _label_task(path: str, calibration_file: str, calibration_sha256: str, cache: str) -> tuple[str, str, str]:
-    """Label one episode into ``cache`` (.npz) unless labels made from the same inputs are there.
+@functools.lru_cache(maxsize=4)
+def _labeller(kind: str) -> Labeller:
+    return labeller_for(kind)
+
+
+def _label_task(kind: str, path: str, calibration_file: str | None, calibration_sha256: str,
+                cache: str) -> tuple[str, str, str]:
+    """Label one ``kind`` episode into ``cache`` (.npz) unless labels made from the same inputs are there.
 
     Returns (path, error or "", key).
     """
     frame_worker()  # one episode is one worker's, on one core
     target = Path(cache)
+    labeller = _labeller(kind)
     try:
-        key = label_key(path, calibration_sha256)
+        key = label_key(path, calibration_sha256, labeller)
         if target.exists() and EpisodeLabels.load(target, key=key) is not None:
             return path, "", key
-        if _sha256(calibration_file) != calibration_sha256:
-            return path, f"{calibration_file}: changed while the run was labelling; run the command again", ""
-        labels = label_episode(path, _calibration(calibration_file))
+        calibration = None
+        if calibration_file is not None:
+            if _sha256(calibration_file) != calibration_sha256:
+                return path, f"{calibration_file}: changed while the run was labelling; run the command again", ""
+            calibration = _calibration(calibration_file)
+        labels = labeller.label(path, calibration)
     except GripflowError as exc:
         return path, str(exc), ""
     tmp = target.with_name(target.stem + ".tmp.npz")
@@ -127,14 +157,16 @@ def _frames_rgb(path: str, shape: tuple[int, int]):
                 yield np.zeros((*shape, 3), np.uint8)
 
 
-def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str | Path, *, workers: int = 1,
+def label_directory(raw_dir: str | Path, calibration_file: str | Path | None, out: str | Path, *, workers: int = 1,
                     backend: str = "local", address: str | None = None, overwrite: bool = False,
                     progress=None, card=None, states_csv: str | Path | None = None, notice=None) -> LabelSummary:
     """Label every episode under ``raw_dir`` and write a LeRobot v3.0 dataset to ``out``.
 
     ``raw_dir`` is a collection (or a folder of ``.mcap`` episodes), or a plain
     folder of images, which then needs the ``card`` that describes its camera and
-    rope (and takes an optional ``states_csv`` of gripper states). Labels are
+    rope (and takes an optional ``states_csv`` of gripper states). The episodes' kind
+    picks the labeller; ``calibration_file`` is needed by those that map pixels to the
+    plate (the rope's) and may be None for the others. Labels are
     cached per episode in ``<out>.labels/`` until the dataset is written, so an
     interrupted run resumes; a cached episode is kept only when everything its
     labels depend on is unchanged (:func:`label_key`), else it is labelled again.
@@ -156,11 +188,15 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
     cache = out.with_name(out.name + ".labels")
     inputs = [raw_dir, calibration_file, states_csv]
     for target in (out, cache, out.with_name(out.name + ".partial")):
-        check_not_input(target, inputs)
+        check_not_input(target, [i for i in inputs if i is not None])
     _check_out(out, overwrite)
-    calib = load_calibration(calibration_file)  # fail early on a bad calibration file
     if not raw_dir.exists():
         raise EpisodeError(raw_dir, "no such file or directory")
+    labeller = _labeller_of(raw_dir, card)
+    if labeller.needs_calibration and calibration_file is None:
+        raise OutputError(f"{raw_dir}: {labeller.kind} episodes are labelled through a calibration: pass "
+                          "--calibration CALIB_FILE (made by `gripflow calibrate` from a calibration collection)")
+    calib = load_calibration(calibration_file) if calibration_file is not None else None  # fail early if bad
     if not out.parent.is_dir():
         try:
             out.parent.mkdir(parents=True)
@@ -173,8 +209,8 @@ def label_directory(raw_dir: str | Path, calibration_file: str | Path, out: str 
         elif cache.exists() and any(cache.iterdir()) and not is_output(cache, "label cache"):
             raise OutputError(f"{cache}: exists and is not a gripflow label cache; move it away")
         try:
-            return _label(raw_dir, calibration_file, calib, out, cache, workers, backend, address, progress, card,
-                          states_csv, notice)
+            return _label(labeller, raw_dir, calibration_file, calib, out, cache, workers, backend, address,
+                          progress, card, states_csv, notice)
         except GripflowError:
             if cache.is_dir() and not any(cache.glob("*.npz")):  # nothing worth keeping for a resume
                 remove_output(cache, "label cache")
@@ -188,20 +224,42 @@ def _check_out(out: Path, overwrite: bool) -> None:
         check_replaceable(out, "dataset")
 
 
-def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, workers, backend, address, progress,
-           card, states_csv, notice) -> LabelSummary:
+def _labeller_of(raw_dir: Path, card) -> Labeller:
+    """The labeller of the episodes under ``raw_dir`` (by the first one's kind), or of ``card``'s kind."""
+    if _is_image_folder(raw_dir):
+        if card is None:
+            raise OutputError(f"{raw_dir}: a folder of images needs --card, the card of its camera and rope")
+        return labeller_for(card.kind, where=raw_dir)
+    files = find_episodes(raw_dir)
+    if not files:
+        raise EpisodeError(raw_dir, "no episodes found (no .mcap files, no episodes/ folder, no images)")
+    errors = []
+    for f in files:  # the first readable header; a torn first episode is reported with the others later
+        try:
+            kind = _header(f).kind
+        except EpisodeError as exc:
+            errors.append(str(exc))
+            continue
+        return labeller_for(kind, where=f)
+    raise EpisodeError(raw_dir, "no episode could be labelled: " + "; ".join(errors))
+
+
+def _label(labeller: Labeller, raw_dir: Path, calibration_file, calib, out: Path, cache: Path, workers, backend,
+           address, progress, card, states_csv, notice) -> LabelSummary:
     cache.mkdir(parents=True, exist_ok=True)
     (cache / LABEL_CACHE_MARKER).touch()
     for stale in cache.glob("*.tmp.npz"):
         stale.unlink()
     files = _sources(raw_dir, cache, card, states_csv)
-    calib_bytes = Path(calibration_file).read_bytes()  # the very bytes hashed, labelled with and copied
-    calib_sha = hashlib.sha256(calib_bytes).hexdigest()
+    # the very bytes hashed, labelled with and copied
+    calib_bytes = Path(calibration_file).read_bytes() if calibration_file is not None else None
+    calib_sha = hashlib.sha256(calib_bytes).hexdigest() if calib_bytes is not None else ""
+    calib_arg = str(calibration_file) if calibration_file is not None else None
     # cached by file name: an episode added or removed elsewhere in the list leaves the others' labels valid
-    calls = [(str(f), str(calibration_file), calib_sha, str(cache / f"{f.stem}.npz")) for f in files]
-    if notice is not None and not kernels_cached():
+    calls = [(labeller.kind, str(f), calib_arg, calib_sha, str(cache / f"{f.stem}.npz")) for f in files]
+    if notice is not None and not labeller.kernels_cached():
         notice("compiling the labeller's kernels (once per installation, about 15 s)")
-    warm_up()  # compiled once here, not in every worker
+    labeller.warm_up()  # compiled once here, not in every worker
     failed, keys = {}, {}
     with contextlib.closing(run_tasks(_label_task, calls, workers=workers, backend=backend,
                                       address=address)) as runner:
@@ -212,50 +270,48 @@ def _label(raw_dir: Path, calibration_file, calib, out: Path, cache: Path, worke
             if progress is not None:
                 progress(done, len(calls))
     labelled = []
-    for c in calls:
-        if c[0] in failed:
+    for kind, path, _, _, target in calls:
+        if path in failed:
             continue
-        lab = EpisodeLabels.load(c[3], key=keys[c[0]])
+        lab = EpisodeLabels.load(target, key=keys[path])
         if lab is None:
-            raise OutputError(f"{c[3]}: the labels written this run cannot be read back; is {cache} shared "
+            raise OutputError(f"{target}: the labels written this run cannot be read back; is {cache} shared "
                               "with another run?")
-        labelled.append((c[0], lab))
+        labelled.append((path, lab))
     if not labelled:
         raise EpisodeError(raw_dir, "no episode could be labelled: " + "; ".join(failed.values()))
     first = labelled[0][1]
-    n_nodes = first.arrays[rope_schema.NODES].shape[1] // 2
-    with_sim = all(rope_schema.SIM_NODES in lab.arrays for _, lab in labelled)
     header = _header(labelled[0][0])
     cam = header.camera
-    feats = rope_schema.rope_features(n_nodes, cam.height_px, cam.width_px, with_sim=with_sim)
+    feats = labeller.features([lab for _, lab in labelled], cam)
     numeric = [k for k, f in feats.items() if f.dtype != "video"]
-    summary = _summarise(out, labelled, failed)
-    norm = Normaliser.from_card(card_from_dict(header.card))
-    provenance = {"gripflow_version": _version(), "source": str(raw_dir), "calibration": {
-        "file": str(calibration_file), "sha256": calib_sha, "copy": CALIBRATION_COPY, "residuals": calib.residuals},
-        "normaliser": {"x_m": list(norm.x_m), "y_m": list(norm.y_m)}, "episodes": [p for p, _ in labelled],
-        "failed": failed, "summary": {"frames": summary.frames, "flagged": summary.flagged,
-                                      "reasons": summary.reasons, "length_px": summary.length_px}}
+    summary = _summarise(labeller, out, labelled, failed)
+    calibration = {} if calib is None else {"calibration": {"file": str(calibration_file), "sha256": calib_sha,
+                                                            "copy": CALIBRATION_COPY, "residuals": calib.residuals}}
+    provenance = {"gripflow_version": _version(), "task": labeller.kind, "source": str(raw_dir), **calibration,
+                  **labeller.provenance(card_from_dict(header.card)), "episodes": [p for p, _ in labelled],
+                  "failed": failed, "summary": {"frames": summary.frames, "flagged": summary.flagged,
+                                                "reasons": summary.reasons, **summary.details}}
     with LeRobotWriter(out, fps=first.fps, features=feats, robot_type="cloudgripper", extra_info=provenance,
                        before_finish=lambda work: _side_files(work, calib_bytes, labelled)) as w:
         for path, lab in labelled:
             w.add_episode({k: lab.arrays[k] for k in numeric},
-                          {rope_schema.VIDEO: _frames_rgb(path, (cam.height_px, cam.width_px))},
-                          task=f"manipulate the rope ({lab.card_name})")
+                          {labeller.video: _frames_rgb(path, (cam.height_px, cam.width_px))},
+                          task=labeller.task_text(lab))
     remove_output(cache, "label cache")
     return summary
 
 
-def _side_files(work: Path, calibration: bytes, labelled) -> None:
+def _side_files(work: Path, calibration: bytes | None, labelled) -> None:
     """The calibration copy and the reasons table, written into the dataset before it is renamed into place."""
-    (work / CALIBRATION_COPY).write_bytes(calibration)
+    if calibration is not None:
+        (work / CALIBRATION_COPY).write_bytes(calibration)
     write_reasons(work / REASONS_FILE, [lab.reasons for _, lab in labelled])
 
 
 def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
     """The episode files to label; a folder of images becomes one episode in the cache first."""
-    if raw_dir.is_dir() and not list(raw_dir.glob("*.mcap")) and not (raw_dir / "episodes").is_dir() \
-            and find_images(raw_dir):
+    if _is_image_folder(raw_dir):
         if card is None:
             raise OutputError(f"{raw_dir}: a folder of images needs --card, the card of its camera and rope")
         target = cache / "source" / "episode_000000.mcap"
@@ -267,8 +323,13 @@ def _sources(raw_dir: Path, cache: Path, card, states_csv) -> list[Path]:
     return find_episodes(raw_dir)
 
 
-def _summarise(out: Path, labelled, failed) -> LabelSummary:
-    reasons, lengths = Counter(), {}
+def _is_image_folder(raw_dir: Path) -> bool:
+    return raw_dir.is_dir() and not list(raw_dir.glob("*.mcap")) and not (raw_dir / "episodes").is_dir() \
+        and bool(find_images(raw_dir))
+
+
+def _summarise(labeller: Labeller, out: Path, labelled, failed) -> LabelSummary:
+    reasons = Counter()
     frames = flagged = 0
     for _, lab in labelled:
         frames += lab.frames
@@ -277,12 +338,10 @@ def _summarise(out: Path, labelled, failed) -> LabelSummary:
                 flagged += 1
                 for part in r.split("; "):
                     reasons[reason_category(part)] += 1
-        ok = lab.arrays[rope_schema.OK].ravel()
-        lengths.setdefault(lab.card_name, []).extend(lab.arrays[rope_schema.LENGTH_PX].ravel()[ok].tolist())
-    dist = {card: {"mean": float(np.mean(v)), "std": float(np.std(v)), "p05": float(np.percentile(v, 5)),
-                   "p95": float(np.percentile(v, 95)), "frames": len(v)} for card, v in lengths.items() if v}
     share = {k: v / frames for k, v in reasons.most_common()}
-    return LabelSummary(str(out), len(labelled), frames, flagged, share, dist, failed)
+    details = labeller.summarise([lab for _, lab in labelled])
+    return LabelSummary(str(out), labeller.kind, len(labelled), frames, flagged, share, details, failed,
+                        tuple(labeller.describe(details)))
 
 
 def _version() -> str:

@@ -7,7 +7,7 @@ from gripflow.collectors import raster_kernels
 from gripflow.collectors.rope.draw import RopePainter
 from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.datasets import load_card
-from gripflow.labelers.centreline import sample
+from gripflow.labelers.rope.centreline import sample
 
 
 def _edge(image: np.ndarray, start: np.ndarray, direction: np.ndarray, level: float) -> float:

@@ -57,7 +57,7 @@ def compute(base: Path) -> dict:
     """Collect, calibrate and label under ``base``; the digests of every output."""
     from gripflow.collectors.run import collect
     from gripflow.datasets.card import known_cards, load_card
-    from gripflow.labelers.calibrate import calibrate_directory
+    from gripflow.labelers.calibration.calibrate import calibrate_directory
     from gripflow.labelers.run import label_directory
 
     digests: dict = {}

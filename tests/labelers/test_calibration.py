@@ -7,7 +7,7 @@ import pytest
 from gripflow.collectors.run import collect
 from gripflow.datasets import CameraModel, load_card
 from gripflow.labelers import CalibrationError, build_calibration, find_cube, load_calibration
-from gripflow.labelers.calibrate import calibrate_directory
+from gripflow.labelers.calibration.calibrate import calibrate_directory
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from gripflow.datasets.geometry import resample_polyline
-from gripflow.labelers import pixel_kernels
-from gripflow.labelers import kernels as K
+from gripflow.labelers.rope import pixel_kernels
+from gripflow.labelers.rope import kernels as K
 
 from .shapes import wave
 
@@ -120,7 +120,7 @@ def test_gaussian_smoothing_and_a_centring_pass_match_scipy():
 
 
 def test_warm_up_leaves_every_kernel_cached():
-    from gripflow.labelers.warm import kernels_cached, warm_up
+    from gripflow.labelers.rope.warm import kernels_cached, warm_up
 
     assert warm_up() < 60.0
     assert kernels_cached()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
-from gripflow.labelers.rope import RopeParams, find_tip, label_frame, mask_to_nodes, segment
+from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, mask_to_nodes, segment
 
 from .shapes import capsule_mask, wave
 
@@ -149,7 +149,7 @@ def test_label_frame_puts_the_end_at_half_contrast_when_the_threshold_is_low():
 def test_a_crossing_the_rope_would_have_to_turn_sharply_through_is_flagged_ambiguous():
     """Of the pairings that run the rope end to end, the best turns a strand ~135 degrees inside
     the crossing: the skeleton does not say which way the rope runs, so the frame is flagged."""
-    from gripflow.labelers.skeleton import Branch, SkeletonGraph, trace_path
+    from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph, trace_path
 
     def line(a, b):
         n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1])))

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from gripflow.labelers.skeleton import build_graph
+from gripflow.labelers.rope.skeleton import build_graph
 
 
 def test_compiled_graph_equals_the_python_walk():
@@ -10,7 +10,7 @@ def test_compiled_graph_equals_the_python_walk():
     import cv2
     from skimage.morphology import skeletonize
 
-    from gripflow.labelers.skeleton import _build_graph_python
+    from gripflow.labelers.rope.skeleton import _build_graph_python
 
     rng = np.random.default_rng(3)
     cases = [skeletonize(rng.random((40, 50)) > 0.45) for _ in range(30)]

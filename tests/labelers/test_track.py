@@ -4,8 +4,8 @@ import cv2
 import numpy as np
 
 from gripflow.datasets.geometry import polyline_length, resample_polyline
-from gripflow.labelers.rope import RopeParams, label_frame
-from gripflow.labelers.track import track_path
+from gripflow.labelers.rope.nodes import RopeParams, label_frame
+from gripflow.labelers.rope.track import track_path
 
 from .shapes import capsule_mask
 

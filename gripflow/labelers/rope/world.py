@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gripflow.labelers.kernels import arc_lengths
+from gripflow.labelers.rope.kernels import arc_lengths
 
 __all__ = ["EXTRAPOLATE_CELLS", "respace_in_world", "to_world"]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.labelers.pixel_kernels import rope_pixels, rope_pixels_sampled, rope_scores
+from gripflow.labelers.rope.pixel_kernels import rope_pixels, rope_pixels_sampled, rope_scores
 
 __all__ = ["rope_mask"]
 

@@ -8,8 +8,8 @@ import numpy as np
 
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.layout import find_episodes
-from gripflow.labelers.calibration import Calibration, CalibrationError, build_calibration
-from gripflow.labelers.cube import CubeParams, find_cube
+from gripflow.labelers.calibration.lookup import Calibration, CalibrationError, build_calibration
+from gripflow.labelers.calibration.cube import CubeParams, find_cube
 
 __all__ = ["calibrate_directory"]
 

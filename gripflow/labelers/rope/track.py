@@ -13,8 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.labelers.centreline import centre_on_mask, close_ends
-from gripflow.labelers.kernels import arc_lengths, bilinear, resample
+from gripflow.labelers.rope.centreline import centre_on_mask, close_ends
+from gripflow.labelers.rope.kernels import arc_lengths, bilinear, resample
 
 __all__ = ["track_path"]
 

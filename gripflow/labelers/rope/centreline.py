@@ -12,8 +12,8 @@ import math
 import cv2
 import numpy as np
 
-from gripflow.labelers.kernels import arc_lengths, centre_step, circle_span_middle, fit_cap, march_to_edge
-from gripflow.labelers.pixel_kernels import end_profile
+from gripflow.labelers.rope.kernels import arc_lengths, centre_step, circle_span_middle, fit_cap, march_to_edge
+from gripflow.labelers.rope.pixel_kernels import end_profile
 
 __all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 
@@ -36,7 +36,7 @@ def centre_on_mask(uv: np.ndarray, inside: np.ndarray, width: float) -> tuple[np
 
     Returns the moved points and the median cross-section width (px). The tangent is
     smoothed over a quarter width, the offsets over 1.5 points (compiled:
-    :func:`gripflow.labelers.kernels.centre_step`).
+    :func:`gripflow.labelers.rope.kernels.centre_step`).
     """
     moved, section, ok = centre_step(inside, np.ascontiguousarray(uv, dtype=np.float64), float(width))
     return (moved, float(section)) if ok else (uv, width)

@@ -16,7 +16,7 @@ import numpy as np
 
 from gripflow.datasets.calibration_file import MIN_POINTS, CalibrationGrid, read_calibration, write_calibration
 from gripflow.errors import CalibrationError
-from gripflow.labelers.kernels import table_bilinear
+from gripflow.labelers.calibration.lookup_kernel import table_bilinear
 
 __all__ = ["Calibration", "CalibrationError", "Lookup", "build_calibration", "load_calibration"]
 

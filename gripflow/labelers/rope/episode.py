@@ -1,15 +1,12 @@
-"""Labelling whole episodes: every frame's rope nodes, quality, gripper state and action, as arrays.
+"""Labelling a whole rope episode: every frame's rope nodes, quality, gripper state and action, as arrays.
 
-The result of one episode, :class:`EpisodeLabels`, is a set of flat float32
-arrays named as the LeRobot features they become, cached on disk as ``.npz``
-so that an interrupted labelling run resumes where it stopped.
+The result, an :class:`~gripflow.labelers.labels.EpisodeLabels`, holds flat
+arrays named as the rope schema's features (:mod:`gripflow.datasets.rope.schema`).
 """
 
 from __future__ import annotations
 
-import math
-import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,76 +15,17 @@ from gripflow.datasets.card import card_from_dict
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
-from gripflow.labelers.rope import RopeLabel, RopeParams, label_frame
-from gripflow.labelers.world import to_world
+from gripflow.labelers.labels import EpisodeLabels, Normaliser
+from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, label_frame
+from gripflow.labelers.rope.world import to_world
 
-__all__ = ["LABELLER_VERSION", "EpisodeLabels", "Normaliser", "label_episode"]
+__all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
 LABELLER_VERSION = "rope/1"
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5
-
-
-@dataclass(frozen=True)
-class Normaliser:
-    """Maps plate coordinates (m) and angles to GraphDLO's [0, 1] ranges over the enclosure."""
-
-    x_m: tuple[float, float]
-    y_m: tuple[float, float]
-
-    @classmethod
-    def from_card(cls, card) -> "Normaliser":
-        return cls(tuple(card.workspace.enclosure_x_m), tuple(card.workspace.enclosure_y_m))
-
-    def xy(self, xy_m: np.ndarray) -> np.ndarray:
-        xy = np.asarray(xy_m, dtype=np.float64)
-        return np.stack([(xy[..., 0] - self.x_m[0]) / (self.x_m[1] - self.x_m[0]),
-                         (xy[..., 1] - self.y_m[0]) / (self.y_m[1] - self.y_m[0])], axis=-1)
-
-    @staticmethod
-    def theta(theta_rad: float) -> float:
-        return float(theta_rad % math.pi) / math.pi
-
-
-@dataclass(frozen=True)
-class EpisodeLabels:
-    """One episode's labels: ``arrays`` maps feature names to (T, n) arrays; ``reasons`` per frame."""
-
-    source: str
-    card_name: str
-    fps: int
-    arrays: dict
-    reasons: list
-
-    @property
-    def frames(self) -> int:
-        return len(self.reasons)
-
-    def save(self, path: str | Path, *, key: str = "") -> None:
-        """Write as ``.npz``: plain numeric and string arrays only (nothing that needs unpickling)."""
-        np.savez(path, __key=np.array(key), __source=np.array(self.source), __card=np.array(self.card_name),
-                 __fps=np.array(self.fps), __reasons=np.array([str(r) for r in self.reasons], dtype=np.str_),
-                 **self.arrays)
-
-    @classmethod
-    def load(cls, path: str | Path, *, key: str | None = None) -> "EpisodeLabels | None":
-        """Read a file written by :meth:`save`; None when it is unreadable, holds objects, or has another ``key``.
-
-        Never unpickles: an ``.npz`` planted with pickled objects is refused, not run.
-        """
-        try:
-            with np.load(path, allow_pickle=False) as d:
-                if key is not None and str(d["__key"]) != key:
-                    return None
-                arrays = {k: d[k] for k in d.files if not k.startswith("__")}
-                if any(a.dtype.kind not in "biuf" for a in arrays.values()):
-                    return None
-                return cls(str(d["__source"]), str(d["__card"]), int(d["__fps"]), arrays,
-                           [str(r) for r in d["__reasons"]])
-        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):  # any damage: relabel
-            return None
 
 
 def _grasp_node(state, nodes_m: np.ndarray, held: int) -> int:

@@ -1,4 +1,4 @@
-"""The skeleton graph walk, compiled (numba): see :func:`gripflow.labelers.skeleton.build_graph`.
+"""The skeleton graph walk, compiled (numba): see :func:`gripflow.labelers.rope.skeleton.build_graph`.
 
 ``skeleton._build_graph_python`` is the reference it is tested against.
 """
@@ -13,7 +13,7 @@ __all__ = ["skeleton_graph"]
 
 @njit(cache=True)
 def skeleton_graph(skel, offsets):
-    """The graph of a one-pixel-wide skeleton as arrays (see :func:`gripflow.labelers.skeleton.build_graph`).
+    """The graph of a one-pixel-wide skeleton as arrays (see :func:`gripflow.labelers.rope.skeleton.build_graph`).
 
     Returns
     -------

@@ -14,13 +14,13 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from gripflow.labelers.centreline import centre_on_mask, close_ends, refine_ends
-from gripflow.labelers.kernels import arc_lengths, end_distances, resample
-from gripflow.labelers.pixel_kernels import red_pixels
-from gripflow.labelers.segmentation import rope_mask
-from gripflow.labelers.skeleton import build_graph, prune_spurs, trace_path
-from gripflow.labelers.track import track_path
-from gripflow.labelers.world import respace_in_world
+from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
+from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
+from gripflow.labelers.rope.pixel_kernels import red_pixels
+from gripflow.labelers.rope.segmentation import rope_mask
+from gripflow.labelers.rope.skeleton import build_graph, prune_spurs, trace_path
+from gripflow.labelers.rope.track import track_path
+from gripflow.labelers.rope.world import respace_in_world
 
 __all__ = ["RopeLabel", "RopeNodes", "RopeParams", "find_tip", "label_frame", "mask_to_nodes", "segment"]
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from gripflow.labelers.kernels import _at
+from gripflow.labelers.rope.kernels import _at
 
 __all__ = ["end_profile", "red_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
 

@@ -2,8 +2,8 @@
 
 These replace chains of small NumPy calls whose overhead, not arithmetic,
 dominated a frame. Each is checked against its NumPy definition in the tests.
-Colour tests per pixel live in :mod:`gripflow.labelers.pixel_kernels`, the
-skeleton walk in :mod:`gripflow.labelers.graph_kernel`.
+Colour tests per pixel live in :mod:`gripflow.labelers.rope.pixel_kernels`, the
+skeleton walk in :mod:`gripflow.labelers.rope.graph_kernel`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "table_bilinear"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample"]
 
 
 @njit(cache=True, inline="always")
@@ -247,7 +247,7 @@ def gaussian_smooth2(x, sigma):
 
 @njit(cache=True)
 def centre_step(inside, uv, width):
-    """One pass of :func:`gripflow.labelers.centreline.centre_on_mask`, compiled: (moved points, median
+    """One pass of :func:`gripflow.labelers.rope.centreline.centre_on_mask`, compiled: (moved points, median
     section width, whether any section was clean)."""
     k_n = len(uv)
     grad = np.empty((k_n, 2))
@@ -287,24 +287,3 @@ def centre_step(inside, uv, width):
         out[i, 0] = uv[i, 0] + offset[i] * normal[i, 0]
         out[i, 1] = uv[i, 1] + offset[i] * normal[i, 1]
     return out, np.median(secs), True
-
-
-@njit(cache=True)
-def table_bilinear(grid, u0, v0, step, q):
-    """Bilinear look-up of points (N, 2) = (u, v) in a (H, W, 2) table whose node (0, 0) sits at
-    (u0, v0) with ``step`` px between nodes; NaN outside it or next to a NaN node."""
-    h, w = grid.shape[0], grid.shape[1]
-    out = np.full((len(q), 2), np.nan)
-    for k in range(len(q)):
-        fu = (q[k, 0] - u0) / step
-        fv = (q[k, 1] - v0) / step
-        if not (np.isfinite(fu) and np.isfinite(fv)):
-            continue
-        iu, iv = int(np.floor(fu)), int(np.floor(fv))
-        if iu < 0 or iv < 0 or iu >= w - 1 or iv >= h - 1:
-            continue
-        tu, tv = fu - iu, fv - iv
-        for d in range(2):
-            out[k, d] = (grid[iv, iu, d] * (1 - tu) * (1 - tv) + grid[iv, iu + 1, d] * tu * (1 - tv)
-                         + grid[iv + 1, iu, d] * (1 - tu) * tv + grid[iv + 1, iu + 1, d] * tu * tv)
-    return out

@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from gripflow.labelers.graph_kernel import skeleton_graph
+from gripflow.labelers.rope.graph_kernel import skeleton_graph
 
 __all__ = ["Branch", "SkeletonGraph", "build_graph", "prune_spurs", "trace_path"]
 
@@ -126,7 +126,7 @@ def build_graph(skel: np.ndarray) -> SkeletonGraph:
     numbered by their first pixel, then the pixels with at most one (ends). Branches
     are the chains walked from a node's pixel to the next node's pixel (4-neighbours
     first); touching pixels of two nodes make a zero-length branch. The walk is compiled
-    (:func:`gripflow.labelers.kernels.skeleton_graph`).
+    (:func:`gripflow.labelers.rope.kernels.skeleton_graph`).
     """
     rc, node_rc, pixels, starts, a, b = skeleton_graph(np.ascontiguousarray(skel, dtype=np.bool_), _OFFSETS)
     g = SkeletonGraph(node_rc=[r for r in node_rc])

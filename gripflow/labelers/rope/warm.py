@@ -18,9 +18,10 @@ __all__ = ["kernels_cached", "warm_up"]
 
 def warm_up() -> float:
     """Compile (or load from numba's cache) every labelling kernel; returns the seconds it took."""
-    from gripflow.labelers.kernels import circle_span_middle, table_bilinear
-    from gripflow.labelers.pixel_kernels import rope_pixels, rope_scores
-    from gripflow.labelers.rope import RopeParams, label_frame
+    from gripflow.labelers.calibration.lookup_kernel import table_bilinear
+    from gripflow.labelers.rope.kernels import circle_span_middle
+    from gripflow.labelers.rope.pixel_kernels import rope_pixels, rope_scores
+    from gripflow.labelers.rope.nodes import RopeParams, label_frame
 
     t0 = time.perf_counter()
     img = np.full((120, 200, 3), 50, np.uint8)
@@ -41,7 +42,8 @@ def warm_up() -> float:
 
 def kernels_cached() -> bool:
     """Whether numba's cache beside the kernel modules already holds every kernel (then no compiling)."""
-    from gripflow.labelers import graph_kernel, kernels, pixel_kernels
+    from gripflow.labelers.calibration import lookup_kernel
+    from gripflow.labelers.rope import graph_kernel, kernels, pixel_kernels
     from gripflow.runtime import numba_cached
 
-    return numba_cached((kernels, pixel_kernels, graph_kernel))
+    return numba_cached((kernels, pixel_kernels, graph_kernel, lookup_kernel))

@@ -1,0 +1,90 @@
+"""What a task's labeller brings to ``gripflow label``, and how the run finds it by the episodes' kind.
+
+Each task that is labelled has ``gripflow/labelers/<kind>/`` whose ``LABELLER``
+names a :class:`Labeller` subclass as ``"module:Class"`` (loaded on first use).
+A task whose truth is its label (calibration) has none: its registry entry
+(:data:`gripflow.datasets.tasks.TASKS`) names the command that uses its episodes instead.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from importlib import import_module
+from pathlib import Path
+
+from gripflow.datasets.lerobot import Feature
+from gripflow.datasets.tasks import task
+from gripflow.errors import EpisodeError
+from gripflow.labelers.labels import EpisodeLabels
+
+__all__ = ["Labeller", "labeller_for"]
+
+
+class Labeller(ABC):
+    """One task's labeller: episodes in, :class:`EpisodeLabels` out, and what its dataset is made of.
+
+    Subclasses set :attr:`kind`, :attr:`version` (bumped when the same inputs give other labels:
+    cached labels of another version are relabelled), :attr:`video` (the base camera's feature)
+    and :attr:`needs_calibration`.
+    """
+
+    kind: str = ""
+    version: str = ""
+    video: str = ""
+    needs_calibration: bool = True
+
+    @abstractmethod
+    def options(self, card) -> object:
+        """The labeller's settings for episodes of ``card``; their ``repr`` goes into the cache key."""
+
+    @abstractmethod
+    def label(self, path: str | Path, calibration) -> EpisodeLabels:
+        """Label one episode file (``calibration`` is None when :attr:`needs_calibration` is false)."""
+
+    @abstractmethod
+    def features(self, labelled: list[EpisodeLabels], camera) -> dict[str, Feature]:
+        """The dataset's features for these episodes' labels (``camera``: the base camera model)."""
+
+    def task_text(self, labels: EpisodeLabels) -> str:
+        """The LeRobot task string of one episode."""
+        return f"{self.kind} ({labels.card_name})"
+
+    def summarise(self, labelled: list[EpisodeLabels]) -> dict:
+        """Task-specific figures of a finished run (plain data, kept in the dataset's provenance)."""
+        return {}
+
+    def describe(self, details: dict) -> list[str]:
+        """Lines for the command's summary from :meth:`summarise`'s figures."""
+        return []
+
+    def provenance(self, card) -> dict:
+        """Extra keys of ``meta/gripflow.json`` (units, normalisation) for a dataset of ``card``."""
+        return {}
+
+    def warm_up(self) -> None:
+        """Compile the labeller's kernels once, in the parent, before the workers start."""
+
+    def kernels_cached(self) -> bool:
+        """Whether :meth:`warm_up` will be quick (nothing to compile)."""
+        return True
+
+
+def labeller_for(kind: str, *, where: str | Path = "") -> Labeller:
+    """The labeller of task ``kind``.
+
+    Raises
+    ------
+    EpisodeError
+        When the task has no labeller (naming what uses its episodes instead) or is unknown.
+    """
+    t = task(kind, where=str(where))
+    try:
+        target = import_module(f"gripflow.labelers.{kind}").LABELLER
+    except (ModuleNotFoundError, AttributeError):
+        target = None
+    if target is None:
+        instead = f"; use `gripflow {t.labels}` on them" if t.labels != "label" else ""
+        raise EpisodeError(where or kind, f"{kind} episodes have no labeller (the simulator's truth is their "
+                                          f"label){instead}")
+    module, cls = target.split(":")
+    return getattr(import_module(module), cls)()
