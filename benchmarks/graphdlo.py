@@ -72,9 +72,9 @@ def main() -> None:
                         "(the paper's inputs, for comparison)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
-    from gripflow.models.evaluate import evaluate_graphdlo
-    from gripflow.models.graphdlo import GraphDLOConfig
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.rope.evaluate import evaluate_graphdlo
+    from gripflow.models.rope.graphdlo import GraphDLOConfig
+    from gripflow.models.rope.train import TrainSettings, train_graphdlo
 
     ds = make_dataset(BASE)
     run = BASE / "run"

@@ -68,11 +68,20 @@ def _cmd_collect(args) -> int:
 
 def _cmd_cards(args) -> int:
     from gripflow.datasets.card import card_to_dict, known_cards, load_card
+    from gripflow.datasets.tasks import TASKS
+    from gripflow.models.spec import model_specs
 
     if args.name is None:
-        for name in known_cards():
-            card = load_card(name)
-            print(f"{name:16s} {card.kind:12s} {card.description}")
+        cards = {name: load_card(name) for name in known_cards()}
+        models = model_specs().values()
+        print("kinds:")
+        for t in TASKS.values():
+            named = [m.name for m in models if m.kind == t.kind]
+            then = f"gripflow {t.labels}" + (f", then train {', '.join(named)}" if named else "")
+            print(f"  {t.kind:14s} {t.summary} ({then})")
+        print("cards:")
+        for name, card in cards.items():
+            print(f"  {name:14s} {card.kind:12s} {card.description}")
         return 0
     print(json.dumps(card_to_dict(load_card(args.name)), indent=2))
     return 0
@@ -170,8 +179,8 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_train(args) -> int:
-    from gripflow.models.graphdlo import GraphDLOConfig
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.run import train_model
+    from gripflow.models.spec import find_model
 
     bar = {}
 
@@ -181,40 +190,34 @@ def _cmd_train(args) -> int:
         from tqdm import tqdm
 
         if "bar" not in bar:
-            bar["bar"] = tqdm(total=round(budget_s), desc="train graphdlo", unit="s", file=sys.stderr,
+            bar["bar"] = tqdm(total=round(budget_s), desc=f"train {args.model}", unit="s", file=sys.stderr,
                               dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
         b = bar["bar"]
         b.set_postfix(epoch=epoch, steps=steps, loss=f"{loss:.3g}")
         b.update(min(elapsed_s, budget_s) - b.n)
 
-    try:
-        config = GraphDLOConfig(horizon=args.horizon, hidden=args.hidden, k_hops=args.k_hops, alpha=args.alpha,
-                                opening=not args.no_opening)
-    except ValueError as exc:
-        raise GripflowError(f"train graphdlo: {exc}") from None
-    settings = TrainSettings(minutes=args.minutes, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                             seed=args.seed, val_share=args.val_share)
-    r = train_graphdlo(args.dataset, args.out, config, settings, overwrite=args.overwrite, progress=progress)
+    spec = find_model(args.model)
+    options = {k: getattr(args, k) for k in ("minutes", "epochs", "batch_size", "lr", "seed", "val_share")}
+    options.update({o.dest: getattr(args, o.dest) for o in spec.options})
+    r = train_model(args.model, args.dataset, args.out, options, overwrite=args.overwrite, progress=progress)
     if "bar" in bar:
         bar["bar"].close()
-    print(f"{r.run_dir}: {r.epochs} epochs, {r.steps} steps in {r.train_minutes:.1f} min on {r.train_windows} "
-          f"windows; loss {r.final_loss:.3g}, held-out loss {r.val_loss:.3g} ({r.val_windows} windows)")
-    print(f"Evaluate: gripflow eval graphdlo {r.run_dir} {args.dataset}")
+    for line in r.describe():
+        print(line)
+    print(f"Evaluate: gripflow eval {args.model} {r.run_dir} {args.dataset}")
     return 0
 
 
 def _cmd_eval(args) -> int:
     from gripflow.datasets.outputs import check_file_output, check_not_input
-    from gripflow.models.evaluate import evaluate_graphdlo
+    from gripflow.models.run import evaluate_model
 
     if args.json:  # an earlier table is replaced, anything else refused
         check_not_input(args.json, [args.run, args.dataset], option="--json")
         check_file_output(args.json, "eval table", overwrite=True, option="--json")
-    r = evaluate_graphdlo(args.run, args.dataset, split=args.split)
-    print(f"{args.run} on {args.dataset} ({r.split}: {len(r.episodes)} episodes, {r.windows} windows): "
-          f"mean node error per horizon")
-    print(r.table())
-    print(f"model / best baseline: h1 {r.ratio(1):.3f}, h{r.horizon} {r.ratio(r.horizon):.3f}")
+    r = evaluate_model(args.model, args.run, args.dataset, split=args.split)
+    for line in r.describe():
+        print(line)
     if args.json:
         Path(args.json).write_text(json.dumps(r.to_dict(), indent=2) + "\n")
     return 0

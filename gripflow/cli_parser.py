@@ -9,6 +9,7 @@ import argparse
 import math
 
 from gripflow import __version__
+from gripflow.models.spec import model_specs
 
 __all__ = ["build_parser"]
 
@@ -88,6 +89,30 @@ def _quiet(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _train_options(p: argparse.ArgumentParser) -> None:
+    """The budget, optimiser and split every model's training takes."""
+    p.add_argument("--minutes", type=_real(0.0), default=3.0, metavar="M", help="wall-time budget (default 3)")
+    p.add_argument("--epochs", type=_count, default=1000, metavar="E", help="at most this many passes")
+    p.add_argument("--batch-size", type=_count, default=256, metavar="B", help="windows per step (default 256)")
+    p.add_argument("--lr", type=_real(0.0, above=True), default=1e-3,
+                   help="Adam learning rate, cosine-decayed (default 1e-3)")
+    p.add_argument("--val-share", type=_real(0.0, 1.0), default=0.2, metavar="S",
+                   help="episodes held out (default 0.2)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S", help="split and initialisation seed")
+
+
+def _model_option(p: argparse.ArgumentParser, o) -> None:
+    """One of a model's own options (:class:`gripflow.models.spec.Option`) as an argument."""
+    if o.kind == "flag":
+        p.add_argument(o.flag, dest=o.dest, action="store_true", help=o.help)
+        return
+    if o.kind == "int":
+        kind = _whole(int(o.lo) if o.lo is not None else -2 ** 63, int(o.hi) if o.hi is not None else None)
+    else:
+        kind = _real(o.lo if o.lo is not None else -math.inf, o.hi, above=o.above)
+    p.add_argument(o.flag, dest=o.dest, type=kind, default=o.default, metavar=o.metavar, help=o.help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gripflow", description=_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"gripflow {__version__}")
@@ -109,8 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a card value, e.g. --set episode.waypoints_max=20 (repeatable)")
     _quiet(c)
 
-    k = sub.add_parser("cards", help="list the shipped cards, or show one resolved",
-                       description="Without NAME, list the shipped cards. With NAME (or a path), print the card "
+    k = sub.add_parser("cards", help="list the task kinds and the shipped cards, or show one card resolved",
+                       description="Without NAME, list the task kinds (what each records, how it is labelled, "
+                                   "its models) and the shipped cards. With NAME (or a path), print the card "
                                    "with every inherited value filled in.")
     k.add_argument("name", nargs="?", metavar="NAME")
 
@@ -147,39 +173,34 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("path", metavar="PATH")
     i.add_argument("--check", action="store_true", help="exit with status 2 when any episode is missing or torn")
 
+    specs = model_specs()
+    listing = "\n".join(f"  {spec.kind:12s} {spec.name:12s} {spec.summary}" for spec in specs.values())
     tr = sub.add_parser("train", help="train a reference model on a LeRobot dataset",
-                        description="Train GraphDLO (rope dynamics: K-hop message passing on the node chain, then a "
-                                    "two-hidden-layer MLP) on the train split of DATASET, on the CPU, within a "
-                                    "time budget. RUN gets model.pt (state dict) and config.json (model config, "
-                                    "dataset fingerprint, split, loss history), rewritten after every epoch.")
-    tr.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
-    tr.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset with rope nodes (from `gripflow label`)")
-    tr.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
-    tr.add_argument("--horizon", type=_count, default=10, metavar="T", help="steps predicted (default 10)")
-    tr.add_argument("--minutes", type=_real(0.0), default=3.0, metavar="M", help="wall-time budget (default 3)")
-    tr.add_argument("--epochs", type=_count, default=1000, metavar="E", help="at most this many passes")
-    tr.add_argument("--batch-size", type=_count, default=256, metavar="B", help="windows per step (default 256)")
-    tr.add_argument("--lr", type=_real(0.0, above=True), default=1e-3, help="Adam learning rate, cosine-decayed (default 1e-3)")
-    tr.add_argument("--hidden", type=_count, default=256, metavar="H", help="hidden layer width (default 256)")
-    tr.add_argument("--no-opening", action="store_true",
-                    help="leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets "
-                         "whose state has no opening train this way anyway)")
-    tr.add_argument("--k-hops", type=_count, default=3, metavar="K", help="message-passing hops (default 3)")
-    tr.add_argument("--alpha", type=_real(0.0, 1.0), default=0.9, help="weight of MSE against cosine embedding (default 0.9)")
-    tr.add_argument("--val-share", type=_real(0.0, 1.0), default=0.2, metavar="S", help="episodes held out (default 0.2)")
-    tr.add_argument("--seed", type=_seed, default=0, metavar="S", help="split and initialisation seed")
-    _overwrite(tr, "an existing run (a gripflow training run)")
-    _quiet(tr)
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Train a task's reference model on the train split of a dataset of that "
+                                    "task, on the CPU, within a time budget.\n\nModels, by task:\n" + listing +
+                                    "\n\n`gripflow train MODEL --help` gives a model's options.")
+    models = tr.add_subparsers(dest="model", metavar="MODEL", required=True)
+    for spec in specs.values():
+        m = models.add_parser(spec.name, help=f"{spec.kind}: {spec.summary}", description=spec.description)
+        m.add_argument("dataset", metavar="DATASET", help=f"a LeRobot v3.0 {spec.kind} dataset (from `gripflow label`)")
+        m.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
+        for o in spec.options:
+            _model_option(m, o)
+        _train_options(m)
+        _overwrite(m, "an existing run (a gripflow training run)")
+        _quiet(m)
 
-    ev = sub.add_parser("eval", help="per-horizon error of a trained model beside baselines",
-                        description="Print the mean node error at every horizon k = 1..T on the held-out episodes "
-                                    "(the run's validation split when DATASET is the one it trained on, every "
-                                    "episode otherwise) in normalised units, mm and px, beside the static rope and "
-                                    "the rigid follow (the rope moves rigidly with the gripper while grasped) on "
-                                    "the same windows.")
-    ev.add_argument("model", choices=("graphdlo",), metavar="MODEL", help="graphdlo")
+    ev = sub.add_parser("eval", help="a trained model's error beside its baselines",
+                        description="Print a trained model's error on the held-out episodes (the run's validation "
+                                    "split when DATASET is the one it trained on, every episode otherwise) beside "
+                                    "its task's baselines on the same windows. For graphdlo: the mean node error "
+                                    "at every horizon k = 1..T in normalised units, mm and px, beside the static "
+                                    "rope and the rigid follow (the rope moves rigidly with the gripper while "
+                                    "grasped).")
+    ev.add_argument("model", choices=tuple(specs), metavar="MODEL", help=", ".join(specs))
     ev.add_argument("run", metavar="RUN", help="a run directory from `gripflow train`")
-    ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset")
+    ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset of the model's task")
     ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
     ev.add_argument("--json", metavar="PATH", help="also write the table as JSON (replaces only an earlier one)")
 

@@ -82,9 +82,9 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
         lengths = s.details.get("length_px", {}).get(name, {})
         say(f"labelled:    {s.out} (LeRobot v3.0): {s.frames} frames, {s.flagged_share:.0%} flagged, "
               f"rope length {lengths.get('mean', float('nan')):.0f} +- {lengths.get('std', float('nan')):.0f} px")
-    from gripflow.models.evaluate import evaluate_graphdlo
-    from gripflow.models.graphdlo import GraphDLOConfig
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.rope.evaluate import evaluate_graphdlo
+    from gripflow.models.rope.graphdlo import GraphDLOConfig
+    from gripflow.models.rope.train import TrainSettings, train_graphdlo
     from gripflow.viz.rerun_view import view
     from gripflow.viz.stats import compute_stats, merge_stats, write_report
 

@@ -58,20 +58,44 @@ def test_collect_then_info(tmp_path, capsys):
     assert "/camera/base/image" in capsys.readouterr().out
 
 
-def test_cards_lists_and_resolves(capsys):
+def test_cards_lists_kinds_and_cards_and_resolves(capsys):
+    from gripflow.datasets.card import known_cards
+    from gripflow.datasets.tasks import TASKS
+
     assert main(["cards"]) == 0
     listing = capsys.readouterr().out
-    assert "rope-thin" in listing and "calibration" in listing
+    kinds, cards = listing.split("cards:")
+    for kind in TASKS:
+        assert f"  {kind} " in kinds
+    for name in known_cards():
+        assert f"  {name} " in cards
+    assert "gripflow calibrate" in kinds and "train graphdlo" in kinds
     assert main(["cards", "rope-thick"]) == 0
     card = json.loads(capsys.readouterr().out)
     assert card["camera"]["width_px"] == 640 and card["rope"]["radius_m"] > 0
 
 
 def test_every_command_has_help():
-    for cmd in (["train", "graphdlo"], ["eval", "graphdlo", "r"], ["view"], ["stats"], ["info"], ["label"],
-                ["calibrate"], ["cards"], ["demo"]):
+    for cmd in (["train"], ["train", "graphdlo"], ["eval", "graphdlo", "r"], ["view"], ["stats"], ["info"],
+                ["label"], ["calibrate"], ["cards"], ["demo"]):
         r = _run(*cmd, "--help")
-        assert r.returncode == 0 and "usage: gripflow " + cmd[0] in r.stdout, r.stderr
+        usage = "usage: gripflow " + " ".join(cmd[:2] if cmd[0] == "train" else cmd[:1])
+        assert r.returncode == 0 and usage in r.stdout, r.stderr
+
+
+def test_train_help_lists_each_kinds_models_and_each_model_its_options():
+    from gripflow.models.spec import model_specs
+
+    listing = _run("train", "--help").stdout
+    specs = model_specs()
+    assert specs, "no task declares a model"
+    for spec in specs.values():
+        assert f"{spec.kind}" in listing and spec.name in listing and spec.summary in listing
+        own = _run("train", spec.name, "--help").stdout
+        for flag in [o.flag for o in spec.options] + ["--out", "--minutes", "--epochs", "--lr", "--overwrite"]:
+            assert flag in own, (spec.name, flag)
+    r = _run("train", "nosuchmodel", "ds", "--out", "x")
+    assert r.returncode == 2 and "graphdlo" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_train_and_eval_with_units(label_raw, tmp_path, capsys):

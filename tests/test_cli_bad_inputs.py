@@ -133,8 +133,8 @@ def _mcap_folder(folder: Path, metadata: dict[str, dict[str, str]]) -> str:
 def world(label_raw, label_dataset, tmp_path_factory):
     """Copies of a collection, a calibration, a dataset and a run, and damaged variants of each."""
     from gripflow.datasets.episode_reader import open_episode
-    from gripflow.models.graphdlo import GraphDLOConfig
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.rope.graphdlo import GraphDLOConfig
+    from gripflow.models.rope.train import TrainSettings, train_graphdlo
 
     root = tmp_path_factory.mktemp("world")
     shutil.copytree(label_raw / "raw", root / "raw")

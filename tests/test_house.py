@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import importlib.util
 import inspect
 import pkgutil
 from pathlib import Path
@@ -91,7 +92,7 @@ ALLOWED = {
     "models": {"datasets", "errors", "loaders"},
     "viz": {"datasets", "errors", "labelers", "loaders", "models"},
     "demo": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "viz"},
-    "cli_parser": set(),
+    "cli_parser": {"datasets", "errors", "models"},
     "cli": {"cli_parser", "collectors", "datasets", "demo", "errors", "labelers", "models", "viz"},
     "__init__": {"errors"},
 }
@@ -138,3 +139,78 @@ def test_docstring_examples_run():
     summary = runner.summarize(verbose=False)
     assert summary.failed == 0, f"{summary.failed} of {summary.attempted} docstring examples failed (printed above)"
     assert ran >= 5
+
+
+# ---------------------------------------------------------------- tasks are plug-ins
+#: The runners of each stage: they dispatch on the kind and must not name any task.
+RUNNERS = ("gripflow.collectors.run", "gripflow.collectors.record", "gripflow.collectors", "gripflow.labelers.run",
+           "gripflow.labelers.labeller", "gripflow.models.run", "gripflow.models.spec", "gripflow.viz.rerun_view",
+           "gripflow.viz.stats", "gripflow.viz.layer", "gripflow.cli", "gripflow.cli_parser")
+
+
+def _code_strings_and_imports(name: str):
+    """String constants outside docstrings, and every imported module, of one module."""
+    import ast
+
+    path = importlib.util.find_spec(name).origin
+    tree = ast.parse(Path(path).read_text())
+    docstrings = {id(n.body[0].value) for n in ast.walk(tree)
+                  if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and n.body
+                  and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+    strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+               and id(n) not in docstrings]
+    imports = [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    imports += [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    return strings, imports
+
+
+def test_no_stage_runner_names_a_task():
+    """No runner names a labelled task (rope, ...). The calibration is the exception that proves it: it is
+    every labeller's input, with its own command (`gripflow calibrate`) and its own file format."""
+    from gripflow.datasets.tasks import TASKS
+
+    kinds = {k for k, t in TASKS.items() if t.labels == "label"}
+    assert kinds, "no labelled task registered"
+    found = []
+    for name in RUNNERS:
+        strings, imports = _code_strings_and_imports(name)
+        found += [f"{name}: the string {s!r}" for s in strings if s in kinds]
+        found += [f"{name}: imports {m}" for m in imports for kind in kinds
+                  if len(m.split(".")) > 2 and m.split(".")[2] == kind]
+    assert not found, "\n".join(found)
+
+
+def test_every_registered_task_has_its_folders():
+    import dataclasses
+
+    from gripflow.collectors import workcell_class
+    from gripflow.collectors.workcell import Workcell
+    from gripflow.datasets.card_specs import Card
+    from gripflow.labelers.labeller import Labeller, labeller_for
+    from gripflow.datasets.tasks import TASKS
+
+    card_fields = {f.name for f in dataclasses.fields(Card)}
+    for kind, t in TASKS.items():
+        assert importlib.util.find_spec(f"gripflow.datasets.{kind}.card"), kind
+        assert set(t.sections) <= card_fields, (kind, t.sections)
+        assert issubclass(workcell_class(kind), Workcell) and workcell_class(kind).name == kind
+        if t.labels == "label":
+            assert isinstance(labeller_for(kind), Labeller) and labeller_for(kind).kind == kind
+            assert importlib.util.find_spec(f"gripflow.datasets.{kind}.schema"), kind
+            assert t.marker, f"{kind}: a labelled task names the feature that marks its datasets"
+        else:
+            assert importlib.import_module(f"gripflow.labelers.{kind}").LABELLER is None
+
+
+def test_each_task_folder_imports_only_its_own_task():
+    from gripflow.datasets.tasks import TASKS
+
+    wrong = []
+    for name in _modules():
+        parts = name.split(".")
+        if len(parts) < 3 or parts[2] not in TASKS:
+            continue
+        _, imports = _code_strings_and_imports(name)
+        for other in set(TASKS) - {parts[2], "calibration"}:  # every task may map through the calibration
+            wrong += [f"{name} imports {m}" for m in imports if len(m.split(".")) > 2 and m.split(".")[2] == other]
+    assert not wrong, "\n".join(wrong)

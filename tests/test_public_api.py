@@ -3,8 +3,8 @@ import importlib
 import gripflow
 import gripflow.datasets
 
-MODULES = ("gripflow", "gripflow.datasets", "gripflow.loaders", "gripflow.labelers", "gripflow.models.graphdlo",
-           "gripflow.models.baselines", "gripflow.models.train", "gripflow.models.evaluate", "gripflow.viz.stats",
+MODULES = ("gripflow", "gripflow.datasets", "gripflow.loaders", "gripflow.labelers", "gripflow.models.rope.graphdlo",
+           "gripflow.models.rope.baselines", "gripflow.models.rope.train", "gripflow.models.rope.evaluate", "gripflow.viz.rope.stats",
            "gripflow.viz.rerun_view", "gripflow.viz.sources", "gripflow.labelers.rope.centreline", "gripflow.labelers.rope.world")
 
 
@@ -20,7 +20,7 @@ def test_one_error_root():
     for name in ("CardError", "CollectError", "EpisodeError", "OutputError"):
         assert issubclass(getattr(gripflow, name), gripflow.GripflowError)
     from gripflow.loaders import DatasetError
-    from gripflow.models.graphdlo import CheckpointError
+    from gripflow.models.rope.graphdlo import CheckpointError
     from gripflow.viz.sources import ViewError
 
     for error in (DatasetError, CheckpointError, ViewError):

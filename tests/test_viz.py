@@ -48,7 +48,7 @@ def test_raw_episode_opens_in_rerun_mcap_reader_with_decoded_images(label_raw):
 
 
 def test_view_dataset_with_predictions(label_dataset, tmp_path):
-    from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
     from gripflow.viz.rerun_view import view
 
     root, _ = label_dataset

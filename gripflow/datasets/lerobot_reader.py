@@ -14,7 +14,7 @@ import numpy as np
 
 from gripflow.errors import DatasetError
 
-__all__ = ["DatasetError", "read_columns", "read_episode_table", "read_info", "read_tasks"]
+__all__ = ["DatasetError", "read_columns", "read_dataset_kind", "read_episode_table", "read_info", "read_tasks"]
 
 
 def read_info(root: str | Path) -> dict:
@@ -137,3 +137,32 @@ def read_tasks(root: str | Path) -> dict[int, str]:
     except (pa.ArrowException, OSError, KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"{path}: corrupted tasks table ({type(exc).__name__}: {exc}); "
                            "re-export the dataset") from None
+
+
+def read_dataset_kind(root: str | Path, info: dict | None = None) -> str:
+    """The task a LeRobot dataset is of: what ``meta/gripflow.json`` records, else the task whose
+    marker feature (:attr:`gripflow.datasets.tasks.Task.marker`) it has.
+
+    Raises
+    ------
+    DatasetError
+        When neither says (naming the features each task's datasets have).
+    """
+    from gripflow.datasets.tasks import TASKS
+
+    root = Path(root)
+    meta = root / "meta" / "gripflow.json"
+    if meta.is_file():
+        try:
+            kind = json.loads(meta.read_text()).get("task")
+        except (OSError, ValueError, AttributeError, RecursionError):
+            kind = None
+        if kind in TASKS:
+            return kind
+    features = (info or read_info(root))["features"]
+    for t in TASKS.values():
+        if t.marker is not None and t.marker in features:
+            return t.kind
+    known = ", ".join(f"{t.kind} datasets have {t.marker!r}" for t in TASKS.values() if t.marker)
+    raise DatasetError(f"{root}: not a dataset of any task gripflow knows (its meta/gripflow.json names none, "
+                       f"and {known}); label it with `gripflow label`")

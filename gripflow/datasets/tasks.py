@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from gripflow.datasets.calibration.card import check_calibration_card
+from gripflow.datasets.rope import schema as rope_schema
 from gripflow.datasets.rope.card import check_rope_card
 from gripflow.errors import GripflowError
 
@@ -48,6 +49,9 @@ class Task:
     labels : str
         How its episodes become labels: ``"label"`` (``gripflow label``, its labeller) or the
         command that uses them instead (``"calibrate"``: the truth is the label).
+    marker : str or None
+        A feature only this task's datasets have: how a LeRobot dataset that does not say its
+        task (another tool's, or an older gripflow's) is recognised.
     """
 
     kind: str
@@ -55,12 +59,13 @@ class Task:
     sections: tuple[str, ...]
     check: Callable[[object], list[str]]
     labels: str = "label"
+    marker: str | None = None
 
 
 #: Every task, by kind: one line each.
 TASKS: dict[str, Task] = {t.kind: t for t in (
     Task("rope", "a rope grasped and pushed on the plate; nodes labelled in order from the taped tip",
-         ("rope", "episode"), check_rope_card),
+         ("rope", "episode"), check_rope_card, marker=rope_schema.NODES),
     Task("calibration", "a red cube carried through a grid; makes the pixel-world calibration",
          ("calibration",), check_calibration_card, labels="calibrate"),
 )}

@@ -8,7 +8,7 @@
 from gripflow.datasets.lerobot_reader import DatasetError
 from gripflow.loaders.episodes import Episode, iter_episodes
 from gripflow.loaders.frames import FrameDataset
-from gripflow.loaders.graphdlo import GraphDLODataset, GraphDLOFeatures, collate_batches
+from gripflow.loaders.rope.windows import GraphDLODataset, GraphDLOFeatures, collate_batches
 
 __all__ = sorted(["DatasetError", "Episode", "FrameDataset", "GraphDLODataset", "GraphDLOFeatures",
                   "collate_batches", "iter_episodes"])

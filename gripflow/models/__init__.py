@@ -1,5 +1,6 @@
-"""Small reference models that prove the loaders serve: GraphDLO (rope dynamics) and its baselines.
+"""Reference models that prove the loaders serve, one folder per task, each beside its baselines.
 
-Import the submodules (they need torch): ``gripflow.models.graphdlo``,
-``gripflow.models.baselines``, ``gripflow.models.train``, ``gripflow.models.evaluate``.
+``gripflow/models/<kind>/`` declares its models in ``MODELS`` (:class:`~gripflow.models.spec.ModelSpec`,
+no torch imported); :mod:`gripflow.models.run` trains and evaluates any of them by name,
+checking that the dataset is of the model's task. The rope's: GraphDLO (:mod:`gripflow.models.rope`).
 """

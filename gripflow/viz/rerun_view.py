@@ -3,19 +3,18 @@
 Every episode is logged with ``send_columns`` (one call per entity for the whole
 episode) on two timelines, ``frame`` (sequence) and ``time`` (duration, s).
 
-Entities
---------
+Entities every task has
+------------------------
 image                      the base camera (raw: the recorded JPEG bytes; dataset: the episode's AV1 clip)
-image/nodes, image/rope    labelled nodes and the rope, coloured teal→gold by node order
-image/truth                simulator ground-truth nodes (when present)
-image/grasped              the grasped node, highlighted
 image/gripper              the gripper pose as axes in image space
 image/waypoint             the commanded next waypoint
-image/prediction           model predictions for t+1…t+T, fading with the horizon (``--run``)
-image/truth_t5, _t10       the labelled rope at t+5 and t+10 (``--run``)
 world/...                  the same in plate coordinates, millimetres
+gripper/opening            the gripper's opening per frame
 quality/ok, quality/reason the label's verdict per frame (reasons as a text log)
-rope/length_px             rope length per frame
+
+Each task's view layer (``gripflow/viz/<kind>/``, :mod:`gripflow.viz.layer`) adds its
+own: the rope's nodes, truth, grasped node, length and predictions
+(:mod:`gripflow.viz.rope.view`), the calibration cube's centroid.
 """
 
 from __future__ import annotations
@@ -29,18 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
+from gripflow.datasets import schema
 from gripflow.datasets.layout import episode_index_of
 from gripflow.datasets.outputs import check_not_input
-from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import ViewError
+from gripflow.viz.layer import ViewLayer, view_layer
+from gripflow.viz.rerun_columns import axes_points, order_colours, send_axes, send_points, send_scalars, times
 from gripflow.viz.serve import WEB_PORT, free_port, serve_recording
 from gripflow.viz.sources import resolve_source
 
 __all__ = ["ViewSummary", "order_colours", "view"]
-
-TEAL, GOLD = np.array([0, 150, 150]), np.array([240, 190, 20])
-AXIS_M = 0.015  # gripper axes drawn 15 mm long
-
 
 @dataclass(frozen=True)
 class ViewSummary:
@@ -53,66 +50,12 @@ class ViewSummary:
     url: str | None = None
 
 
-def order_colours(n: int) -> np.ndarray:
-    """(n, 3) uint8 colours from teal (node 0, the tip) to gold (node n-1)."""
-    f = np.linspace(0.0, 1.0, n)[:, None]
-    return ((1 - f) * TEAL + f * GOLD).astype(np.uint8)
-
-
-def _times(rr, t_s: np.ndarray):
-    return [rr.TimeColumn("frame", sequence=np.arange(len(t_s))), rr.TimeColumn("time", duration=t_s)]
-
-
-def _send_points(rr, rec, entity: str, t_s: np.ndarray, points: np.ndarray, *, radius: float, colours=None,
-                 fade=None) -> None:
-    """(F, K, 2) points per frame (NaN rows dropped) as one Points2D column."""
-    f, k = points.shape[:2]
-    colours = order_colours(k) if colours is None else np.broadcast_to(np.asarray(colours, np.uint8), (k, 3))
-    finite = np.isfinite(points).all(axis=-1)
-    rgba = np.concatenate([np.broadcast_to(colours, (f, k, 3)),
-                           np.broadcast_to((255 * (fade if fade is not None else np.ones(k)))[None, :, None],
-                                           (f, k, 1)).astype(np.uint8)], axis=-1)
-    cols = rr.Points2D.columns(positions=points[finite], colors=rgba[finite],
-                               radii=np.full(int(finite.sum()), radius, np.float32)).partition(finite.sum(axis=1))
-    rr.send_columns(entity, indexes=_times(rr, t_s), columns=cols, recording=rec)
-
-
-def _send_rope(rr, rec, entity: str, t_s: np.ndarray, nodes: np.ndarray, radius: float) -> None:
-    """The rope as N-1 segments per frame, each coloured by its place along the rope."""
-    f, n = nodes.shape[:2]
-    seg = np.stack([nodes[:, :-1], nodes[:, 1:]], axis=2)  # (F, N-1, 2, 2)
-    ok = np.isfinite(seg).all(axis=(2, 3))
-    colours = np.broadcast_to(order_colours(n - 1), (f, n - 1, 3))
-    cols = rr.LineStrips2D.columns(strips=list(seg[ok]), colors=colours[ok],
-                                   radii=np.full(int(ok.sum()), radius, np.float32)).partition(ok.sum(axis=1))
-    rr.send_columns(entity, indexes=_times(rr, t_s), columns=cols, recording=rec)
-
-
-def _send_axes(rr, rec, entity: str, t_s: np.ndarray, origin: np.ndarray, x_tip: np.ndarray, y_tip: np.ndarray,
-               radius: float) -> None:
-    """Gripper axes: red along θ, green across, from origin (F, 2) to the tips (F, 2)."""
-    ok = np.isfinite(origin).all(1) & np.isfinite(x_tip).all(1) & np.isfinite(y_tip).all(1)
-    origins = np.stack([origin, origin], 1)[ok].reshape(-1, 2)
-    vectors = np.stack([x_tip - origin, y_tip - origin], 1)[ok].reshape(-1, 2)
-    colours = np.tile(np.array([[230, 40, 40], [40, 200, 60]], np.uint8), (int(ok.sum()), 1))
-    cols = rr.Arrows2D.columns(origins=origins, vectors=vectors, colors=colours,
-                               radii=np.full(len(origins), radius, np.float32)).partition(ok.astype(int) * 2)
-    rr.send_columns(entity, indexes=_times(rr, t_s), columns=cols, recording=rec)
-
-
-def _send_scalars(rr, rec, entity: str, t_s: np.ndarray, values: np.ndarray) -> None:
-    rr.send_columns(entity, indexes=_times(rr, t_s), columns=rr.Scalars.columns(scalars=values), recording=rec)
-
-
-def _axes_points(xy_m: np.ndarray, theta_rad: np.ndarray):
-    c, s = np.cos(theta_rad), np.sin(theta_rad)
-    return xy_m + AXIS_M * np.stack([c, s], 1), xy_m + AXIS_M * np.stack([-s, c], 1)
-
-
-def blueprint(with_truth: bool, with_model: bool, with_quality: bool):
+def blueprint(layer: ViewLayer, with_quality: bool):
+    """The panels: the base camera, the plate in mm, the task's time series and the quality flags."""
     import rerun.blueprint as rrb
 
-    series = [rrb.TimeSeriesView(origin="rope", name="rope length (px)")]
+    series = [rrb.TimeSeriesView(origin=origin, name=name) for origin, name in layer.series()]
+    series.append(rrb.TimeSeriesView(origin="gripper", name="gripper opening"))
     if with_quality:
         series += [rrb.TimeSeriesView(origin="quality/ok", name="label ok"),
                    rrb.TextLogView(origin="quality/reason", name="flag reasons")]
@@ -123,62 +66,49 @@ def blueprint(with_truth: bool, with_model: bool, with_quality: bool):
 
 
 # ---------------------------------------------------------------- raw MCAP episodes
-def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str]]:
-    """A raw episode: the JPEG bytes as they were recorded, simulator truth, gripper and command."""
+def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str], ViewLayer]:
+    """A raw episode: the JPEG bytes as they were recorded, gripper and command, and its task's truth."""
     from gripflow.datasets.episode_reader import open_episode
 
-    blobs, t_s, truth_px, truth_m, grip, cmd, media = [], [], [], [], [], [], "image/jpeg"
+    blobs, t_s, sims, grip, cmd, media = [], [], [], [], [], "image/jpeg"
     with open_episode(path) as ep:
         cam = ep.header.camera
+        layer = view_layer(ep.header.kind)
         for fr in ep.frames():
             blobs.append(fr.image.data)
             media = "image/png" if fr.image.format == "png" else "image/jpeg"
             t_s.append(fr.t_ns / 1e9)
-            truth_px.append(fr.sim.get("rope/nodes_px", np.full((0, 2), np.nan)))
-            truth_m.append(fr.sim.get("rope/nodes_m", np.full((0, 3), np.nan))[:, :2])
+            sims.append(fr.sim)
             g, c = fr.gripper, fr.command
             grip.append([np.nan] * 4 if g is None else [g.x_m, g.y_m, g.theta_rad, g.opening])
             cmd.append([np.nan] * 2 if c is None else [c.x_m, c.y_m])
     if not blobs:
         raise ViewError(f"{path}: the episode has no frames")
     t = np.asarray(t_s)
-    rr.send_columns("image", indexes=_times(rr, t), columns=rr.EncodedImage.columns(
+    rr.send_columns("image", indexes=times(rr, t), columns=rr.EncodedImage.columns(
         blob=blobs, media_type=[media] * len(blobs)), recording=rec)
-    entities = ["image"]
-    if truth_px[0].size:
-        n = max(len(p) for p in truth_px)
-        px = np.stack([p if len(p) == n else np.full((n, 2), np.nan) for p in truth_px])
-        m = np.stack([p if len(p) == n else np.full((n, 2), np.nan) for p in truth_m]) * 1000.0
-        _send_points(rr, rec, "image/truth", t, px, radius=3.0)
-        _send_rope(rr, rec, "image/rope", t, px, radius=1.5)
-        _send_points(rr, rec, "world/truth", t, m, radius=1.5)
-        _send_rope(rr, rec, "world/rope", t, m, radius=0.8)
-        entities += ["image/truth", "image/rope", "world/truth", "world/rope"]
+    entities = ["image"] + layer.episode(rr, rec, t, sims, cam)
     grip, cmd = np.asarray(grip, float), np.asarray(cmd, float)
-    xt, yt = _axes_points(grip[:, :2], grip[:, 2])
-    _send_axes(rr, rec, "image/gripper", t, cam.project(grip[:, :2]), cam.project(xt), cam.project(yt), 1.5)
-    _send_axes(rr, rec, "world/gripper", t, grip[:, :2] * 1000, xt * 1000, yt * 1000, 0.6)
-    _send_points(rr, rec, "image/waypoint", t, cam.project(cmd)[:, None], radius=5.0, colours=[250, 250, 250])
-    _send_points(rr, rec, "world/waypoint", t, cmd[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
-    _send_scalars(rr, rec, "gripper/opening", t, grip[:, 3])
+    xt, yt = axes_points(grip[:, :2], grip[:, 2])
+    send_axes(rr, rec, "image/gripper", t, cam.project(grip[:, :2]), cam.project(xt), cam.project(yt), 1.5)
+    send_axes(rr, rec, "world/gripper", t, grip[:, :2] * 1000, xt * 1000, yt * 1000, 0.6)
+    send_points(rr, rec, "image/waypoint", t, cam.project(cmd)[:, None], radius=5.0, colours=[250, 250, 250])
+    send_points(rr, rec, "world/waypoint", t, cmd[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
+    send_scalars(rr, rec, "gripper/opening", t, grip[:, 3])
     entities += ["image/gripper", "world/gripper", "image/waypoint", "world/waypoint", "gripper/opening"]
-    return len(blobs), entities
+    return len(blobs), entities, layer
 
 
 # ---------------------------------------------------------------- labelled datasets
-def _flat_nodes(cols: dict, key: str, lo: int, hi: int) -> np.ndarray | None:
-    if key not in cols:
-        return None
-    v = cols[key][lo:hi]
-    return v.reshape(len(v), -1, 2).astype(np.float64)
-
-
-def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | None = None) -> tuple[int, int, list]:
-    """One episode of a LeRobot v3.0 dataset (labels, truth, gripper, quality; predictions with ``run``)."""
-    from gripflow.datasets.lerobot_reader import read_columns, read_episode_table, read_info
+def log_dataset_episode(rr, rec, root: Path, episode: int | None,
+                        run: str | None = None) -> tuple[int, int, list, ViewLayer]:
+    """One episode of a LeRobot v3.0 dataset (gripper, waypoint, quality, its task's labels and truth;
+    predictions with ``run``)."""
+    from gripflow.datasets.lerobot_reader import read_columns, read_dataset_kind, read_episode_table, read_info
     from gripflow.loaders.meta import dataset_units
 
     info = read_info(root)
+    layer = view_layer(read_dataset_kind(root, info))
     table = read_episode_table(root)
     valid = sorted(table)
     if not valid:
@@ -190,9 +120,7 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
     row = table[e]
     lo, hi = int(row["dataset_from_index"]), int(row["dataset_to_index"])
     feats = info["features"]
-    wanted = [k for k in (rope_schema.NODES, rope_schema.NODES_PX, rope_schema.SIM_NODES_PX,
-                          rope_schema.SIM_NODES, rope_schema.GRASP_NODE, rope_schema.STATE, rope_schema.WAYPOINT,
-                          rope_schema.ACTION, rope_schema.OK, rope_schema.LENGTH_PX) if k in feats]
+    wanted = [k for k in (*layer.features, schema.STATE, schema.WAYPOINT, schema.ACTION, schema.OK) if k in feats]
     cols = read_columns(root, wanted + ["timestamp"])
     units = dataset_units(root)
     t = cols["timestamp"][lo:hi, 0].astype(np.float64)
@@ -214,59 +142,34 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
                             "label it again") from None
         rr.log("image", rr.AssetVideo(contents=clip.mp4, media_type="video/mp4"), static=True, recording=rec)
         ts_ns = ((np.arange(n_frames) + clip.lead_frames) * 1e9 / info["fps"]).astype(np.int64)
-        rr.send_columns("image", indexes=_times(rr, t), columns=rr.VideoFrameReference.columns_nanos(ts_ns),
+        rr.send_columns("image", indexes=times(rr, t), columns=rr.VideoFrameReference.columns_nanos(ts_ns),
                         recording=rec)
         entities.append("image")
-    px = _flat_nodes(cols, rope_schema.NODES_PX, lo, hi)
-    if px is not None:
-        _send_points(rr, rec, "image/nodes", t, px, radius=3.0)
-        _send_rope(rr, rec, "image/rope", t, px, radius=1.5)
-        entities += ["image/nodes", "image/rope"]
-    truth = _flat_nodes(cols, rope_schema.SIM_NODES_PX, lo, hi)
-    if truth is not None:
-        _send_points(rr, rec, "image/truth", t, truth, radius=2.0, colours=[255, 255, 255])
-        entities.append("image/truth")
-    norm = _flat_nodes(cols, rope_schema.NODES, lo, hi)
-    world = units.to_m(norm) * 1000 if norm is not None and units.x_m is not None else None
-    if world is not None:
-        _send_points(rr, rec, "world/nodes", t, world, radius=1.5)
-        _send_rope(rr, rec, "world/rope", t, world, radius=0.8)
-        entities += ["world/nodes", "world/rope"]
-        sim = _flat_nodes(cols, rope_schema.SIM_NODES, lo, hi)
-        if sim is not None:
-            _send_points(rr, rec, "world/truth", t, units.to_m(sim) * 1000, radius=1.0, colours=[255, 255, 255])
-            entities.append("world/truth")
-    if rope_schema.GRASP_NODE in cols and px is not None:
-        g = cols[rope_schema.GRASP_NODE][lo:hi, 0]
-        held = np.full((n_frames, 1, 2), np.nan)
-        sel = g >= 0
-        held[sel, 0] = px[np.flatnonzero(sel), g[sel]]
-        _send_points(rr, rec, "image/grasped", t, held, radius=7.0, colours=[255, 60, 200])
-        entities.append("image/grasped")
-    if rope_schema.STATE in cols and units.x_m is not None:
-        st = cols[rope_schema.STATE][lo:hi].astype(np.float64)
+    entities += layer.dataset(rr, rec, cols, lo, hi, t, units)
+    if schema.STATE in cols and units.x_m is not None:
+        st = cols[schema.STATE][lo:hi].astype(np.float64)
         xy = units.to_m(st[:, :2])
-        xt, yt = _axes_points(xy, st[:, 2] * math.pi)
-        _send_axes(rr, rec, "world/gripper", t, xy * 1000, xt * 1000, yt * 1000, 0.6)
+        xt, yt = axes_points(xy, st[:, 2] * math.pi)
+        send_axes(rr, rec, "world/gripper", t, xy * 1000, xt * 1000, yt * 1000, 0.6)
         entities.append("world/gripper")
         if units.calibration is not None:
             to_px = units.calibration.grid_to_pixel
-            _send_axes(rr, rec, "image/gripper", t, to_px(xy), to_px(xt), to_px(yt), 1.5)
+            send_axes(rr, rec, "image/gripper", t, to_px(xy), to_px(xt), to_px(yt), 1.5)
             entities.append("image/gripper")
-        _send_scalars(rr, rec, "gripper/opening", t, st[:, 3])
+        send_scalars(rr, rec, "gripper/opening", t, st[:, 3])
         entities.append("gripper/opening")
-    wp_key = next((k for k in (rope_schema.WAYPOINT, rope_schema.ACTION) if k in cols), None)
+    wp_key = next((k for k in (schema.WAYPOINT, schema.ACTION) if k in cols), None)
     if wp_key and units.x_m is not None:
         wp = units.to_m(cols[wp_key][lo:hi, :2].astype(np.float64))
-        _send_points(rr, rec, "world/waypoint", t, wp[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
+        send_points(rr, rec, "world/waypoint", t, wp[:, None] * 1000, radius=2.0, colours=[250, 250, 250])
         entities.append("world/waypoint")
         if units.calibration is not None:
-            _send_points(rr, rec, "image/waypoint", t, units.calibration.grid_to_pixel(wp)[:, None],
+            send_points(rr, rec, "image/waypoint", t, units.calibration.grid_to_pixel(wp)[:, None],
                          radius=5.0, colours=[250, 250, 250])
             entities.append("image/waypoint")
-    if rope_schema.OK in cols:
-        ok = cols[rope_schema.OK][lo:hi, 0].astype(bool)
-        _send_scalars(rr, rec, "quality/ok", t, ok.astype(np.float64))
+    if schema.OK in cols:
+        ok = cols[schema.OK][lo:hi, 0].astype(bool)
+        send_scalars(rr, rec, "quality/ok", t, ok.astype(np.float64))
         entities.append("quality/ok")
         reasons = _reasons(root, e, n_frames)
         if reasons is not None and (~ok).any():
@@ -276,12 +179,9 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None, run: str | Non
                             columns=rr.TextLog.columns(text=[reasons[i] or "flagged" for i in bad],
                                                        level=["WARN"] * len(bad)), recording=rec)
             entities.append("quality/reason")
-    if rope_schema.LENGTH_PX in cols:
-        _send_scalars(rr, rec, "rope/length_px", t, cols[rope_schema.LENGTH_PX][lo:hi, 0].astype(np.float64))
-        entities.append("rope/length_px")
     if run is not None:
-        entities += _log_predictions(rr, rec, root, e, run, t, px, units)
-    return e, n_frames, entities
+        entities += layer.predictions(rr, rec, root, e, run, t, cols, lo, hi, units)
+    return e, n_frames, entities, layer
 
 
 def _reasons(root: Path, episode: int, n_frames: int) -> list[str] | None:
@@ -295,44 +195,6 @@ def _reasons(root: Path, episode: int, n_frames: int) -> list[str] | None:
     for (_, f), r in found.items():
         if 0 <= f < n_frames:
             out[f] = r
-    return out
-
-
-def _log_predictions(rr, rec, root: Path, episode: int, run: str, t: np.ndarray, px, units) -> list[str]:
-    """Predictions of the run's model from every frame of the episode, drawn over the image."""
-    import torch
-
-    from gripflow.loaders import GraphDLODataset
-    from gripflow.models.graphdlo import load_checkpoint, predict, read_run_config, run_features
-
-    cfg = read_run_config(run)
-    model = load_checkpoint(run)
-    ds = GraphDLODataset(root, horizon=model.config.horizon, split="all", episodes=[episode],
-                         features=run_features(cfg),
-                         require_ok=False, partial_targets=True)  # a prediction needs only X^t and the actions
-    with torch.no_grad():
-        b = ds.__getitems__(np.arange(len(ds)))
-        pred = predict(model, b).numpy()  # (W, T, N, 2) normalised
-    first = int(np.flatnonzero(ds.episode_index == episode)[0])
-    frames = ds.starts - first  # frame index in the episode of each window
-    n_frames, horizon, n = len(t), model.config.horizon, model.config.n_nodes
-    if units.calibration is None:
-        raise ViewError(f"{root}: predictions are drawn over the image through the dataset's calibration, "
-                        f"and this dataset records none (meta/calibration.json)")
-    full = np.full((n_frames, horizon * n, 2), np.nan)
-    full[frames] = units.to_px(pred).reshape(len(frames), horizon * n, 2)
-    fade = np.repeat(np.linspace(1.0, 0.25, horizon), n)
-    colours = np.repeat(order_colours(n)[None], horizon, 0).reshape(-1, 3)
-    _send_points(rr, rec, "image/prediction", t, full, radius=2.5, colours=colours, fade=fade)
-    out = ["image/prediction"]
-    if px is not None:
-        for k in (5, 10):
-            if k > horizon:
-                continue
-            ahead = np.full((n_frames, n, 2), np.nan)
-            ahead[: n_frames - k] = px[k:]
-            _send_rope(rr, rec, f"image/truth_t{k}", t, ahead, radius=1.0 if k == 5 else 0.7)
-            out.append(f"image/truth_t{k}")
     return out
 
 
@@ -379,14 +241,12 @@ def view(path: str | Path, *, episode: int | None = None, run: str | None = None
             partial = Path(out).with_name(f".{Path(out).name}.{os.getpid()}.partial.rrd")
             rec.save(str(partial))
         if src.kind == "episode":
-            n_frames, entities = log_episode_file(rr, rec, src.path)
+            n_frames, entities, layer = log_episode_file(rr, rec, src.path)
             ep = episode_index_of(src.path) if episode is None else episode
             ep = 0 if ep is None else ep
-            bp = blueprint(True, False, False)
         else:
-            ep, n_frames, entities = log_dataset_episode(rr, rec, src.path, episode, run)
-            bp = blueprint("image/truth" in entities, run is not None, "quality/ok" in entities)
-        rec.send_blueprint(bp)
+            ep, n_frames, entities, layer = log_dataset_episode(rr, rec, src.path, episode, run)
+        rec.send_blueprint(blueprint(layer, "quality/ok" in entities))
         rec.flush()
         rec.disconnect()
         if partial is not None:

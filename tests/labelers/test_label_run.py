@@ -374,3 +374,40 @@ def test_a_second_labelling_into_the_same_dataset_is_refused(raw, tmp_path):
         holder.kill()
         holder.wait()
     assert not out.exists() and not (tmp_path / "ds.labels").exists()
+
+
+def test_the_episodes_kind_picks_the_labeller_and_the_dataset_records_it(dataset):
+    from gripflow.datasets.lerobot_reader import read_dataset_kind
+
+    out, summary = dataset
+    prov = json.loads((out / "meta" / "gripflow.json").read_text())
+    assert summary.kind == prov["task"] == read_dataset_kind(out) == "rope"
+    assert summary.lines and summary.lines[0].startswith("rope length rope-thin")
+
+
+def test_calibration_episodes_have_no_labeller_and_say_what_to_run(raw, tmp_path):
+    from gripflow.errors import EpisodeError
+
+    with pytest.raises(EpisodeError, match="calibration episodes have no labeller.*gripflow calibrate"):
+        label_directory(raw / "calib", raw / "calib.json", tmp_path / "ds")
+    assert not (tmp_path / "ds").exists() and not (tmp_path / "ds.labels").exists()
+
+
+def test_an_episode_of_another_kind_is_named_and_the_rest_are_labelled(raw, dataset, tmp_path):
+    import shutil
+
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    for f in sorted((raw / "raw" / "episodes").glob("*.mcap")):
+        shutil.copy(f, mixed / f.name)
+    stray = mixed / "zz_calibration.mcap"
+    shutil.copy(next((raw / "calib" / "episodes").glob("*.mcap")), stray)
+    s = label_directory(mixed, raw / "calib.json", tmp_path / "ds")
+    assert s.episodes == 2 and s.frames == dataset[1].frames
+    assert list(s.failed) == [str(stray)] and "a calibration episode, and this run labels rope" in s.failed[str(stray)]
+
+
+def test_rope_episodes_without_a_calibration_are_refused_with_the_fix(raw, tmp_path):
+    with pytest.raises(OutputError, match="pass --calibration CALIB_FILE"):
+        label_directory(raw / "raw", None, tmp_path / "ds")
+    assert not (tmp_path / "ds").exists()

@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from gripflow.datasets.lerobot import Feature, LeRobotWriter
-from gripflow.models.baselines import rigid_follow, static_rope
-from gripflow.models.graphdlo import (CheckpointError, GraphDLO, GraphDLOConfig, graphdlo_loss, load_checkpoint,
+from gripflow.models.rope.baselines import rigid_follow, static_rope
+from gripflow.models.rope.graphdlo import (CheckpointError, GraphDLO, GraphDLOConfig, graphdlo_loss, load_checkpoint,
                                       normalized_adjacency, save_checkpoint)
 
 N = 6
@@ -154,8 +154,8 @@ def _dynamics_dataset(root, episodes=12, length=40, seed=0):
 
 
 def test_training_beats_the_static_rope_and_eval_reports_every_horizon(tmp_path):
-    from gripflow.models.evaluate import evaluate_graphdlo
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.rope.evaluate import evaluate_graphdlo
+    from gripflow.models.rope.train import TrainSettings, train_graphdlo
 
     ds = _dynamics_dataset(tmp_path / "ds")
     r = train_graphdlo(ds, tmp_path / "run", GraphDLOConfig(horizon=4, hidden=64),
@@ -176,7 +176,7 @@ def test_training_beats_the_static_rope_and_eval_reports_every_horizon(tmp_path)
 
 def test_horizon_longer_than_every_episode_is_refused(tmp_path):
     from gripflow.loaders import DatasetError
-    from gripflow.models.train import TrainSettings, train_graphdlo
+    from gripflow.models.rope.train import TrainSettings, train_graphdlo
 
     ds = _dynamics_dataset(tmp_path / "ds", episodes=3, length=8)
     with pytest.raises(DatasetError, match="longest episode: 8 frames"):

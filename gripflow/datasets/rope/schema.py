@@ -1,6 +1,8 @@
 """The rope dataset's features, written down once: names, dtypes, shapes and units.
 
-Every stage that writes or reads a labelled rope dataset (the labeller, the
+The features every task shares (video, state, action, waypoint, ok) are
+:mod:`gripflow.datasets.schema`'s, named here again for the rope's readers. Every
+stage that writes or reads a labelled rope dataset (the labeller, the
 GraphDLO loader, the viewer, the reports, the benchmarks) takes the names from
 here. Plate coordinates are normalised to [0, 1] over the enclosure (the
 dataset's ``meta/gripflow.json`` records the enclosure in metres); θ is
@@ -27,18 +29,14 @@ feature                            dtype   shape      meaning (units)
 from __future__ import annotations
 
 from gripflow.datasets.lerobot import Feature
+from gripflow.datasets.schema import ACTION, OK, STATE, VIDEO, WAYPOINT
 
 __all__ = ["ACTION", "EXTRAPOLATED", "GRASP_NODE", "LENGTH_PX", "NODES", "NODES_PX", "OK", "SIM_NODES",
            "SIM_NODES_PX", "STATE", "VIDEO", "WAYPOINT", "rope_features"]
 
-VIDEO = "observation.images.base"
-STATE = "observation.state"
 NODES = "observation.rope.nodes"
 NODES_PX = "observation.rope.nodes_px"
 GRASP_NODE = "observation.rope.grasp_node"
-ACTION = "action"
-WAYPOINT = "command.waypoint"
-OK = "label.ok"
 LENGTH_PX = "label.length_px"
 EXTRAPOLATED = "label.extrapolated_nodes"
 SIM_NODES = "sim.rope.nodes"

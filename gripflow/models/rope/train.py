@@ -17,11 +17,11 @@ import numpy as np
 import torch
 
 from gripflow.datasets.outputs import check_not_input, is_output
-from gripflow.errors import OutputError
+from gripflow.errors import GripflowError, OutputError
 from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
-from gripflow.models.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, predict, save_checkpoint
+from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, predict, save_checkpoint
 
-__all__ = ["TrainResult", "TrainSettings", "dataset_fingerprint", "train_graphdlo"]
+__all__ = ["TrainResult", "TrainSettings", "dataset_fingerprint", "train_from_options", "train_graphdlo"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,12 @@ class TrainResult:
     train_minutes: float
     final_loss: float
     val_loss: float
+
+    def describe(self) -> list[str]:
+        """The command's summary of the run."""
+        return [f"{self.run_dir}: {self.epochs} epochs, {self.steps} steps in {self.train_minutes:.1f} min on "
+                f"{self.train_windows} windows; loss {self.final_loss:.3g}, held-out loss {self.val_loss:.3g} "
+                f"({self.val_windows} windows)"]
 
 
 def dataset_fingerprint(root: str | Path) -> str:
@@ -198,3 +204,23 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
                                                 "steps_per_epoch": steps_per_epoch}, indent=2) + "\n")
     return TrainResult(str(run), epoch, steps, len(train), len(val), minutes, loss_value,
                        history[-1]["val_loss"] if history else float("nan"))
+
+
+def train_from_options(dataset: str | Path, run_dir: str | Path, options: dict, *, overwrite: bool = False,
+                       progress=None) -> TrainResult:
+    """:func:`train_graphdlo` from the command line's options (its own, :mod:`gripflow.models.rope`'s
+    ``MODELS``, and the budget, optimiser and split every model takes).
+
+    Raises
+    ------
+    GripflowError
+        When the options make no valid model.
+    """
+    try:
+        config = GraphDLOConfig(horizon=options["horizon"], hidden=options["hidden"], k_hops=options["k_hops"],
+                                alpha=options["alpha"], opening=not options["no_opening"])
+    except ValueError as exc:
+        raise GripflowError(f"train graphdlo: {exc}") from None
+    settings = TrainSettings(**{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed", "val_share")
+                                if k in options})
+    return train_graphdlo(dataset, run_dir, config, settings, overwrite=overwrite, progress=progress)

@@ -16,9 +16,9 @@ import torch
 
 from gripflow.loaders import GraphDLODataset
 from gripflow.loaders.meta import dataset_units
-from gripflow.models.baselines import rigid_follow, static_rope
-from gripflow.models.graphdlo import GraphDLO, load_checkpoint, predict, read_run_config, run_features
-from gripflow.models.train import dataset_fingerprint
+from gripflow.models.rope.baselines import rigid_follow, static_rope
+from gripflow.models.rope.graphdlo import GraphDLO, load_checkpoint, predict, read_run_config, run_features
+from gripflow.models.rope.train import dataset_fingerprint
 
 __all__ = ["EvalResult", "evaluate_graphdlo", "horizon_errors"]
 
@@ -47,6 +47,12 @@ class EvalResult:
                 "windows": self.windows, "horizon": self.horizon, "errors": self.errors,
                 "h1_error_ratio": self.ratio(1), "h10_error_ratio": self.ratio(min(10, self.horizon)),
                 f"h{self.horizon}_error_ratio": self.ratio(self.horizon)}
+
+    def describe(self) -> list[str]:
+        """The command's summary: what was evaluated, the table, the ratios to the best baseline."""
+        return [f"{self.run} on {self.dataset} ({self.split}: {len(self.episodes)} episodes, {self.windows} "
+                f"windows): mean node error per horizon", self.table(),
+                f"model / best baseline: h1 {self.ratio(1):.3f}, h{self.horizon} {self.ratio(self.horizon):.3f}"]
 
     def table(self) -> str:
         """A fixed-width table: one row per horizon, model and baselines in each unit."""
@@ -99,7 +105,7 @@ def evaluate_graphdlo(run_dir: str | Path, dataset: str | Path, *, split: str = 
     ds = GraphDLODataset(dataset, horizon=c.horizon, split="all", episodes=episodes, features=run_features(cfg),
                          require_ok=require_ok)
     if ds.n_nodes != c.n_nodes:
-        from gripflow.models.graphdlo import CheckpointError
+        from gripflow.models.rope.graphdlo import CheckpointError
 
         raise CheckpointError(f"{run_dir}: model expects {c.n_nodes} nodes, {dataset} has {ds.n_nodes}")
     units = dataset_units(dataset)

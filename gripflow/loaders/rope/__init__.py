@@ -1,0 +1,1 @@
+"""The rope task's training windows: :class:`~gripflow.loaders.rope.windows.GraphDLODataset`."""
