@@ -24,7 +24,7 @@ from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
-__all__ = ["Appearance", "Renderer", "TiledImage", "densify", "encode", "polygon_centroid", "sample_appearance",
+__all__ = ["Appearance", "Renderer", "SHIFT", "TiledImage", "densify", "encode", "polygon_centroid", "sample_appearance",
            "to_fixed"]
 
 SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
@@ -106,10 +106,12 @@ class Renderer:
         Seeds the background texture and the sensor-noise bank.
     scale_z_m : float
         Height above the plate of :meth:`px_per_m`'s scale map (where the task's objects lie).
+    jpeg_quality : int, optional
+        The quality its frames are encoded at (default the base camera's, ``camera.jpeg_quality``).
     """
 
     def __init__(self, camera: CameraModel, card: Card, appearance: Appearance, rng: np.random.Generator, *,
-                 scale_z_m: float = 0.0):
+                 scale_z_m: float = 0.0, jpeg_quality: int | None = None):
         self.camera, self.card, self.look = camera, card, appearance
         self.background = self._background(rng)
         self._scale_map(scale_z_m)
@@ -131,7 +133,8 @@ class Renderer:
         self._marks = np.zeros(self._grid, bool)  # tiles the draw_* methods touched since the last frame
         # each noise field again, tile by tile, for finishing only the tiles drawn on
         self._noise_tiles = [tile_major(n) for n in self._noise]
-        self._jpeg = [JpegBase(b, card.camera.jpeg_quality) for b in self._noisy]
+        quality = card.camera.jpeg_quality if jpeg_quality is None else jpeg_quality
+        self._jpeg = [JpegBase(b, quality) for b in self._noisy]
 
     def _background(self, rng: np.random.Generator) -> np.ndarray:
         cam, ws = self.camera, self.card.workspace

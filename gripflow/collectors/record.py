@@ -13,7 +13,7 @@ from gripflow.collectors.imaging import encode
 from gripflow.collectors.workcell import Workcell
 from gripflow.datasets.card import card_to_dict
 from gripflow.datasets.episode_writer import EpisodeWriter
-from gripflow.datasets.frames import EpisodeHeader, EpisodeSummary
+from gripflow.datasets.frames import EpisodeHeader, EpisodeSummary, Image
 
 __all__ = ["EpisodeResult", "record_episode", "versions"]
 
@@ -48,6 +48,13 @@ def versions() -> dict[str, str]:
             "opencv": cv2.__version__, "pybullet": version("pybullet"), "mcap": version("mcap")}
 
 
+def _encoded(img, quality: int) -> Image:
+    """Another camera's frame as recorded: a depth frame ((H, W) uint16 mm) raw, a colour frame as JPEG."""
+    if getattr(img, "ndim", 3) == 2:
+        return Image.depth(img)
+    return Image("jpeg", encode(img, quality))
+
+
 def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> EpisodeResult:
     """Simulate ``workcell``'s episode and write it to ``path`` (atomically, via a ``.partial``).
 
@@ -62,7 +69,8 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     card = workcell.card
     header = EpisodeHeader(workcell=workcell.name, card_name=card.name, card=card_to_dict(card), seed=seed,
                            episode_index=workcell.episode_index, fps=card.fps, camera=workcell.camera,
-                           versions=versions())
+                           versions=versions(), cameras=workcell.cameras)
+    qualities = {name: getattr(card, f"{name}_camera").jpeg_quality for name in workcell.cameras}
     quality = card.camera.jpeg_quality
     period_ns = 1_000_000_000 // card.fps
     encode_s = write_s = 0.0
@@ -73,8 +81,9 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
             t0 = time.perf_counter()
             jpeg = encode(frame.image, quality)
             t1 = time.perf_counter()
+            others = {name: _encoded(img, qualities[name]) for name, img in frame.images.items()}
             writer.write_frame(i * period_ns, jpeg, gripper=frame.gripper, command=frame.command,
-                               sim=frame.sim, annotations_px=frame.annotations_px)
+                               sim=frame.sim, annotations_px=frame.annotations_px, images=others)
             t2 = time.perf_counter()
             encode_s += t1 - t0
             write_s += t2 - t1

@@ -40,6 +40,9 @@ class SimFrame:
         Truth point sets also drawn as image annotations.
     violation : str
         Empty, or why this frame breaks physical validity (ends the episode).
+    images : mapping of str to array or TiledImage
+        The other cameras' frames by name (:attr:`Workcell.cameras`): colour frames as the base
+        image; depth frames as (H, W) uint16 millimetres.
     """
 
     image: np.ndarray | TiledImage
@@ -48,6 +51,7 @@ class SimFrame:
     sim: Mapping[str, np.ndarray]
     annotations_px: Mapping[str, np.ndarray] = field(default_factory=dict)
     violation: str = ""
+    images: Mapping[str, np.ndarray | TiledImage] = field(default_factory=dict)
 
     @property
     def image_bgr(self) -> np.ndarray:
@@ -72,6 +76,9 @@ class Workcell(ABC):
     def __init__(self, card: Card, seed: int, episode_index: int):
         self.card, self.seed, self.episode_index = card, int(seed), int(episode_index)
         self.camera = CameraModel.from_spec(card.camera)
+        #: the other cameras the card describes, by name: "top" (colour) and "depth" (16-bit millimetres)
+        self.cameras = {name: CameraModel.from_spec(spec) for name, spec in
+                        (("top", card.top_camera), ("depth", card.depth_camera)) if spec is not None}
         self.timings = {"physics": 0.0, "render": 0.0}
 
     @abstractmethod

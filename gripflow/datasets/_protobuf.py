@@ -13,6 +13,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 from foxglove_schemas_protobuf.Point2_pb2 import Point2
 from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.timestamp_pb2 import Timestamp
 
 from gripflow.datasets.camera import CameraModel
@@ -23,21 +24,29 @@ WORLD_FRAME = "workspace"
 GRIPPER_FRAME = "gripper"
 
 #: The protobuf classes by schema name, for registering and for reading back.
-CLASSES = {cls.DESCRIPTOR.full_name: cls for cls in (CompressedImage, CameraCalibration, FrameTransform, ImageAnnotations)}
+CLASSES = {cls.DESCRIPTOR.full_name: cls for cls in (CompressedImage, RawImage, CameraCalibration, FrameTransform,
+                                                    ImageAnnotations)}
+IMAGE_CLASSES = (CompressedImage.DESCRIPTOR.full_name, RawImage.DESCRIPTOR.full_name)
 
 
 def _stamp(t_ns: int) -> Timestamp:
     return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
 
 
-def image_message(t_ns: int, fmt: str, data: bytes) -> CompressedImage:
-    return CompressedImage(timestamp=_stamp(t_ns), frame_id=CAMERA_FRAME, data=data, format=fmt)
+def image_message(t_ns: int, fmt: str, data: bytes, frame_id: str = CAMERA_FRAME) -> CompressedImage:
+    return CompressedImage(timestamp=_stamp(t_ns), frame_id=frame_id, data=data, format=fmt)
 
 
-def calibration_message(t_ns: int, cam: CameraModel) -> CameraCalibration:
+def raw_image_message(t_ns: int, image, frame_id: str) -> RawImage:
+    """A ``foxglove.RawImage`` of an :class:`~gripflow.datasets.frames.Image` of format ``"raw"``."""
+    return RawImage(timestamp=_stamp(t_ns), frame_id=frame_id, width=image.width_px, height=image.height_px,
+                    encoding=image.encoding, step=2 * image.width_px, data=image.data)
+
+
+def calibration_message(t_ns: int, cam: CameraModel, frame_id: str = CAMERA_FRAME) -> CameraCalibration:
     k = cam.K
     p = np.hstack([k, np.zeros((3, 1))])
-    return CameraCalibration(timestamp=_stamp(t_ns), frame_id=CAMERA_FRAME, width=cam.width_px, height=cam.height_px,
+    return CameraCalibration(timestamp=_stamp(t_ns), frame_id=frame_id, width=cam.width_px, height=cam.height_px,
                              distortion_model="plumb_bob", D=list(cam.distortion), K=k.ravel().tolist(),
                              R=np.eye(3).ravel().tolist(), P=p.ravel().tolist())
 

@@ -279,6 +279,21 @@ def _cross_checks(card: Card) -> list[str]:
         out.append("camera.cx_px/cy_px: the principal point must lie inside the image")
     if cam.position_m[2] >= 0:
         out.append("camera.position_m[2]: the base camera must be under the plate (z < 0)")
+    if cam.rotation_rpy_rad is not None and any(cam.rotation_rpy_rad):
+        out.append("camera.rotation_rpy_rad: the base camera looks straight up, unturned; leave it out")
+    for name in ("top_camera", "depth_camera"):
+        spec = getattr(card, name)
+        if spec is None:
+            continue
+        from gripflow.datasets.camera import CameraModel
+
+        model = CameraModel.from_spec(spec)
+        if not 0 <= spec.cx_px < spec.width_px or not 0 <= spec.cy_px < spec.height_px:
+            out.append(f"{name}.cx_px/cy_px: the principal point must lie inside the image")
+        if spec.position_m[2] <= 0:
+            out.append(f"{name}.position_m[2]: a camera over the plate must be above it (z > 0)")
+        elif model.R[2, 2] >= 0:
+            out.append(f"{name}.rotation_rpy_rad: the camera must look down at the plate (e.g. [3.1416, 0, 0])")
     for axis in ("x", "y"):
         lo, hi = getattr(ws, f"enclosure_{axis}_m")
         if hi - lo <= 2 * ws.margin_m:

@@ -22,7 +22,8 @@ __all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSp
 
 @dataclass(frozen=True, kw_only=True)
 class CameraSpec:
-    """The bottom-up base camera under the plate (OpenCV pinhole + plumb-bob distortion)."""
+    """A camera (OpenCV pinhole + plumb-bob distortion): ``[camera]`` is the bottom-up base camera under the
+    plate; ``[top_camera]`` and ``[depth_camera]`` look down from above, turned by ``rotation_rpy_rad``."""
 
     width_px: int = _f(min=32, max=4096)
     height_px: int = _f(min=32, max=4096)
@@ -33,6 +34,7 @@ class CameraSpec:
     distortion: tuple[float, float, float, float, float] = _f(len=5, min=-5.0, max=5.0)
     position_m: tuple[float, float, float] = _f(len=3, min=-2.0, max=2.0)
     jpeg_quality: int = _f(90, min=10, max=100)
+    rotation_rpy_rad: tuple[float, float, float] | None = _f(None, len=3, min=-6.2832, max=6.2832)  # none: not turned
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,6 +100,8 @@ class Card:
     gripper: GripperSpec = _f()
     appearance: AppearanceSpec = _f()
     sim: SimSpec = _f()
+    top_camera: CameraSpec | None = _f(None)  # a colour camera above the plate, on /camera/top/image
+    depth_camera: CameraSpec | None = _f(None)  # a depth camera above the plate (mm, 16-bit), on /camera/depth/image
     rope: RopeSpec | None = _f(None)
     episode: EpisodeSpec | None = _f(None)
     calibration: CalibrationSpec | None = _f(None)

@@ -14,7 +14,7 @@ from gripflow.datasets import _protobuf as pb
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.episode_writer import PARTIAL_SUFFIX
 from gripflow.datasets.frames import (FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA, TOPIC_COMMAND,
-                                      TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF, EpisodeHeader,
+                                      TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF, EpisodeHeader, camera_of_topic,
                                       EpisodeSummary, Frame, GripperCommand, GripperState, Image)
 from gripflow.errors import EpisodeError, GripflowError
 
@@ -100,7 +100,7 @@ class EpisodeReader:
         try:
             for schema, channel, message in self._reader.iter_messages(starting_at=start_ns, ending_before=end_ns,
                                                                        log_time_order=True):
-                if channel.topic in _SKIP:
+                if channel.topic in _SKIP or channel.topic.endswith("/calibration"):
                     continue
                 if t_cur is not None and message.log_time != t_cur:
                     count += 1
@@ -141,11 +141,14 @@ class EpisodeReader:
         except Exception as exc:  # noqa: BLE001 (protobuf's DecodeError and friends)
             raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {TOPIC_IMAGE} message ({exc})") from None
         gripper = command = None
-        sim = {}
+        sim, images = {}, {}
         index = msg.sequence
-        for topic, (_, m) in msgs.items():
+        for topic, (sch, m) in msgs.items():
             try:
-                if topic == TOPIC_GRIPPER:
+                name = camera_of_topic(topic)
+                if name is not None:
+                    images[name] = self._image(topic, sch, m.data, t_ns)
+                elif topic == TOPIC_GRIPPER:
                     gripper = GripperState(**json.loads(m.data))
                 elif topic == TOPIC_COMMAND:
                     command = GripperCommand(**json.loads(m.data))
@@ -154,7 +157,20 @@ class EpisodeReader:
             except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
                 raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {topic} message ({exc})") from None
         return Frame(index=index, t_ns=t_ns, image=Image(img.format, bytes(img.data)), gripper=gripper,
-                     command=command, sim=sim)
+                     command=command, sim=sim, images=images)
+
+    def _image(self, topic: str, schema, data: bytes, t_ns: int) -> Image:
+        """Another camera's image message as an :class:`Image` (compressed, or raw depth)."""
+        if schema is None or schema.name not in pb.IMAGE_CLASSES:
+            raise EpisodeError(self.path, f"{topic} has schema {getattr(schema, 'name', None)!r}, expected "
+                                          "foxglove.CompressedImage or foxglove.RawImage")
+        try:
+            msg = pb.CLASSES[schema.name].FromString(data)
+        except Exception as exc:  # noqa: BLE001 (protobuf's DecodeError and friends)
+            raise EpisodeError(self.path, f"frame at t_ns={t_ns}: malformed {topic} message ({exc})") from None
+        if schema.name == pb.IMAGE_CLASSES[1]:
+            return Image("raw", bytes(msg.data), msg.encoding, int(msg.width), int(msg.height))
+        return Image(msg.format, bytes(msg.data))
 
     def __iter__(self) -> Iterator[Frame]:
         return self.frames()
@@ -214,9 +230,13 @@ def _parse_header(m: dict) -> EpisodeHeader:
             raise TypeError(f"{name} is not a JSON object")
     if not isinstance(m["workcell"], str) or not isinstance(m["card_name"], str):
         raise TypeError("workcell and card_name must be strings")
+    cameras = json.loads(m.get("cameras", "{}"))
+    if not isinstance(cameras, dict):
+        raise TypeError("cameras is not a JSON object")
     return EpisodeHeader(workcell=m["workcell"], card_name=m["card_name"], card=json.loads(m["card"]),
                          seed=int(m["seed"]), episode_index=int(m["episode_index"]), fps=int(m["fps"]),
-                         camera=CameraModel.from_dict(json.loads(m["camera"])), versions=json.loads(m["versions"]))
+                         camera=CameraModel.from_dict(json.loads(m["camera"])), versions=json.loads(m["versions"]),
+                         cameras={str(n): CameraModel.from_dict(c) for n, c in cameras.items()})
 
 
 def _parse_summary(m: dict) -> EpisodeSummary:

@@ -22,9 +22,10 @@ from mcap_protobuf.schema import register_schema
 
 from gripflow.datasets import _protobuf as pb
 from gripflow.datasets._lifecycle import FinishOrAbort
-from gripflow.datasets.frames import (FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX, TOPIC_CAMERA,
-                                      TOPIC_COMMAND, TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS, TOPIC_TF,
-                                      EpisodeHeader, EpisodeSummary, GripperCommand, GripperState)
+from gripflow.datasets.frames import (BASE_CAMERA, FORMAT_VERSION, META_EPISODE, META_SUMMARY, SIM_PREFIX,
+                                      TOPIC_CAMERA, TOPIC_COMMAND, TOPIC_GRIPPER, TOPIC_IMAGE, TOPIC_SIM_ANNOTATIONS,
+                                      TOPIC_TF, EpisodeHeader, EpisodeSummary, GripperCommand, GripperState, Image,
+                                      calibration_topic, image_topic)
 from gripflow.errors import OutputError
 
 __all__ = ["EpisodeWriter", "PARTIAL_SUFFIX"]
@@ -110,7 +111,8 @@ class EpisodeWriter(FinishOrAbort):
             "format_version": FORMAT_VERSION, "workcell": header.workcell, "card_name": header.card_name,
             "card": json.dumps(header.card, sort_keys=True), "seed": str(header.seed),
             "episode_index": str(header.episode_index), "fps": str(header.fps),
-            "camera": json.dumps(header.camera.to_dict()), "versions": json.dumps(dict(header.versions))})
+            "camera": json.dumps(header.camera.to_dict()), "versions": json.dumps(dict(header.versions)),
+            **({"cameras": json.dumps({n: c.to_dict() for n, c in header.cameras.items()})} if header.cameras else {})})
 
     # -- channels -------------------------------------------------------------------------
     def _channel(self, topic: str, encoding: str, schema_name: str, schema: bytes | type) -> int:
@@ -142,7 +144,8 @@ class EpisodeWriter(FinishOrAbort):
     # -- frames ---------------------------------------------------------------------------
     def write_frame(self, t_ns: int, image: bytes, *, image_format: str = "jpeg", gripper: GripperState | None = None,
                     command: GripperCommand | None = None, sim: Mapping[str, object] | None = None,
-                    annotations_px: Mapping[str, np.ndarray] | None = None) -> None:
+                    annotations_px: Mapping[str, np.ndarray] | None = None,
+                    images: Mapping[str, Image] | None = None) -> None:
         """Append one frame; every message of the frame shares the log time ``t_ns``.
 
         Parameters
@@ -158,11 +161,25 @@ class EpisodeWriter(FinishOrAbort):
             ``/sim/<group>`` message per group.
         annotations_px : mapping of str to (N, 2) array, optional
             Truth point sets also written as ``foxglove.ImageAnnotations`` to overlay the image.
+        images : mapping of str to Image, optional
+            The other cameras' images by name, each a camera of the header's ``cameras``, on
+            ``/camera/<name>/image`` (compressed as ``foxglove.CompressedImage``, depth as ``foxglove.RawImage``).
         """
         t_ns = int(t_ns)
+        images = images or {}
+        unknown = sorted(set(images) - set(self.header.cameras))
+        if unknown or BASE_CAMERA in images:
+            raise OutputError(f"{self.path}: images of cameras {unknown or [BASE_CAMERA]} that the header does not "
+                              f"list as other cameras (it lists {sorted(self.header.cameras)})")
         if self._frames == 0:
             self._proto(TOPIC_CAMERA, t_ns, pb.calibration_message(t_ns, self.header.camera))
+            for name, cam in self.header.cameras.items():
+                self._proto(calibration_topic(name), t_ns, pb.calibration_message(t_ns, cam, f"{name}_camera"))
         self._proto(TOPIC_IMAGE, t_ns, pb.image_message(t_ns, image_format, image))
+        for name, im in images.items():
+            msg = (pb.raw_image_message(t_ns, im, f"{name}_camera") if im.format == "raw"
+                   else pb.image_message(t_ns, im.format, im.data, f"{name}_camera"))
+            self._proto(image_topic(name), t_ns, msg)
         if gripper is not None:
             self._proto(TOPIC_TF, t_ns, pb.gripper_transform(t_ns, gripper))
             self._record(TOPIC_GRIPPER, t_ns, gripper)

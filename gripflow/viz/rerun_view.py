@@ -60,8 +60,9 @@ def blueprint(layer: ViewLayer, with_quality: bool):
         series += [rrb.TimeSeriesView(origin="quality/ok", name="label ok"),
                    rrb.TextLogView(origin="quality/reason", name="flag reasons")]
     return rrb.Blueprint(rrb.Horizontal(rrb.Spatial2DView(origin="image", name="base camera"),
+                                        rrb.Spatial2DView(origin="cameras", name="other cameras"),
                                         rrb.Spatial2DView(origin="world", name="plate (mm)"),
-                                        rrb.Vertical(*series), column_shares=[3, 2, 2]),
+                                        rrb.Vertical(*series), column_shares=[3, 2, 2, 2]),
                          rrb.TimePanel(state="expanded"), collapse_panels=False)
 
 
@@ -70,7 +71,7 @@ def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str], ViewLayer]:
     """A raw episode: the JPEG bytes as they were recorded, gripper and command, and its task's truth."""
     from gripflow.datasets.episode_reader import open_episode
 
-    blobs, t_s, sims, grip, cmd, media = [], [], [], [], [], "image/jpeg"
+    blobs, t_s, sims, grip, cmd, others, media = [], [], [], [], [], [], "image/jpeg"
     with open_episode(path) as ep:
         cam = ep.header.camera
         layer = view_layer(ep.header.kind)
@@ -79,6 +80,7 @@ def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str], ViewLayer]:
             media = "image/png" if fr.image.format == "png" else "image/jpeg"
             t_s.append(fr.t_ns / 1e9)
             sims.append(fr.sim)
+            others.append(fr.images)
             g, c = fr.gripper, fr.command
             grip.append([np.nan] * 4 if g is None else [g.x_m, g.y_m, g.theta_rad, g.opening])
             cmd.append([np.nan] * 2 if c is None else [c.x_m, c.y_m])
@@ -87,7 +89,7 @@ def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str], ViewLayer]:
     t = np.asarray(t_s)
     rr.send_columns("image", indexes=times(rr, t), columns=rr.EncodedImage.columns(
         blob=blobs, media_type=[media] * len(blobs)), recording=rec)
-    entities = ["image"] + layer.episode(rr, rec, t, sims, cam)
+    entities = ["image"] + layer.episode(rr, rec, t, sims, cam) + _log_other_cameras(rr, rec, t, others)
     grip, cmd = np.asarray(grip, float), np.asarray(cmd, float)
     xt, yt = axes_points(grip[:, :2], grip[:, 2])
     send_axes(rr, rec, "image/gripper", t, cam.project(grip[:, :2]), cam.project(xt), cam.project(yt), 1.5)
@@ -97,6 +99,22 @@ def log_episode_file(rr, rec, path: Path) -> tuple[int, list[str], ViewLayer]:
     send_scalars(rr, rec, "gripper/opening", t, grip[:, 3])
     entities += ["image/gripper", "world/gripper", "image/waypoint", "world/waypoint", "gripper/opening"]
     return len(blobs), entities, layer
+
+
+def _log_other_cameras(rr, rec, t: np.ndarray, others: list[dict]) -> list[str]:
+    """The other cameras' images, each on ``cameras/<name>`` (depth as a depth image in millimetres)."""
+    names = sorted({n for frame in others for n in frame})
+    for name in names:
+        for k, frame in enumerate(others):
+            im = frame.get(name)
+            if im is None:
+                continue
+            rr.set_time("frame", sequence=k, recording=rec)
+            rr.set_time("time", duration=float(t[k]), recording=rec)
+            entity = rr.DepthImage(im.decode(), meter=1000.0) if im.format == "raw" else rr.EncodedImage(
+                contents=im.data, media_type="image/png" if im.format == "png" else "image/jpeg")
+            rr.log(f"cameras/{name}", entity, recording=rec)
+    return [f"cameras/{name}" for name in names]
 
 
 # ---------------------------------------------------------------- labelled datasets

@@ -159,3 +159,41 @@ def test_annotations_written_directly_are_the_protobuf_message(t_ns):
     assert pb.annotations_bytes(t_ns, sets) == pb.annotations_message(t_ns, sets).SerializeToString()
     sets["other"][1] = 0.0  # protobuf leaves a zero out; written explicitly it parses the same
     assert ImageAnnotations.FromString(pb.annotations_bytes(t_ns, sets)) == pb.annotations_message(t_ns, sets)
+
+
+def test_other_cameras_round_trip_colour_and_depth(tmp_path):
+    from dataclasses import replace
+
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+
+    from gripflow.datasets import Image
+
+    top = CameraModel(64, 48, 50.0, 50.0, 32.0, 24.0, (0.0,) * 5, (0.1, 0.1, 0.4), (np.pi, 0.0, 0.0))
+    header = replace(_header(), cameras={"top": top, "depth": replace(top, width_px=8, height_px=6)})
+    depth = (np.arange(48, dtype=np.uint16).reshape(6, 8) + 390)
+    with EpisodeWriter(tmp_path / "ep.mcap", header) as w:
+        for i in range(3):
+            w.write_frame(i * PERIOD_NS, _jpeg(10 * i), images={"top": Image("jpeg", _jpeg(99)),
+                                                                  "depth": Image.depth(depth + i)})
+        w.summary = EpisodeSummary(frames=3)
+    with open_episode(tmp_path / "ep.mcap") as ep:
+        assert ep.header.cameras == header.cameras and len(ep) == 3
+        for i, f in enumerate(ep.frames()):
+            assert f.image.data == _jpeg(10 * i) and f.images["top"].data == _jpeg(99)
+            np.testing.assert_array_equal(f.images["depth"].decode(), depth + i)
+    with open(tmp_path / "ep.mcap", "rb") as fh:  # depth is a plain foxglove.RawImage any viewer opens
+        _, channel, msg = next(m for m in make_reader(fh).iter_messages() if m[1].topic == "/camera/depth/image")
+        raw = RawImage.FromString(msg.data)
+        assert (raw.width, raw.height, raw.encoding, raw.step) == (8, 6, "16UC1", 16)
+
+
+def test_images_of_a_camera_the_header_does_not_list_are_refused(tmp_path):
+    from gripflow.datasets import Image
+    from gripflow.errors import OutputError
+
+    with pytest.raises(OutputError, match="does not list"):
+        with EpisodeWriter(tmp_path / "ep.mcap", _header()) as w:
+            w.write_frame(0, _jpeg(1), images={"top": Image("jpeg", _jpeg(2))})
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match="uint16"):
+        Image.depth(np.zeros((2, 2), np.float32))

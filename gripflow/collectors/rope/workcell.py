@@ -10,7 +10,8 @@ from dataclasses import replace
 import numpy as np
 
 from gripflow.collectors import motion
-from gripflow.collectors.gripper import draw_fingers_px, finger_polygons_m
+from gripflow.collectors.depth import DepthRenderer
+from gripflow.collectors.gripper import draw_fingers, draw_fingers_px, finger_polygons_m
 from gripflow.collectors.imaging import Renderer, sample_appearance
 from gripflow.collectors.rope.draw import ROPE_COLOURS, RopePainter, rope_points_m
 from gripflow.collectors.rope.shape import sample_rope_shape
@@ -92,6 +93,14 @@ class RopeWorkcell(Workcell):
                                  jitter=rope.color_jitter, jittered=("rope",))
         self.renderer = Renderer(self.camera, card, look, look_rng, scale_z_m=rope.radius_m)
         self.painter = RopePainter(self.renderer)
+        # the other cameras, each from its own stream: a card without them gives the same episode
+        self.top = self.top_painter = self.depth = None
+        if "top" in self.cameras:
+            self.top = Renderer(self.cameras["top"], card, look, episode_rng(seed, episode_index, 2),
+                                scale_z_m=rope.radius_m, jpeg_quality=card.top_camera.jpeg_quality)
+            self.top_painter = RopePainter(self.top)
+        if "depth" in self.cameras:
+            self.depth = DepthRenderer(self.cameras["depth"], episode_rng(seed, episode_index, 3))
         b = motion.workspace_bounds(card)
         self.pose = GripperState(float(b[0].mean()), float(b[1].mean()), card.gripper.lift_m, math.pi / 2, 1.0)
         self.n_waypoints = int(self.rng.integers(card.episode.waypoints_min, card.episode.waypoints_max + 1))
@@ -239,7 +248,29 @@ class RopeWorkcell(Workcell):
         sim = {"rope/nodes_m": nodes_m, "rope/nodes_px": nodes_px, "rope/centreline_m": centre,
                "rope/grasped_node": np.int64(self.grasped_node if self.sim.grasp_cid is not None else -1),
                "gripper/pose_px": np.array([g_px[0, 0], g_px[0, 1], angle_px])}
-        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation)
+        return SimFrame(img, pose, command, sim, {"rope/nodes_px": nodes_px}, self._violation,
+                        self._other_images(centre, pose))
+
+    def _other_images(self, centre_m: np.ndarray, pose) -> dict:
+        """The top camera's colour frame and the depth camera's, when the card has them."""
+        out = {}
+        if self.top is not None:
+            r = self.top
+            canvas = r.canvas()
+            rope = self.card.rope
+            self.top_painter.draw(canvas, centre_m, rope.radius_m, rope.tape_length_m)  # seen from above,
+            draw_fingers(r, canvas, pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening)  # fingers over it
+            out["top"] = r.finish_canvas(self._index)
+        if self.depth is not None:
+            d = self.depth
+            img = d.new_frame()
+            d.draw_capsules_m(centre_m, self.card.rope.radius_m, img)
+            fingers = finger_polygons_m(self.card.gripper, pose.x_m, pose.y_m, pose.z_m + 0.03, pose.theta_rad,
+                                        pose.opening)
+            for face in fingers:
+                d.fill_polygon_m(img, face)
+            out["depth"] = d.finish(img, self._index)
+        return out
 
     def close(self) -> None:
         self.sim.close()
