@@ -101,7 +101,7 @@ def test_train_help_lists_each_kinds_models_and_each_model_its_options():
 def test_train_and_eval_with_units(label_raw, tmp_path, capsys):
     import shutil
 
-    from tests.models.test_graphdlo import _dynamics_dataset
+    from tests.models.rope.test_graphdlo import _dynamics_dataset
 
     root = _dynamics_dataset(tmp_path / "ds")
     # the units gripflow label records: the enclosure the coordinates are normalised over, and the calibration

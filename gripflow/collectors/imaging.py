@@ -224,8 +224,9 @@ class Renderer:
 
     def fill_polygons_px(self, img: np.ndarray, polygons_px: list[np.ndarray], colour_bgr: tuple[int, int, int]) -> None:
         """Fill (K, 2) pixel polygons on ``img`` (the canvas or a new frame) in one pass, antialiased at
-        1/16 px, marking the tiles of the box that holds them all."""
-        self.mark(np.concatenate([np.asarray(p).reshape(-1, 2) for p in polygons_px]), 2.0)
+        1/16 px; on the canvas, marking the tiles of the box that holds them all (for :meth:`finish_canvas`)."""
+        if img is self._canvas:
+            self.mark(np.concatenate([np.asarray(p).reshape(-1, 2) for p in polygons_px]), 2.0)
         cv2.fillPoly(img, [to_fixed(poly) for poly in polygons_px], colour_bgr, cv2.LINE_AA, SHIFT)
 
 

@@ -67,7 +67,7 @@ def evaluate_model(name: str, run_dir: str | Path, dataset: str | Path, *, split
     """Evaluate the run of model ``name`` on ``dataset`` beside the model's baselines."""
     held = read_run_model(run_dir)
     if held != name:
-        raise CheckpointError(f"{run_dir}: a {held!r} run, not a {name} one; evaluate it as "
+        raise CheckpointError(f"{run_dir}: holds a run of model {held!r}, not {name}; evaluate it as "
                               f"`gripflow eval {held} {run_dir} DATASET`")
     spec = _checked(name, dataset)
     return spec.entry("evaluate")(run_dir, dataset, split=split)
