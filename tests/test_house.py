@@ -214,3 +214,17 @@ def test_each_task_folder_imports_only_its_own_task():
         for other in set(TASKS) - {parts[2], "calibration"}:  # every task may map through the calibration
             wrong += [f"{name} imports {m}" for m in imports if len(m.split(".")) > 2 and m.split(".")[2] == other]
     assert not wrong, "\n".join(wrong)
+
+
+def test_workcells_draw_through_the_shared_imaging_and_never_touch_the_codec():
+    from gripflow.datasets.tasks import TASKS
+
+    wrong = []
+    for name in _modules():
+        parts = name.split(".")
+        if parts[1:2] != ["collectors"] or len(parts) < 3 or parts[2] not in TASKS:
+            continue
+        _, imports = _code_strings_and_imports(name)
+        wrong += [f"{name} imports {m}" for m in imports
+                  if m in ("gripflow.collectors.jpeg", "gripflow.collectors.tile_kernels") or m == "pybullet"]
+    assert not wrong, "\n".join(wrong)

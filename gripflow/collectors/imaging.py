@@ -24,7 +24,7 @@ from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
-__all__ = ["Appearance", "Renderer", "SHIFT", "TiledImage", "densify", "encode", "polygon_centroid", "sample_appearance",
+__all__ = ["Appearance", "Renderer", "SHIFT", "TILE_H", "TILE_W", "TiledImage", "densify", "encode", "polygon_centroid", "sample_appearance",
            "to_fixed"]
 
 SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px

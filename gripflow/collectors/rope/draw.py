@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gripflow.collectors import raster_kernels
-from gripflow.collectors.imaging import Renderer
-from gripflow.collectors.tile_kernels import TILE_H, TILE_W
+from gripflow.collectors.imaging import TILE_H, TILE_W, Renderer
 
 __all__ = ["ROPE_COLOURS", "RopePainter", "rope_points_m"]
 
