@@ -1,7 +1,7 @@
 """The ``meta/`` side files gripflow writes into a LeRobot dataset beside LeRobot's own.
 
 ==============================  ===============================================
-``meta/gripflow.json``          provenance: versions, source, calibration, normaliser, summary
+``meta/gripflow.json``          provenance: versions, task, source, calibration, normaliser, summary
                                 (its ``"format"`` marks the dataset as gripflow's)
 ``meta/calibration.json``       the calibration that made the dataset, copied in
 ``meta/gripflow_reasons.parquet``  why each flagged frame was flagged: episode_index, frame_index, reason
@@ -16,12 +16,60 @@ from pathlib import Path
 
 from gripflow.errors import DatasetError
 
-__all__ = ["CALIBRATION_COPY", "PROVENANCE_FILE", "REASONS_FILE", "read_reasons", "reason_category",
-           "write_reasons"]
+__all__ = ["CALIBRATION_COPY", "PROVENANCE_FILE", "REASONS_FILE", "normaliser_entry", "read_normaliser",
+           "read_provenance", "read_reasons", "reason_category", "write_reasons"]
 
 CALIBRATION_COPY = "meta/calibration.json"
 PROVENANCE_FILE = "meta/gripflow.json"
 REASONS_FILE = "meta/gripflow_reasons.parquet"
+
+
+def normaliser_entry(x_m: Sequence[float], y_m: Sequence[float]) -> dict:
+    """The provenance's ``"normaliser"`` entry: the plate ranges (m) that [0, 1] spans along x and y."""
+    return {"normaliser": {"x_m": [float(v) for v in x_m], "y_m": [float(v) for v in y_m]}}
+
+
+def read_provenance(root: str | Path) -> dict | None:
+    """``meta/gripflow.json`` of a dataset, or None when it has none (a dataset gripflow did not write).
+
+    Raises
+    ------
+    DatasetError
+        When the file is there but is not a JSON object.
+    """
+    import json
+
+    path = Path(root) / PROVENANCE_FILE
+    if not path.exists():
+        return None
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError, RecursionError) as exc:
+        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(d, dict):
+        raise DatasetError(f"{path}: not a JSON object")
+    return d
+
+
+def read_normaliser(root: str | Path) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """The (x_m, y_m) ranges a dataset's plate coordinates are normalised over, or None when it does not say.
+
+    Raises
+    ------
+    DatasetError
+        When the entry is there but malformed (naming the file).
+    """
+    d = read_provenance(root)
+    norm = (d or {}).get("normaliser")
+    if norm is None:
+        return None
+    try:
+        x, y = (tuple(float(v) for v in norm[k]) for k in ("x_m", "y_m"))
+        if len(x) != 2 or len(y) != 2 or not x[1] > x[0] or not y[1] > y[0]:
+            raise ValueError("each range is [low, high] with high > low")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DatasetError(f"{Path(root) / PROVENANCE_FILE}: malformed normaliser {norm!r} ({exc})") from None
+    return x, y
 
 
 def write_reasons(path: str | Path, reasons_per_episode: Sequence[Sequence[str]]) -> None:

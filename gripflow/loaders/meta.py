@@ -8,14 +8,13 @@ normalised units are available.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gripflow.datasets.calibration_file import read_calibration
-from gripflow.datasets.lerobot_reader import DatasetError
+from gripflow.datasets.side_files import read_normaliser, read_provenance
 
 __all__ = ["DatasetUnits", "dataset_units"]
 
@@ -62,18 +61,11 @@ class DatasetUnits:
 def dataset_units(root: str | Path) -> DatasetUnits:
     """The units of a dataset (all None for datasets gripflow did not write)."""
     root = Path(root)
-    meta = root / "meta" / "gripflow.json"
-    if not meta.exists():
+    norm = read_normaliser(root)
+    if norm is None:
         return DatasetUnits(None, None, None)
-    try:
-        d = json.loads(meta.read_text())
-    except ValueError as exc:
-        raise DatasetError(f"{meta}: not valid JSON ({exc})") from None
-    norm = d.get("normaliser") or {}
-    x_m = tuple(norm["x_m"]) if "x_m" in norm else None
-    y_m = tuple(norm["y_m"]) if "y_m" in norm else None
     calibration = None
-    copy = (d.get("calibration") or {}).get("copy")
-    if copy and (root / copy).exists():
+    copy = ((read_provenance(root) or {}).get("calibration") or {}).get("copy")
+    if isinstance(copy, str) and (root / copy).exists():
         calibration = read_calibration(root / copy)
-    return DatasetUnits(x_m, y_m, calibration if x_m is not None else None)
+    return DatasetUnits(norm[0], norm[1], calibration)

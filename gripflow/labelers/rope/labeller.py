@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gripflow.datasets.rope import schema
+from gripflow.datasets.side_files import normaliser_entry
 from gripflow.labelers.labeller import Labeller
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
 from gripflow.labelers.rope.episode import LABELLER_VERSION, label_episode
@@ -50,7 +51,7 @@ class RopeLabeller(Labeller):
 
     def provenance(self, card) -> dict:
         norm = Normaliser.from_card(card)
-        return {"normaliser": {"x_m": list(norm.x_m), "y_m": list(norm.y_m)}}
+        return normaliser_entry(norm.x_m, norm.y_m)
 
     def warm_up(self) -> None:
         from gripflow.labelers.rope.warm import warm_up
