@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	# compile the collector's and the labeller's numba kernels once (cached beside them; about 20 s)
 	$(BIN)/python -c "from gripflow.collectors.warm import warm_up; warm_up()"
-	$(BIN)/python -c "from gripflow.labelers.warm import warm_up; warm_up()"
+	$(BIN)/python -c "from gripflow.labelers.labeller import warm_up_all; warm_up_all()"
 	touch $(STAMP)
 
 $(LEROBOT_STAMP):

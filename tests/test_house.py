@@ -228,3 +228,17 @@ def test_workcells_draw_through_the_shared_imaging_and_never_touch_the_codec():
         wrong += [f"{name} imports {m}" for m in imports
                   if m in ("gripflow.collectors.jpeg", "gripflow.collectors.tile_kernels") or m == "pybullet"]
     assert not wrong, "\n".join(wrong)
+
+
+def test_the_makefiles_python_snippets_name_what_exists():
+    """`make venv` runs these on a fresh machine; a moved module must not break set-up there."""
+    import re
+
+    makefile = (PACKAGE.parent / "Makefile").read_text()
+    snippets = re.findall(r'python -c "([^"]+)"', makefile)
+    assert snippets
+    for code in snippets:
+        for module, names in re.findall(r"from ([\w.]+) import ([\w, ]+)", code):
+            mod = importlib.import_module(module)
+            for n in names.split(","):
+                assert hasattr(mod, n.strip()), f"Makefile: {module}.{n.strip()} does not exist"

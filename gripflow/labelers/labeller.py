@@ -17,7 +17,7 @@ from gripflow.datasets.tasks import task
 from gripflow.errors import EpisodeError
 from gripflow.labelers.labels import EpisodeLabels
 
-__all__ = ["Labeller", "labeller_for"]
+__all__ = ["Labeller", "labeller_for", "warm_up_all"]
 
 
 class Labeller(ABC):
@@ -88,3 +88,15 @@ def labeller_for(kind: str, *, where: str | Path = "") -> Labeller:
                                           f"label){instead}")
     module, cls = target.split(":")
     return getattr(import_module(module), cls)()
+
+
+def warm_up_all() -> list[str]:
+    """Compile every task's labelling kernels (``make venv`` does, once per installation); returns the kinds."""
+    from gripflow.datasets.tasks import TASKS
+
+    done = []
+    for kind, t in TASKS.items():
+        if t.labels == "label":
+            labeller_for(kind).warm_up()
+            done.append(kind)
+    return done
