@@ -26,6 +26,7 @@ from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
 from gripflow.labelers.calibration.calibrate import calibrate_directory  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, segment  # noqa: E402
+from gripflow.labelers.rope.world import lift_to_height  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
 BAD_PX = 3.0  # a label whose mean node error exceeds this is a bad label
@@ -115,9 +116,13 @@ def evaluate(root: Path, episodes: int) -> dict:
                 err = np.linalg.norm(lab.nodes_px - gt_px, axis=1).mean() if np.isfinite(lab.nodes_px).all() else np.inf
                 flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
                 world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None
+                err_plate_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
+                if world is not None:  # as `gripflow label` writes them: lifted to the rope's axis
+                    world = lift_to_height(world, card.camera.position_m, card.rope.radius_m)
                 err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
                 rows.append({"card": name, "episode": path.stem, "frame": len(rows), "reason": lab.reason,
-                             "ok": lab.ok, "err": err, "err_flip": flip, "err_mm": err_mm, "flipped": flip < err,
+                             "ok": lab.ok, "err": err, "err_flip": flip, "err_mm": err_mm, "err_plate_mm": err_plate_mm,
+                             "flipped": flip < err,
                              "tip": tip is not None, "crossing": self_crossing(gt_px),
                              "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
     return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera)}
@@ -166,6 +171,7 @@ def main(argv=None) -> int:
         "node_error_px_mean": float(err.mean()), "node_error_px_p95": float(np.percentile(err, 95)),
         "node_error_px_max": float(err.max()), "node_error_mm_mean": float(err_mm.mean()),
         "node_error_mm_p95": float(np.percentile(err_mm, 95)), "node_error_mm_max": float(err_mm.max()),
+        "node_error_mm_mean_before_parallax": float(np.mean([r["err_plate_mm"] for r in ok])),
         "crossing_frames": int(sum(r["crossing"] for r in rows)),
         "crossing_node_error_px_mean": float(cross.mean()) if len(cross) else float("nan"),
         "order_correct_share": float(np.mean([not r["flipped"] for r in tipped])) if tipped else float("nan"),
@@ -182,7 +188,8 @@ def main(argv=None) -> int:
     print(f"{len(rows)} frames, {len(ok)} unflagged ({summary['unflagged_share']:.0%})")
     print(f"node error px  mean {summary['node_error_px_mean']:.2f}  p95 {summary['node_error_px_p95']:.2f}  "
           f"max {summary['node_error_px_max']:.2f}   (target mean <= 1.0)")
-    print(f"node error mm  mean {summary['node_error_mm_mean']:.2f}  p95 {summary['node_error_mm_p95']:.2f}")
+    print(f"node error mm  mean {summary['node_error_mm_mean']:.2f}  p95 {summary['node_error_mm_p95']:.2f}  "
+          f"(before the parallax correction {summary['node_error_mm_mean_before_parallax']:.2f})")
     print(f"baseline (skeletonize + longest path + uniform) mean {summary['baseline_node_error_px_mean']:.2f} px "
           f"-> ratio {summary['node_error_px_mean'] / summary['baseline_node_error_px_mean']:.2f}")
     print(f"crossing frames {summary['crossing_frames']}: unflagged mean {summary['crossing_node_error_px_mean']:.2f} px "

@@ -17,12 +17,12 @@ from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
 from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, label_frame
-from gripflow.labelers.rope.world import to_world
+from gripflow.labelers.rope.world import lift_to_height, to_world
 
 __all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "rope/1"
+LABELLER_VERSION = "rope/2"  # 2: nodes lifted to the rope's axis (parallax)
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5
@@ -64,6 +64,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         card = card_from_dict(ep.header.card)
         params = params or RopeParams.from_card(card)
         norm = Normaliser.from_card(card)
+        camera_m = ep.header.camera.position_m
         n = params.n_nodes
         cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,
                                 rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.WAYPOINT, rope_schema.OK,
@@ -82,7 +83,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             if np.isfinite(label.nodes_px).all():
                 # the rope can lie closer to a wall than the cube could go: reach two grid cells past the grid
                 look = to_world(calibration, label.nodes_px)
-                world, extrapolated = np.asarray(look), look.n_extrapolated
+                # the rope's axis lies one radius above the plate the calibration maps onto
+                world = lift_to_height(np.asarray(look), camera_m, card.rope.radius_m)
+                extrapolated = look.n_extrapolated
             else:
                 world = np.full((n, 2), np.nan)
             outside = int((~np.isfinite(world).all(axis=1)).sum())

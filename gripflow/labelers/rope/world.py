@@ -6,7 +6,7 @@ import numpy as np
 
 from gripflow.labelers.rope.kernels import arc_lengths
 
-__all__ = ["EXTRAPOLATE_CELLS", "respace_in_world", "to_world"]
+__all__ = ["EXTRAPOLATE_CELLS", "lift_to_height", "respace_in_world", "to_world"]
 
 
 EXTRAPOLATE_CELLS = 2.0  # nodes up to two calibration-grid spacings past the grid still get world coordinates
@@ -19,6 +19,26 @@ def to_world(calibration, uv_px: np.ndarray):
     reach (``Lookup.n_extrapolated``) keeps a rope lying along a wall labelled.
     """
     return calibration.pixel_to_world(uv_px, extrapolate_px=EXTRAPOLATE_CELLS * calibration.spacing_px)
+
+
+def lift_to_height(plate_xy_m: np.ndarray, camera_m, height_m: float) -> np.ndarray:
+    """Plate points (..., 2) where the camera's rays meet ``z = 0``, moved to where they meet ``z = height_m``.
+
+    The calibration maps pixels onto the plate's face; a rope's axis lies one radius above it, so
+    seen from a camera at ``camera_m`` (x, y, z; z < 0, under the plate) each of its points lies
+    ``height / |z|`` further out along the ray than the plate point the lookup gives. This is the
+    parallax that makes the unlifted nodes measure the rope short by ``h / (h + r)``.
+
+    Examples
+    --------
+    >>> lift_to_height(np.array([[0.2, 0.1]]), (0.1, 0.1, -0.2), 0.004).round(4).tolist()
+    [[0.202, 0.1]]
+    """
+    xy = np.asarray(plate_xy_m, np.float64)
+    cx, cy, cz = (float(v) for v in camera_m)
+    if cz >= 0:
+        raise ValueError(f"the camera must be under the plate (z < 0) to lift points seen through it, got z = {cz}")
+    return xy + (xy - np.array([cx, cy])) * (height_m / -cz)
 
 
 def respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np.ndarray, float] | None:

@@ -211,3 +211,17 @@ def test_an_end_on_a_bent_last_link_lies_on_that_links_axis(turn_deg):
     res = mask_to_nodes(capsule_mask(np.vstack([end + 13.0 * inward, body]), 13.0), 16, tip_px=tuple(end))
     assert res.ok, res.reason
     assert np.linalg.norm(res.nodes_px[0] - end) < 0.8, (res.nodes_px[0], end)
+
+
+def test_lifting_to_the_ropes_axis_undoes_the_parallax_of_the_plate_lookup():
+    from gripflow.labelers.rope.world import lift_to_height
+
+    camera = np.array([0.11, 0.08, -0.16])
+    rng = np.random.default_rng(0)
+    axis = np.column_stack([rng.uniform(0.0, 0.22, 50), rng.uniform(0.0, 0.16, 50), np.full(50, 0.0035)])
+    # where each camera ray through the rope's axis meets the plate, as the calibration's lookup gives
+    plate = (camera + (axis - camera) * (-camera[2] / (axis[:, 2:] - camera[2])))[:, :2]
+    assert np.abs(plate - axis[:, :2]).max() > 1e-3  # the plate lookup is off by up to 2 mm at the edges
+    np.testing.assert_allclose(lift_to_height(plate, camera, 0.0035), axis[:, :2], atol=1e-12)
+    with pytest.raises(ValueError, match="under the plate"):
+        lift_to_height(plate, (0.1, 0.1, 0.3), 0.0035)
