@@ -90,7 +90,7 @@ ALLOWED = {
     "labelers": {"datasets", "errors", "parallel", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
-    "viz": {"datasets", "errors", "labelers", "loaders", "models"},
+    "viz": {"datasets", "errors", "loaders", "models"},
     "demo": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "viz"},
     "cli_parser": {"datasets", "errors", "models"},
     "cli": {"cli_parser", "collectors", "datasets", "demo", "errors", "labelers", "models", "viz"},
