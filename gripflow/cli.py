@@ -77,7 +77,8 @@ def _cmd_cards(args) -> int:
         print("kinds:")
         for t in TASKS.values():
             named = [m.name for m in models if m.kind == t.kind]
-            then = f"gripflow {t.labels}" + (f", then train {', '.join(named)}" if named else "")
+            then = (f"gripflow {t.labels}" if t.labels else "collect and view; no labeller yet") + \
+                (f", then train {', '.join(named)}" if named else "")
             print(f"  {t.kind:14s} {t.summary} ({then})")
         print("cards:")
         for name, card in cards.items():

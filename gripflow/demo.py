@@ -27,7 +27,7 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
         Where everything goes (``<card>/``, ``calibration.json``, ``<rope>-lerobot/``, ``graphdlo-run/``,
         ``report/``, ``view.rrd``).
     episodes : int
-        Episodes per rope card (the calibration card records one).
+        Episodes per rope and push card (the calibration card records one).
     workers : int
         Episodes collected and labelled at once.
     train_minutes : float
@@ -48,6 +48,7 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
     from gripflow.datasets.card import known_cards, load_card
     from gripflow.datasets.outputs import writable_dir
     from gripflow.labelers.calibration.calibrate import calibrate_directory
+    from gripflow.datasets.tasks import TASKS
     from gripflow.labelers.run import label_directory
 
     out = writable_dir(out_dir)
@@ -76,7 +77,7 @@ def run_demo(out_dir: str | Path = "demo", *, episodes: int = 2, workers: int = 
     say(f"\ncalibration: {calib_file} ({r['loo_mm_rms']:.3f} mm leave-one-out RMS, "
         f"homography {r['homography_mm_rms']:.3f} mm)")
     for name in known_cards():
-        if name == "calibration":
+        if TASKS[load_card(name).kind].labels != "label":  # calibration makes the calibration; push has no labeller yet
             continue
         s = label_directory(out / name, calib_file, out / f"{name}-lerobot", workers=workers, overwrite=True)
         lengths = s.details.get("length_px", {}).get(name, {})

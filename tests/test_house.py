@@ -198,7 +198,7 @@ def test_every_registered_task_has_its_folders():
             assert isinstance(labeller_for(kind), Labeller) and labeller_for(kind).kind == kind
             assert importlib.util.find_spec(f"gripflow.datasets.{kind}.schema"), kind
             assert t.marker, f"{kind}: a labelled task names the feature that marks its datasets"
-        else:
+        elif t.labels:  # its episodes are used by another command (the calibration's)
             assert importlib.import_module(f"gripflow.labelers.{kind}").LABELLER is None
 
 

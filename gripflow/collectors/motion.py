@@ -15,7 +15,7 @@ import numpy as np
 from gripflow.datasets.card_specs import Card
 from gripflow.datasets.frames import GripperState
 
-__all__ = ["grasp_angle", "interpolate", "local_heading", "random_step", "workspace_bounds"]
+__all__ = ["between", "grasp_angle", "interpolate", "local_heading", "random_step", "workspace_bounds"]
 
 _THETA_MAX = math.pi - 1e-6
 
@@ -26,6 +26,13 @@ def workspace_bounds(card: Card) -> np.ndarray:
     m = ws.margin_m
     return np.array([[ws.enclosure_x_m[0] + m, ws.enclosure_x_m[1] - m],
                      [ws.enclosure_y_m[0] + m, ws.enclosure_y_m[1] - m]])
+
+
+def between(a: GripperState, b: GripperState, f: float) -> tuple[float, float, float, float]:
+    """(x, y, z, θ) the share ``f`` of the way from ``a`` to ``b``: where the gripper is within one physics
+    step of a transition (the opening does not move the fingers' bodies while the cell steps)."""
+    return (a.x_m + (b.x_m - a.x_m) * f, a.y_m + (b.y_m - a.y_m) * f, a.z_m + (b.z_m - a.z_m) * f,
+            a.theta_rad + (b.theta_rad - a.theta_rad) * f)
 
 
 def interpolate(a: GripperState, b: GripperState, n: int) -> list[GripperState]:

@@ -239,6 +239,16 @@ def _check_value(value, t, meta: dict, where: str, problems: list[str]):
             problems.append(f"{where}: expected a table [{where}], got {type(value).__name__}")
             return None
         return _build(t, value, where, problems)
+    if origin is tuple and typing.get_args(t)[-1] is Ellipsis:  # a list of any length within min_len..max_len
+        inner = typing.get_args(t)[0]
+        lo, hi = meta.get("min_len", 0), meta.get("max_len", 10_000)
+        if not isinstance(value, list) or not lo <= len(value) <= hi:
+            problems.append(f"{where}: expected a list of {lo} to {hi} items, got {value!r}")
+            return None
+        bounds = {k: v for k, v in meta.items() if k in ("min", "max", "gt")}
+        before = len(problems)
+        items = [_check_value(v, inner, bounds, f"{where}[{i}]", problems) for i, v in enumerate(value)]
+        return tuple(items) if len(problems) == before else None
     if origin is tuple:
         args = typing.get_args(t)
         n = meta.get("len", len(args))

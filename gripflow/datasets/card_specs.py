@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 from gripflow.datasets._spec import spec_field as _f
 from gripflow.datasets.calibration.card import CalibrationSpec
+from gripflow.datasets.push.card import PushesSpec, PushObjectSpec
 from gripflow.datasets.rope.card import EpisodeSpec, RopeSpec
 from gripflow.datasets.tasks import TASKS
 
-__all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSpec", "GripperSpec", "RopeSpec",
-           "SimSpec", "WorkspaceSpec"]
+__all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSpec", "GripperSpec", "PushObjectSpec",
+           "PushesSpec", "RopeSpec", "SimSpec", "WorkspaceSpec"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,3 +106,5 @@ class Card:
     rope: RopeSpec | None = _f(None)
     episode: EpisodeSpec | None = _f(None)
     calibration: CalibrationSpec | None = _f(None)
+    push_object: PushObjectSpec | None = _f(None)
+    pushes: PushesSpec | None = _f(None)

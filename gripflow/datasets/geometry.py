@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["polyline_length", "resample_polyline"]
+__all__ = ["inside_polygon", "polygon_area", "polygon_centroid_m", "polygon_is_simple", "polyline_length",
+           "resample_polyline"]
 
 
 def polyline_length(points: np.ndarray) -> float:
@@ -45,3 +46,65 @@ def resample_polyline(points: np.ndarray, n: int) -> np.ndarray:
     span = arc[j + 1] - arc[j]
     f = np.divide(targets - arc[j], span, out=np.zeros_like(span), where=span > 0)
     return pts[j] + d[j] * np.minimum(np.maximum(f, 0.0), 1.0)[:, None]
+
+
+def polygon_area(poly: np.ndarray) -> float:
+    """Signed area of a closed (K, 2) polygon (positive when counter-clockwise)."""
+    x, y = np.asarray(poly, np.float64).T
+    return float(0.5 * (x * np.roll(y, -1) - np.roll(x, -1) * y).sum())
+
+
+def polygon_centroid_m(poly: np.ndarray) -> np.ndarray:
+    """(2,) area centroid of a closed (K, 2) polygon."""
+    x, y = np.asarray(poly, np.float64).T
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * polygon_area(poly))
+
+
+def polygon_is_simple(poly: np.ndarray) -> bool:
+    """Whether a closed (K, 2) polygon has area and no two of its edges cross or touch, but neighbours at
+    their shared corner.
+
+    Examples
+    --------
+    >>> polygon_is_simple([[0, 0], [1, 0], [1, 1], [0, 1]]), polygon_is_simple([[0, 0], [1, 1], [1, 0], [0, 1]])
+    (True, False)
+    """
+    p = np.asarray(poly, np.float64)
+    k = len(p)
+    if k < 3 or abs(polygon_area(p)) < 1e-12:
+        return False
+
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    def on(a, b, c):  # c on segment ab, given collinear
+        return min(a[0], b[0]) - 1e-12 <= c[0] <= max(a[0], b[0]) + 1e-12 and \
+            min(a[1], b[1]) - 1e-12 <= c[1] <= max(a[1], b[1]) + 1e-12
+
+    for i in range(k):
+        a, b = p[i], p[(i + 1) % k]
+        for j in range(i + 1, k):
+            if j == i or (j + 1) % k == i or j == (i + 1) % k:
+                continue
+            c, d = p[j], p[(j + 1) % k]
+            o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+            if o1 != o2 and o3 != o4:
+                return False
+            if (o1 == 0 and on(a, b, c)) or (o2 == 0 and on(a, b, d)) or (o3 == 0 and on(c, d, a)) \
+                    or (o4 == 0 and on(c, d, b)):
+                return False
+    return True
+
+
+def inside_polygon(poly: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N,) bool: which of the (N, 2) points lie inside the closed (K, 2) polygon (even-odd rule)."""
+    p = np.asarray(poly, np.float64)
+    q = np.atleast_2d(np.asarray(points, np.float64))
+    x, y = q[:, 0:1], q[:, 1:2]
+    x0, y0 = p[:, 0][None, :], p[:, 1][None, :]
+    x1, y1 = np.roll(p[:, 0], -1)[None, :], np.roll(p[:, 1], -1)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = ((y0 > y) != (y1 > y)) & (x < (x1 - x0) * (y - y0) / (y1 - y0) + x0)
+    return (cross.sum(axis=1) % 2) == 1

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from gripflow.datasets.calibration.card import check_calibration_card
+from gripflow.datasets.push.card import check_push_card
 from gripflow.datasets.rope import schema as rope_schema
 from gripflow.datasets.rope.card import check_rope_card
 from gripflow.errors import GripflowError
@@ -47,8 +48,9 @@ class Task:
     check : callable
         ``check(card) -> list[str]``: the problems that involve several of its fields.
     labels : str
-        How its episodes become labels: ``"label"`` (``gripflow label``, its labeller) or the
-        command that uses them instead (``"calibrate"``: the truth is the label).
+        How its episodes become labels: ``"label"`` (``gripflow label``, its labeller), the
+        command that uses them instead (``"calibrate"``: the truth is the label), or ``""``
+        while the task has no labeller yet (it can be collected and viewed).
     marker : str or None
         A feature only this task's datasets have: how a LeRobot dataset that does not say its
         task (another tool's, or an older gripflow's) is recognised.
@@ -68,6 +70,8 @@ TASKS: dict[str, Task] = {t.kind: t for t in (
          ("rope", "episode"), check_rope_card, marker=rope_schema.NODES),
     Task("calibration", "a red cube carried through a grid; makes the pixel-world calibration",
          ("calibration",), check_calibration_card, labels="calibrate"),
+    Task("push", "a red object pushed across the plate by the closed fingers (the RGMC cloud track's objects)",
+         ("push_object", "pushes"), check_push_card, labels=""),
 )}
 
 

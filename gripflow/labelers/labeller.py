@@ -82,6 +82,9 @@ def labeller_for(kind: str, *, where: str | Path = "") -> Labeller:
         target = import_module(f"gripflow.labelers.{kind}").LABELLER
     except (ModuleNotFoundError, AttributeError):
         target = None
+    if target is None and not t.labels:
+        raise EpisodeError(where or kind, f"{kind} episodes have no labeller yet; they can be collected, viewed "
+                                          "(`gripflow view`) and read with their simulator truth")
     if target is None:
         instead = f"; use `gripflow {t.labels}` on them" if t.labels != "label" else ""
         raise EpisodeError(where or kind, f"{kind} episodes have no labeller (the simulator's truth is their "

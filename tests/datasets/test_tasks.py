@@ -11,15 +11,17 @@ from gripflow.errors import CardError, GripflowError
 
 
 def test_an_unknown_kind_lists_the_known_ones():
-    with pytest.raises(GripflowError, match="unknown task kind 'push'; known kinds: rope, calibration"):
-        task("push", where="card.toml")
-    with pytest.raises(CardError, match="kind: 'push' is not one of 'rope', 'calibration'"):
-        card_from_dict({**card_to_dict(load_card("rope-thin")), "kind": "push"})
+    with pytest.raises(GripflowError, match="unknown task kind 'grasp'; known kinds: rope, calibration, push"):
+        task("grasp", where="card.toml")
+    with pytest.raises(CardError, match="kind: 'grasp' is not one of 'rope', 'calibration', 'push'"):
+        card_from_dict({**card_to_dict(load_card("rope-thin")), "kind": "grasp"})
 
 
 @pytest.mark.parametrize("kind", list(TASKS))
 def test_a_card_missing_its_tasks_sections_names_each(kind):
-    base = card_to_dict(load_card("rope-thin" if kind == "rope" else kind))
+    from gripflow.datasets import known_cards
+
+    base = card_to_dict(next(c for c in map(load_card, known_cards()) if c.kind == kind))
     for section in TASKS[kind].sections:
         data = {k: v for k, v in base.items() if k != section}
         with pytest.raises(CardError, match=f"{section}: missing \\(required when kind = '{kind}'\\)"):

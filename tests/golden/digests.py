@@ -15,10 +15,12 @@ import hashlib
 import json
 from pathlib import Path
 
-SEEDS = {"calibration": 3, "rope-standard": 5, "rope-thick": 6, "rope-thin": 7}
+SEEDS = {"calibration": 3, "rope-standard": 5, "rope-thick": 6, "rope-thin": 7, "push-cube": 8, "push-cylinder": 9,
+         "push-t": 10}
 SHORT = {"episode.waypoints_min": 3, "episode.waypoints_max": 4, "episode.grasp_waypoints_min": 1,
          "episode.grasp_waypoints_max": 2}
 CALIBRATION = {"calibration.grid_nx": 16, "calibration.grid_ny": 12}
+PUSHES = {"pushes.pushes_min": 2, "pushes.pushes_max": 3, "pushes.poses_per_push": 5}
 
 
 def _sha(data: bytes) -> str:
@@ -62,13 +64,14 @@ def compute(base: Path) -> dict:
 
     digests: dict = {}
     for name in known_cards():
-        overrides = CALIBRATION if name == "calibration" else SHORT
+        card = load_card(name)
+        overrides = {"calibration": CALIBRATION, "push": PUSHES}.get(card.kind, SHORT)
         collect(load_card(name, overrides=overrides), base / name, episodes=2, seed=SEEDS[name])
         for f in sorted((base / name / "episodes").glob("*.mcap")):
             digests[f"{name}/{f.name}"] = _sha(f.read_bytes())
     calib = calibrate_directory(base / "calibration").save(base / "calibration.json")
     for name in known_cards():
-        if name == "calibration":
+        if load_card(name).kind != "rope":  # the tasks with a labeller
             continue
         label_directory(base / name, calib, base / f"{name}-ds")
         for key, value in dataset_digest(base / f"{name}-ds").items():

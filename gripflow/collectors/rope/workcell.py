@@ -204,10 +204,7 @@ class RopeWorkcell(Workcell):
             if collide or self.sim.grasp_cid is not None or self._moving:
                 self.sim.relax()
                 for s in range(1, steps + 1):
-                    f = s / steps
-                    self.sim.set_gripper(prev.x_m + (pose.x_m - prev.x_m) * f, prev.y_m + (pose.y_m - prev.y_m) * f,
-                                         prev.z_m + (pose.z_m - prev.z_m) * f,
-                                         prev.theta_rad + (pose.theta_rad - prev.theta_rad) * f, collide=collide)
+                    self.sim.set_gripper(*motion.between(prev, pose, s / steps), collide=collide)
                     self.sim.step(1)
                 centre = self.sim.centreline_m()
             else:

@@ -1,0 +1,246 @@
+"""The pushed object in PyBullet, in the shared cell (walls and the two finger bodies).
+
+The object slides on the plate through a planar joint (prismatic x, prismatic y,
+revolute z), so it lies on the plate by construction. Its sides are thin boxes
+along its outline (a cylinder for a disc), which the fingers and the walls touch.
+The plate's friction is not left to a few contacts between two boxes: the support
+is ``support_points`` points spread over the footprint (uniform pressure) or along
+its outline (rim), weighted by a pressure linear in position that balances the
+centre of mass, and every step the Coulomb friction of each point against its
+velocity gives the wrench the plate opposes to the object's twist: the limit
+surface of that pressure distribution. The wrench bounds the joints' velocity
+motors (target 0), so the solver applies it implicitly: the object holds still
+under any smaller load (sticking) and slides against exactly that wrench, with
+nothing to creep. Bullet combines the friction of two touching surfaces by
+product: the fingers' is the episode's μ between pusher and object, the object's 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gripflow.collectors.cell import OBJECT, SOLID, KinematicGripper, build_walls, connect
+from gripflow.collectors.cell import pybullet as p
+from gripflow.datasets.card_specs import Card
+from gripflow.datasets.geometry import inside_polygon
+from gripflow.datasets.push.card import footprint_m
+
+__all__ = ["ObjectContact", "PushSim", "support_points_m", "support_weights"]
+
+_LIFT_M = 0.001  # the sides' bottom above the plate's face
+_REST_M_S = 1e-4  # slower than this, the object is at rest
+_SIDE_M = 0.002  # thickness of each side box
+
+
+def support_points_m(card: Card) -> np.ndarray:
+    """(n, 2) support points in the object's frame: the centres of the coarsest grid of square cells with at
+    least ``support_points`` of them on the footprint (uniform pressure), or ``support_points`` points along
+    its outline (rim)."""
+    obj = card.push_object
+    poly = footprint_m(obj)
+    n = obj.support_points
+    if obj.pressure == "rim":
+        edge = np.roll(poly, -1, axis=0) - poly
+        length = np.linalg.norm(edge, axis=1)
+        s = (np.arange(n) + 0.5) / n * length.sum()
+        k = np.searchsorted(np.cumsum(length), s)
+        start = np.concatenate([[0.0], np.cumsum(length)])[k]
+        pts = poly[k] + edge[k] * ((s - start) / length[k])[:, None]
+        centre = poly.mean(axis=0)
+        inward = centre - pts
+        return pts + inward / np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9) * 0.001
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    for k in range(2, 200):  # the coarsest grid of square cells whose centres inside number at least n
+        cell = float((hi - lo).max()) / k
+        xs = lo[0] + (np.arange(int(np.ceil((hi[0] - lo[0]) / cell))) + 0.5) * cell
+        ys = lo[1] + (np.arange(int(np.ceil((hi[1] - lo[1]) / cell))) + 0.5) * cell
+        grid = np.array([[x, y] for y in ys for x in xs])
+        inside = grid[inside_polygon(poly, grid)]
+        if len(inside) >= n:
+            return inside  # each stands for one cell's share of the face: a uniform pressure
+    raise ValueError("no support grid fits the footprint")
+
+
+class ObjectContact:
+    """The fingers' contact with the object this step: point and normal (world, 2-D), force, mode."""
+
+    __slots__ = ("point_m", "normal", "force_n", "sticking")
+
+    def __init__(self, point_m, normal, force_n: float, sticking: int):
+        self.point_m, self.normal, self.force_n, self.sticking = point_m, normal, force_n, sticking
+
+
+class PushSim:
+    """Physics of one push episode.
+
+    Parameters
+    ----------
+    card : Card
+        A push card.
+    pose0 : (3,) array
+        The object's starting pose (x, y, θ) on the plate: its frame's origin and turn.
+    com_m : (2,) array
+        This episode's centre of mass in the object's frame.
+    mu_ground, mu_pusher : float
+        This episode's friction between object and plate, and fingers and object.
+    """
+
+    def __init__(self, card: Card, pose0: np.ndarray, com_m: np.ndarray, mu_ground: float, mu_pusher: float):
+        self.card = card
+        obj = card.push_object
+        self.com_local = np.array([com_m[0], com_m[1]], np.float64)
+        self.mu_ground, self.mu_pusher = mu_ground, mu_pusher
+        self.support = support_points_m(card)
+        self.weights = support_weights(self.support, self.com_local)
+        self.normal_n = obj.mass_kg * 9.81 * self.weights  # each support point's share of the weight
+        self.cid = connect(card.sim)
+        build_walls(self.cid, card.workspace)
+        self.body = self._build_object(card)
+        self.gripper = KinematicGripper(self.cid, card.gripper)
+        for b in self.gripper.bodies:
+            p.changeDynamics(b, -1, lateralFriction=mu_pusher, physicsClientId=self.cid)
+        self._q: np.ndarray | None = None
+        self._qd: np.ndarray | None = None
+        self.set_pose(pose0)
+        self.gripper.place(float(pose0[0]), float(pose0[1]), card.gripper.lift_m + 0.05, 0.0, 0.0, collide=False)
+
+    def _build_object(self, card: Card) -> int:
+        obj = card.push_object
+        h = obj.height_m - _LIFT_M
+        types, radii, halves, lengths, positions, orientations = [], [], [], [], [], []
+        if obj.shape == "disc":
+            types.append(p.GEOM_CYLINDER)
+            radii.append(obj.radius_m)
+            halves.append([0, 0, 0])
+            lengths.append(h)
+            positions.append([0, 0, h / 2])
+            orientations.append([0, 0, 0, 1])
+        else:
+            poly = footprint_m(obj)
+            for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+                d = b - a
+                length = float(np.linalg.norm(d))
+                inward = np.array([-d[1], d[0]]) / length * (_SIDE_M / 2)  # counter-clockwise: left is inside
+                mid = (a + b) / 2 + inward
+                types.append(p.GEOM_BOX)
+                radii.append(0.0)
+                halves.append([length / 2, _SIDE_M / 2, h / 2])
+                lengths.append(0.0)
+                positions.append([mid[0], mid[1], h / 2])
+                orientations.append(p.getQuaternionFromEuler([0, 0, math.atan2(d[1], d[0])]))
+        shape = p.createCollisionShapeArray(types, radii=radii, halfExtents=halves, lengths=lengths,
+                                            collisionFramePositions=positions,
+                                            collisionFrameOrientations=orientations, physicsClientId=self.cid)
+        tiny = obj.mass_kg * 1e-3
+        body = p.createMultiBody(
+            baseMass=0, baseCollisionShapeIndex=-1, basePosition=[0, 0, _LIFT_M],
+            linkMasses=[tiny, tiny, obj.mass_kg], linkCollisionShapeIndices=[-1, -1, shape],
+            linkVisualShapeIndices=[-1] * 3, linkPositions=[[0, 0, 0]] * 3, linkOrientations=[[0, 0, 0, 1]] * 3,
+            linkInertialFramePositions=[[0, 0, 0], [0, 0, 0], [self.com_local[0], self.com_local[1], h / 2]],
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 3, linkParentIndices=[0, 1, 2],
+            linkJointTypes=[p.JOINT_PRISMATIC, p.JOINT_PRISMATIC, p.JOINT_REVOLUTE],
+            linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1]], physicsClientId=self.cid)
+        for link in range(3):
+            p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             lateralFriction=1.0, physicsClientId=self.cid)
+        p.setCollisionFilterGroupMask(body, 2, OBJECT, SOLID, physicsClientId=self.cid)
+        return body
+
+    # -- state -------------------------------------------------------------------------------
+    def set_pose(self, pose: np.ndarray) -> None:
+        """Put the object's frame at (x, y, θ) on the plate, at rest."""
+        for j, v in enumerate(pose):
+            p.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.cid)
+        self._q = self._qd = None
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._q is None:
+            states = p.getJointStates(self.body, range(3), physicsClientId=self.cid)
+            self._q = np.array([s[0] for s in states])
+            self._qd = np.array([s[1] for s in states])
+        return self._q, self._qd
+
+    def pose(self) -> np.ndarray:
+        """The object's (x, y, θ) on the plate: its frame's origin (m) and turn (rad)."""
+        return self._state()[0].copy()
+
+    def speed(self) -> float:
+        """The fastest support point's speed, m/s."""
+        return float(np.linalg.norm(self._point_velocities(), axis=1).max())
+
+    def _point_velocities(self) -> np.ndarray:
+        q, qd = self._state()
+        c, s = math.cos(q[2]), math.sin(q[2])
+        r = self.support @ np.array([[c, s], [-s, c]])  # each point from the origin, in the world
+        return qd[:2] + qd[2] * np.column_stack([-r[:, 1], r[:, 0]])
+
+    def friction_wrench(self) -> np.ndarray:
+        """(3,) the plate's friction on the object now, (Fx, Fy) in N and the torque about its origin in N m:
+        each support point's Coulomb friction against its own velocity. At rest, the bounds of the limit
+        surface along each axis (what holds the object still)."""
+        q, _ = self._state()
+        v = self._point_velocities()
+        speed = np.linalg.norm(v, axis=1)
+        c, s = math.cos(q[2]), math.sin(q[2])
+        r = self.support @ np.array([[c, s], [-s, c]])
+        fmax = self.mu_ground * self.normal_n
+        if speed.max() < _REST_M_S:
+            return np.array([fmax.sum(), fmax.sum(), float((fmax * np.linalg.norm(r, axis=1)).sum())])
+        f = -fmax[:, None] * v / np.maximum(speed, 1e-12)[:, None]
+        return np.array([f[:, 0].sum(), f[:, 1].sum(), float((r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]).sum())])
+
+    def contact(self) -> ObjectContact | None:
+        """The fingers' contact with the object now, or None."""
+        pts = [c for b in self.gripper.bodies for c in p.getContactPoints(self.body, b, 2, -1,
+                                                                         physicsClientId=self.cid)]
+        pts = [c for c in pts if c[9] > 0]
+        if not pts:
+            return None
+        fn = np.array([c[9] for c in pts])
+        pos = np.array([c[5][:2] for c in pts])  # on the object
+        normal = np.array([c[7][:2] for c in pts])  # contactNormalOnB: from the finger towards the object
+        ft = np.array([np.hypot(c[10], c[12]) for c in pts])
+        total = float(fn.sum())
+        n = (normal * fn[:, None]).sum(axis=0)
+        n = n / max(float(np.linalg.norm(n)), 1e-12)
+        sticking = int(ft.sum() < 0.95 * self.mu_pusher * total)
+        return ObjectContact((pos * fn[:, None]).sum(axis=0) / total, n, total, sticking)
+
+    def set_gripper(self, x: float, y: float, z: float, theta: float, *, collide: bool) -> None:
+        """Place the kinematic gripper, its fingers closed."""
+        self.gripper.place(x, y, z, theta, 0.0, collide=collide)
+
+    def step(self, n: int) -> None:
+        """``n`` physics steps, the plate's friction bounding the joints' motors at each."""
+        for _ in range(n):
+            w = np.abs(self.friction_wrench())
+            p.setJointMotorControlArray(self.body, [0, 1, 2], p.VELOCITY_CONTROL, targetVelocities=[0.0] * 3,
+                                        forces=w.tolist(), physicsClientId=self.cid)
+            p.stepSimulation(physicsClientId=self.cid)
+            self._q = self._qd = None
+
+    def close(self) -> None:
+        if self.cid is not None and p.isConnected(self.cid):
+            p.disconnect(self.cid)
+        self.cid = None
+
+
+def support_weights(points: np.ndarray, com_m: np.ndarray) -> np.ndarray:
+    """(n,) each support point's share of the weight: a pressure linear in position whose centre is the centre
+    of mass (the least-squares departure from an even share), clipped at zero.
+
+    Examples
+    --------
+    >>> pts = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    >>> w = support_weights(pts, np.array([0.25, 0.0]))
+    >>> round(float(w.sum()), 6), (w @ pts).round(6).tolist()
+    (1.0, [0.25, 0.0])
+    """
+    pts = np.asarray(points, np.float64)
+    mean = pts.mean(axis=0)
+    d = pts - mean
+    beta = np.linalg.lstsq(d.T @ d, np.asarray(com_m, np.float64) - mean, rcond=None)[0]
+    w = np.clip(1.0 / len(pts) + d @ beta, 0.0, None)
+    return w / w.sum()
