@@ -83,3 +83,12 @@ def test_push_cards_collect_from_the_command_line_and_are_not_yet_labelled(tmp_p
     assert not (tmp_path / "ds").exists()
     assert main(["cards"]) == 0
     assert "push-cylinder" in capsys.readouterr().out
+
+
+def test_the_viewer_draws_the_object_and_the_contact(episode, tmp_path):
+    from gripflow.viz.rerun_view import view
+
+    _, path, _ = episode
+    s = view(path, save=str(tmp_path / "ep.rrd"))
+    assert {"image/object", "world/object", "world/contact", "object/contact_force_n", "image/gripper"} <= set(s.entities)
+    assert (tmp_path / "ep.rrd").stat().st_size > 10_000
