@@ -238,7 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
-    d.add_argument("--episodes", type=_whole(1, 1000), default=2, metavar="N", help="episodes per rope and push card (default 2)")
+    d.add_argument("--episodes", type=_whole(1, 1000), default=2, metavar="N",
+                   help="episodes per rope and push card (default 2)")
     d.add_argument("--workers", type=_whole(1, 1024), default=2, metavar="K", help="parallel episodes (default 2)")
     d.add_argument("--train-minutes", type=_real(0.0), default=2.0, metavar="M",
                    help="GraphDLO training budget on the rope-standard dataset (default 2)")

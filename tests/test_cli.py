@@ -17,7 +17,7 @@ def _run(*args, timeout=120):
 def test_help_explains_and_imports_nothing_heavy():
     code = ("import sys; from gripflow.cli import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "heavy = [m for m in ('torch', 'rerun', 'ray', 'pybullet', 'numba') if m in sys.modules]\n"
+            "heavy = [m for m in ('torch', 'rerun', 'ray', 'pybullet', 'numba', 'numpy', 'mcap', 'cv2') if m in sys.modules]\n"
             "print('HEAVY', heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout
     assert "HEAVY []" in out

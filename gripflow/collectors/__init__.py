@@ -11,9 +11,7 @@ plate, gripper bodies), :mod:`~gripflow.collectors.gripper` (finger geometry),
 
 from __future__ import annotations
 
-from importlib import import_module
-
-from gripflow.datasets.tasks import task
+from gripflow.datasets.tasks import plugin, resolve, task
 from gripflow.errors import CollectError
 
 __all__ = ["make_workcell", "workcell_class"]
@@ -22,13 +20,11 @@ __all__ = ["make_workcell", "workcell_class"]
 def workcell_class(kind: str) -> type:
     """The workcell class of task ``kind`` (from ``gripflow.collectors.<kind>.WORKCELL``)."""
     task(kind)
-    try:
-        target = import_module(f"gripflow.collectors.{kind}").WORKCELL
-    except (ModuleNotFoundError, AttributeError):
+    target = plugin("collectors", kind, "WORKCELL")
+    if target is None:
         raise CollectError(f"task {kind!r} has no simulated workcell (gripflow/collectors/{kind}/ "
-                           "with WORKCELL); it cannot be collected") from None
-    module, cls = target.split(":")
-    return getattr(import_module(module), cls)
+                           "with WORKCELL); it cannot be collected")
+    return resolve(target)
 
 
 def make_workcell(card, seed: int, episode_index: int):

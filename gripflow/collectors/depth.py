@@ -57,16 +57,18 @@ class DepthRenderer:
 
     def draw_capsules_m(self, points_m: np.ndarray, radius_m: float, img: np.ndarray) -> None:
         """A chain of capsules through (K, 3) axis points: each segment's top surface (its axis raised by the
-        radius) at that segment's depth."""
+        radius) at that segment's depth, where it is nearer than what is drawn."""
         top = np.asarray(points_m, np.float64) + [0.0, 0.0, radius_m]
         px = self.camera.project(top)
         depth = self.camera.depth_m(top) * 1000.0
         scale = self.camera.px_per_m(top)
+        chain = np.full(img.shape, np.inf, np.float32)  # the chain alone, drawn in one buffer
         for k in range(len(top) - 1):
-            mask = np.zeros(img.shape, np.uint8)
             width = max(1, int(round(radius_m * (scale[k] + scale[k + 1]))))
-            cv2.line(mask, tuple(to_fixed(px[k])), tuple(to_fixed(px[k + 1])), 1, width, cv2.LINE_8, SHIFT)
-            self._nearer(img, mask, float(0.5 * (depth[k] + depth[k + 1])))
+            mm = float(0.5 * (depth[k] + depth[k + 1]))
+            cv2.line(chain, tuple(to_fixed(px[k])), tuple(to_fixed(px[k + 1])), mm, width, cv2.LINE_8, SHIFT)
+        hit = np.isfinite(chain) & ((img > chain) | (img == 0))
+        img[hit] = chain[hit]
 
     def finish(self, img: np.ndarray, frame_index: int) -> np.ndarray:
         """Frame ``frame_index``'s sensor noise added, as (H, W) uint16 millimetres (0: no reading)."""

@@ -24,8 +24,8 @@ from gripflow.collectors.tile_kernels import TILE_H, TILE_W
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card_specs import Card
 
-__all__ = ["Appearance", "Renderer", "SHIFT", "TILE_H", "TILE_W", "TiledImage", "densify", "encode", "polygon_centroid", "sample_appearance",
-           "to_fixed"]
+__all__ = ["Appearance", "Renderer", "SHIFT", "TILE_H", "TILE_W", "TiledImage", "densify", "encode", "polygon_centroid",
+           "sample_appearance", "to_fixed"]
 
 SHIFT = 4  # OpenCV fixed-point bits: coordinates drawn at 1/16 px
 _NOISE_BANK = 4
@@ -222,7 +222,8 @@ class Renderer:
         return TiledImage.from_canvas(self._jpeg[k], self._canvas, self.background, self._noise_tiles[k],
                                       self._marks)
 
-    def fill_polygons_px(self, img: np.ndarray, polygons_px: list[np.ndarray], colour_bgr: tuple[int, int, int]) -> None:
+    def fill_polygons_px(self, img: np.ndarray, polygons_px: list[np.ndarray],
+                         colour_bgr: tuple[int, int, int]) -> None:
         """Fill (K, 2) pixel polygons on ``img`` (the canvas or a new frame) in one pass, antialiased at
         1/16 px; on the canvas, marking the tiles of the box that holds them all (for :meth:`finish_canvas`)."""
         if img is self._canvas:

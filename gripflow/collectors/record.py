@@ -11,6 +11,7 @@ import cv2
 
 from gripflow.collectors.imaging import encode
 from gripflow.collectors.workcell import Workcell
+from gripflow.datasets.card_specs import OTHER_CAMERAS
 from gripflow.datasets.card import card_to_dict
 from gripflow.datasets.episode_writer import EpisodeWriter
 from gripflow.datasets.frames import EpisodeHeader, EpisodeSummary, Image
@@ -70,7 +71,7 @@ def record_episode(workcell: Workcell, path: str | Path, *, seed: int) -> Episod
     header = EpisodeHeader(workcell=workcell.name, card_name=card.name, card=card_to_dict(card), seed=seed,
                            episode_index=workcell.episode_index, fps=card.fps, camera=workcell.camera,
                            versions=versions(), cameras=workcell.cameras)
-    qualities = {name: getattr(card, f"{name}_camera").jpeg_quality for name in workcell.cameras}
+    qualities = {name: getattr(card, OTHER_CAMERAS[name]).jpeg_quality for name in workcell.cameras}
     quality = card.camera.jpeg_quality
     period_ns = 1_000_000_000 // card.fps
     encode_s = write_s = 0.0

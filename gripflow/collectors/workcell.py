@@ -17,7 +17,7 @@ import numpy as np
 
 from gripflow.collectors.imaging import TiledImage
 from gripflow.datasets.camera import CameraModel
-from gripflow.datasets.card_specs import Card
+from gripflow.datasets.card_specs import OTHER_CAMERAS, Card
 from gripflow.datasets.frames import GripperCommand, GripperState
 
 __all__ = ["SimFrame", "Workcell", "episode_rng"]
@@ -77,8 +77,8 @@ class Workcell(ABC):
         self.card, self.seed, self.episode_index = card, int(seed), int(episode_index)
         self.camera = CameraModel.from_spec(card.camera)
         #: the other cameras the card describes, by name: "top" (colour) and "depth" (16-bit millimetres)
-        self.cameras = {name: CameraModel.from_spec(spec) for name, spec in
-                        (("top", card.top_camera), ("depth", card.depth_camera)) if spec is not None}
+        self.cameras = {name: CameraModel.from_spec(getattr(card, table)) for name, table in OTHER_CAMERAS.items()
+                        if getattr(card, table) is not None}
         self.timings = {"physics": 0.0, "render": 0.0}
 
     @abstractmethod

@@ -1,16 +1,30 @@
-"""On-disk formats and dataset cards: cards, the camera model, MCAP episodes, manifests."""
+"""On-disk formats and dataset cards: cards, the camera model, MCAP episodes, manifests.
 
-from gripflow.datasets.camera import CameraModel
-from gripflow.datasets.card import card_digest, card_from_dict, card_to_dict, known_cards, load_card
-from gripflow.datasets.card_specs import Card
-from gripflow.datasets.episode_reader import EpisodeReader, open_episode, read_episode
-from gripflow.datasets.episode_writer import EpisodeWriter
-from gripflow.datasets.image_folder import images_to_episode
-from gripflow.datasets.frames import EpisodeHeader, EpisodeSummary, Frame, GripperCommand, GripperState, Image
-from gripflow.datasets.manifest import Manifest, load_manifest
+The names below load their module on first use, so that importing one light
+submodule (the task registry, a schema) does not import the MCAP and numpy stack.
+"""
 
-__all__ = sorted([
-    "CameraModel", "Card", "EpisodeHeader", "EpisodeReader", "EpisodeSummary", "EpisodeWriter", "Frame",
-    "GripperCommand", "GripperState", "Image", "Manifest", "card_digest", "card_from_dict", "card_to_dict",
-    "images_to_episode", "known_cards", "load_card", "load_manifest", "open_episode", "read_episode",
-])
+from importlib import import_module
+
+_WHERE = {
+    "CameraModel": "camera", "Card": "card_specs", "EpisodeHeader": "frames", "EpisodeReader": "episode_reader",
+    "EpisodeSummary": "frames", "EpisodeWriter": "episode_writer", "Frame": "frames", "GripperCommand": "frames",
+    "GripperState": "frames", "Image": "frames", "Manifest": "manifest", "card_digest": "card",
+    "card_from_dict": "card", "card_to_dict": "card", "images_to_episode": "image_folder", "known_cards": "card",
+    "load_card": "card", "load_manifest": "manifest", "open_episode": "episode_reader",
+    "read_episode": "episode_reader",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(import_module(f"gripflow.datasets.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'gripflow.datasets' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
-from gripflow.datasets.card_specs import Card
+from gripflow.datasets.card_specs import OTHER_CAMERAS, Card
 from gripflow.datasets.tasks import TASKS
 from gripflow.errors import CardError
 
@@ -291,7 +291,7 @@ def _cross_checks(card: Card) -> list[str]:
         out.append("camera.position_m[2]: the base camera must be under the plate (z < 0)")
     if cam.rotation_rpy_rad is not None and any(cam.rotation_rpy_rad):
         out.append("camera.rotation_rpy_rad: the base camera looks straight up, unturned; leave it out")
-    for name in ("top_camera", "depth_camera"):
+    for name in OTHER_CAMERAS.values():
         spec = getattr(card, name)
         if spec is None:
             continue
@@ -313,7 +313,7 @@ def _cross_checks(card: Card) -> list[str]:
     for name in missing:
         out.append(f"{name}: missing (required when kind = {card.kind!r})")
     if not missing:
-        out.extend(t.check(card))
+        out.extend(t.checks(card))
     ap = card.appearance
     for name in ("light", "noise_std"):
         lo, hi = getattr(ap, name)

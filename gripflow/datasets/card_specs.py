@@ -17,8 +17,11 @@ from gripflow.datasets.push.card import PushesSpec, PushObjectSpec
 from gripflow.datasets.rope.card import EpisodeSpec, RopeSpec
 from gripflow.datasets.tasks import TASKS
 
-__all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSpec", "GripperSpec", "PushObjectSpec",
-           "PushesSpec", "RopeSpec", "SimSpec", "WorkspaceSpec"]
+__all__ = ["AppearanceSpec", "CalibrationSpec", "CameraSpec", "Card", "EpisodeSpec", "GripperSpec", "OTHER_CAMERAS",
+           "PushObjectSpec", "PushesSpec", "RopeSpec", "SimSpec", "WorkspaceSpec"]
+
+#: The cameras a card may add beside the base camera: name (on ``/camera/<name>/image``) → the card's table.
+OTHER_CAMERAS = {"top": "top_camera", "depth": "depth_camera"}
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -148,17 +148,16 @@ def read_dataset_kind(root: str | Path, info: dict | None = None) -> str:
     DatasetError
         When neither says (naming the features each task's datasets have).
     """
+    from gripflow.datasets.side_files import read_provenance
     from gripflow.datasets.tasks import TASKS
 
     root = Path(root)
-    meta = root / "meta" / "gripflow.json"
-    if meta.is_file():
-        try:
-            kind = json.loads(meta.read_text()).get("task")
-        except (OSError, ValueError, AttributeError, RecursionError):
-            kind = None
-        if kind in TASKS:
-            return kind
+    try:
+        kind = (read_provenance(root) or {}).get("task")
+    except DatasetError:  # a damaged provenance still leaves the features to go by
+        kind = None
+    if isinstance(kind, str) and kind in TASKS:
+        return kind
     features = (info or read_info(root))["features"]
     for t in TASKS.values():
         if t.marker is not None and t.marker in features:

@@ -51,15 +51,18 @@ def read_provenance(root: str | Path) -> dict | None:
     return d
 
 
-def read_normaliser(root: str | Path) -> tuple[tuple[float, float], tuple[float, float]] | None:
+def read_normaliser(root: str | Path,
+                    provenance: dict | None = None) -> tuple[tuple[float, float], tuple[float, float]] | None:
     """The (x_m, y_m) ranges a dataset's plate coordinates are normalised over, or None when it does not say.
+
+    ``provenance``, when given, is the dataset's ``meta/gripflow.json`` already read.
 
     Raises
     ------
     DatasetError
         When the entry is there but malformed (naming the file).
     """
-    d = read_provenance(root)
+    d = read_provenance(root) if provenance is None else provenance
     norm = (d or {}).get("normaliser")
     if norm is None:
         return None

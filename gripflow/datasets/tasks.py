@@ -21,16 +21,13 @@ section's field on :class:`~gripflow.datasets.card_specs.Card`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import import_module
 
-from gripflow.datasets.calibration.card import check_calibration_card
-from gripflow.datasets.push.card import check_push_card
 from gripflow.datasets.rope import schema as rope_schema
-from gripflow.datasets.rope.card import check_rope_card
 from gripflow.errors import GripflowError
 
-__all__ = ["TASKS", "Task", "task"]
+__all__ = ["TASKS", "Task", "plugin", "resolve", "task"]
 
 
 @dataclass(frozen=True)
@@ -45,8 +42,9 @@ class Task:
         One line for ``gripflow cards``.
     sections : tuple of str
         The card sections this kind requires (fields of :class:`~gripflow.datasets.card_specs.Card`).
-    check : callable
-        ``check(card) -> list[str]``: the problems that involve several of its fields.
+    check : str
+        ``"module:function"``, ``function(card) -> list[str]``: the problems that involve several of
+        its fields (loaded on use, so the registry stays light to import; :meth:`checks` runs it).
     labels : str
         How its episodes become labels: ``"label"`` (``gripflow label``, its labeller), the
         command that uses them instead (``"calibrate"``: the truth is the label), or ``""``
@@ -59,19 +57,23 @@ class Task:
     kind: str
     summary: str
     sections: tuple[str, ...]
-    check: Callable[[object], list[str]]
+    check: str
     labels: str = "label"
     marker: str | None = None
+
+    def checks(self, card) -> list[str]:
+        """The task's cross-checks of ``card`` (its sections present)."""
+        return resolve(self.check)(card)
 
 
 #: Every task, by kind: one line each.
 TASKS: dict[str, Task] = {t.kind: t for t in (
     Task("rope", "a rope grasped and pushed on the plate; nodes labelled in order from the taped tip",
-         ("rope", "episode"), check_rope_card, marker=rope_schema.NODES),
+         ("rope", "episode"), "gripflow.datasets.rope.card:check_rope_card", marker=rope_schema.NODES),
     Task("calibration", "a red cube carried through a grid; makes the pixel-world calibration",
-         ("calibration",), check_calibration_card, labels="calibrate"),
+         ("calibration",), "gripflow.datasets.calibration.card:check_calibration_card", labels="calibrate"),
     Task("push", "a red object pushed across the plate by the closed fingers (the RGMC cloud track's objects)",
-         ("push_object", "pushes"), check_push_card, labels=""),
+         ("push_object", "pushes"), "gripflow.datasets.push.card:check_push_card", labels=""),
 )}
 
 
@@ -82,3 +84,26 @@ def task(kind: str, *, where: str = "") -> Task:
     except (KeyError, TypeError):
         raise GripflowError(f"{where + ': ' if where else ''}unknown task kind {kind!r}; known kinds: "
                             f"{', '.join(TASKS)}") from None
+
+
+def resolve(target: str):
+    """The object a ``"module:name"`` string names (imported on this call)."""
+    module, name = target.split(":")
+    return getattr(import_module(module), name)
+
+
+def plugin(stage: str, kind: str, name: str):
+    """What ``gripflow/<stage>/<kind>/__init__.py`` declares as ``name`` (``WORKCELL``, ``LABELLER``,
+    ``MODELS``, ``VIEW``, ``STATS``), or None when the task brings no such folder or name.
+
+    A task folder that is there but fails to import (a missing library, a broken module) raises,
+    rather than passing for a task without that stage.
+    """
+    package = f"gripflow.{stage}.{kind}"
+    try:
+        module = import_module(package)
+    except ModuleNotFoundError as exc:
+        if exc.name != package:
+            raise
+        return None
+    return getattr(module, name, None)

@@ -9,11 +9,10 @@ A task whose truth is its label (calibration) has none: its registry entry
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from importlib import import_module
 from pathlib import Path
 
 from gripflow.datasets.lerobot import Feature
-from gripflow.datasets.tasks import task
+from gripflow.datasets.tasks import plugin, resolve, task
 from gripflow.errors import EpisodeError
 from gripflow.labelers.labels import EpisodeLabels
 
@@ -78,10 +77,7 @@ def labeller_for(kind: str, *, where: str | Path = "") -> Labeller:
         When the task has no labeller (naming what uses its episodes instead) or is unknown.
     """
     t = task(kind, where=str(where))
-    try:
-        target = import_module(f"gripflow.labelers.{kind}").LABELLER
-    except (ModuleNotFoundError, AttributeError):
-        target = None
+    target = plugin("labelers", kind, "LABELLER")
     if target is None and not t.labels:
         raise EpisodeError(where or kind, f"{kind} episodes have no labeller yet; they can be collected, viewed "
                                           "(`gripflow view`) and read with their simulator truth")
@@ -89,8 +85,7 @@ def labeller_for(kind: str, *, where: str | Path = "") -> Labeller:
         instead = f"; use `gripflow {t.labels}` on them" if t.labels != "label" else ""
         raise EpisodeError(where or kind, f"{kind} episodes have no labeller (the simulator's truth is their "
                                           f"label){instead}")
-    module, cls = target.split(":")
-    return getattr(import_module(module), cls)()
+    return resolve(target)()
 
 
 def warm_up_all() -> list[str]:

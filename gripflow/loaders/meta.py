@@ -61,11 +61,12 @@ class DatasetUnits:
 def dataset_units(root: str | Path) -> DatasetUnits:
     """The units of a dataset (all None for datasets gripflow did not write)."""
     root = Path(root)
-    norm = read_normaliser(root)
+    provenance = read_provenance(root) or {}
+    norm = read_normaliser(root, provenance)
     if norm is None:
         return DatasetUnits(None, None, None)
     calibration = None
-    copy = ((read_provenance(root) or {}).get("calibration") or {}).get("copy")
+    copy = (provenance.get("calibration") or {}).get("copy")
     if isinstance(copy, str) and (root / copy).exists():
         calibration = read_calibration(root / copy)
     return DatasetUnits(norm[0], norm[1], calibration)

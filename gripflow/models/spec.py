@@ -9,9 +9,8 @@ kind, and each model's options become ``gripflow train MODEL``'s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import import_module
 
-from gripflow.datasets.tasks import TASKS
+from gripflow.datasets.tasks import TASKS, plugin, resolve
 from gripflow.errors import GripflowError
 
 __all__ = ["ModelSpec", "Option", "find_model", "model_specs"]
@@ -56,19 +55,14 @@ class ModelSpec:
 
     def entry(self, which: str):
         """The ``train`` or ``evaluate`` function (imports the model's code, torch with it)."""
-        module, func = getattr(self, which).split(":")
-        return getattr(import_module(module), func)
+        return resolve(getattr(self, which))
 
 
 def model_specs() -> dict[str, ModelSpec]:
     """Every task's models, by name, in the order of the task registry."""
     out: dict[str, ModelSpec] = {}
     for kind in TASKS:
-        try:
-            models = import_module(f"gripflow.models.{kind}").MODELS
-        except (ModuleNotFoundError, AttributeError):
-            continue
-        for spec in models:
+        for spec in plugin("models", kind, "MODELS") or ():
             if spec.name in out:
                 raise GripflowError(f"model name {spec.name!r} is declared by tasks {out[spec.name].kind!r} "
                                     f"and {spec.kind!r}; model names must be unique")

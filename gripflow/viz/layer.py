@@ -11,6 +11,8 @@ from __future__ import annotations
 from importlib import import_module
 from pathlib import Path
 
+from gripflow.datasets.tasks import plugin, resolve
+
 __all__ = ["ViewLayer", "stats_module", "view_layer"]
 
 
@@ -47,19 +49,15 @@ class ViewLayer:
 
 def view_layer(kind: str) -> ViewLayer:
     """The view layer of task ``kind`` (the base layer when the task brings none)."""
-    try:
-        target = import_module(f"gripflow.viz.{kind}").VIEW
-    except (ModuleNotFoundError, AttributeError):
-        return ViewLayer()
-    module, cls = target.split(":")
-    return getattr(import_module(module), cls)()
+    target = plugin("viz", kind, "VIEW")
+    return ViewLayer() if target is None else resolve(target)()
 
 
 def stats_module(kind: str, *, where: str | Path = ""):
     """The report module of task ``kind`` (``compute_stats``, ``merge_stats``, ``write_report``)."""
     from gripflow.errors import ViewError
 
-    try:
-        return import_module(import_module(f"gripflow.viz.{kind}").STATS)
-    except (ModuleNotFoundError, AttributeError):
-        raise ViewError(f"{where}: {kind} datasets have no report yet (gripflow/viz/{kind}/ with STATS)") from None
+    target = plugin("viz", kind, "STATS")
+    if target is None:
+        raise ViewError(f"{where}: {kind} datasets have no report yet (gripflow/viz/{kind}/ with STATS)")
+    return import_module(target)

@@ -49,3 +49,17 @@ def test_a_card_of_the_first_layout_reads_as_todays(tmp_path):
     cal = card_to_dict(load_card("calibration"))
     assert card_from_dict({**cal, "gt_nodes": 16}) == card_from_dict(cal)  # meant nothing there
     assert upgrade_layout(new) == new
+
+
+def test_a_stage_folder_is_found_by_kind_and_a_broken_one_is_not_taken_for_absent(tmp_path, monkeypatch):
+    import gripflow.viz
+    from gripflow.datasets.tasks import plugin, resolve
+
+    assert resolve(plugin("collectors", "rope", "WORKCELL")).name == "rope"
+    assert plugin("loaders", "calibration", "WINDOWS") is None  # no such folder
+    assert plugin("collectors", "rope", "NO_SUCH_NAME") is None
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "__init__.py").write_text("import no_such_library_here\nVIEW = 'x:y'\n")
+    monkeypatch.setattr(gripflow.viz, "__path__", [*gripflow.viz.__path__, str(tmp_path)])
+    with pytest.raises(ModuleNotFoundError, match="no_such_library_here"):
+        plugin("viz", "broken", "VIEW")

@@ -18,6 +18,7 @@ product: the fingers' is the episode's μ between pusher and object, the object'
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,13 +64,26 @@ def support_points_m(card: Card) -> np.ndarray:
     raise ValueError("no support grid fits the footprint")
 
 
+@dataclass(frozen=True)
 class ObjectContact:
-    """The fingers' contact with the object this step: point and normal (world, 2-D), force, mode."""
+    """The fingers' contact with the object this step.
 
-    __slots__ = ("point_m", "normal", "force_n", "sticking")
+    Attributes
+    ----------
+    point_m : (2,) ndarray
+        Where on the plate (the force-weighted mean of the contact points).
+    normal : (2,) ndarray
+        Unit normal, from the fingers towards the object.
+    force_n : float
+        Total normal force, N.
+    sticking : int
+        1 when the fingers stick to the object, 0 when they slide along it.
+    """
 
-    def __init__(self, point_m, normal, force_n: float, sticking: int):
-        self.point_m, self.normal, self.force_n, self.sticking = point_m, normal, force_n, sticking
+    point_m: np.ndarray
+    normal: np.ndarray
+    force_n: float
+    sticking: int
 
 
 class PushSim:
@@ -166,25 +180,19 @@ class PushSim:
         """The object's (x, y, θ) on the plate: its frame's origin (m) and turn (rad)."""
         return self._state()[0].copy()
 
-    def speed(self) -> float:
-        """The fastest support point's speed, m/s."""
-        return float(np.linalg.norm(self._point_velocities(), axis=1).max())
-
-    def _point_velocities(self) -> np.ndarray:
+    def _support_motion(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) each support point from the object's origin, in the world, and (n, 2) its velocity."""
         q, qd = self._state()
         c, s = math.cos(q[2]), math.sin(q[2])
-        r = self.support @ np.array([[c, s], [-s, c]])  # each point from the origin, in the world
-        return qd[:2] + qd[2] * np.column_stack([-r[:, 1], r[:, 0]])
+        r = self.support @ np.array([[c, s], [-s, c]])
+        return r, qd[:2] + qd[2] * np.column_stack([-r[:, 1], r[:, 0]])
 
     def friction_wrench(self) -> np.ndarray:
         """(3,) the plate's friction on the object now, (Fx, Fy) in N and the torque about its origin in N m:
         each support point's Coulomb friction against its own velocity. At rest, the bounds of the limit
         surface along each axis (what holds the object still)."""
-        q, _ = self._state()
-        v = self._point_velocities()
+        r, v = self._support_motion()
         speed = np.linalg.norm(v, axis=1)
-        c, s = math.cos(q[2]), math.sin(q[2])
-        r = self.support @ np.array([[c, s], [-s, c]])
         fmax = self.mu_ground * self.normal_n
         if speed.max() < _REST_M_S:
             return np.array([fmax.sum(), fmax.sum(), float((fmax * np.linalg.norm(r, axis=1)).sum())])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -47,13 +47,16 @@ def check_object(polygon_m: np.ndarray, prev_pose, pose: np.ndarray, card, frame
     return ""
 
 
+@dataclass(frozen=True)
 class PushPlan:
-    """One push: where the pusher starts and ends, its heading, speed, and the MIT-grid parameters."""
+    """One push: the pusher's start and end (2,) on the plate (m), its heading (rad), its speed (m/s), and
+    ``params`` (5,): face, place along it (0-1), angle to its normal (rad), speed (m/s), length (m)."""
 
-    __slots__ = ("start", "end", "theta", "speed_m_s", "params")
-
-    def __init__(self, start, end, theta, speed_m_s, params):
-        self.start, self.end, self.theta, self.speed_m_s, self.params = start, end, theta, speed_m_s, params
+    start: np.ndarray
+    end: np.ndarray
+    theta: float
+    speed_m_s: float
+    params: np.ndarray
 
 
 class PushWorkcell(Workcell):

@@ -28,8 +28,12 @@ feature                            dtype   shape      meaning (units)
 
 from __future__ import annotations
 
-from gripflow.datasets.lerobot import Feature
+from typing import TYPE_CHECKING
+
 from gripflow.datasets.schema import ACTION, OK, STATE, VIDEO, WAYPOINT
+
+if TYPE_CHECKING:
+    from gripflow.datasets.lerobot import Feature
 
 __all__ = ["ACTION", "EXTRAPOLATED", "GRASP_NODE", "LENGTH_PX", "NODES", "NODES_PX", "OK", "SIM_NODES",
            "SIM_NODES_PX", "STATE", "VIDEO", "WAYPOINT", "rope_features"]
@@ -52,6 +56,8 @@ def rope_features(n_nodes: int, height_px: int, width_px: int, *, with_sim: bool
     >>> f[NODES].shape, f[VIDEO].shape, SIM_NODES in f
     ((32,), (480, 640, 3), False)
     """
+    from gripflow.datasets.lerobot import Feature  # the writer's type; the names above stay light to import
+
     xy = tuple(f"{a}{i}" for i in range(n_nodes) for a in ("x", "y"))
     feats = {
         VIDEO: Feature("video", (height_px, width_px, 3), ("height", "width", "channels")),

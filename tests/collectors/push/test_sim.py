@@ -40,6 +40,11 @@ def test_the_support_follows_the_pressure_and_balances_the_centre_of_mass():
         w = support_weights(pts, com)
         assert (w >= 0).all() and w.sum() == pytest.approx(1.0)
         np.testing.assert_allclose(w @ pts, com, atol=1e-9)
+    rim = load_card("push-cube", overrides={"push_object.pressure": "rim", "push_object.support_points": 40})
+    pts = support_points_m(rim)
+    half = 0.015
+    assert len(pts) == 40 and (np.abs(pts) < half).all()  # inside, on a ring 1 mm in from the outline
+    assert np.allclose(np.abs(pts).max(axis=1), half - 0.001, atol=1e-3)
 
 
 def test_the_plates_friction_is_the_limit_surface_of_a_uniform_pressure(cube):

@@ -8,6 +8,8 @@ import pytest
 from gripflow.collectors.push.workcell import PushWorkcell, object_polygon_m
 from gripflow.collectors.record import record_episode
 from gripflow.datasets import load_card, open_episode
+from gripflow.datasets.geometry import polygon_area
+from gripflow.datasets.push.card import footprint_m
 
 SHORT = {"pushes.pushes_min": 2, "pushes.pushes_max": 3, "pushes.poses_per_push": 5}
 
@@ -39,15 +41,9 @@ def test_pushes_move_the_object_and_their_truth_is_recorded(episode):
     assert nominal * (1 - jitter) <= mu <= nominal * (1 + jitter)
     ws = card.workspace
     for f in frames:  # inside the walls, the footprint in the image where the camera sees the pose
-        poly = object_polygon_m(_footprint(card), f.sim["object/pose_m"])
+        poly = object_polygon_m(footprint_m(card.push_object), f.sim["object/pose_m"])
         assert poly[:, 0].min() >= ws.enclosure_x_m[0] and poly[:, 0].max() <= ws.enclosure_x_m[1]
         assert f.sim["object/footprint_px"].shape == (len(poly), 2)
-
-
-def _footprint(card):
-    from gripflow.datasets.push.card import footprint_m
-
-    return footprint_m(card.push_object)
 
 
 def test_the_object_is_drawn_where_it_is(episode):
@@ -59,8 +55,6 @@ def test_the_object_is_drawn_where_it_is(episode):
     footprint = frame.sim["object/footprint_px"]
     u, v = np.rint(footprint.mean(axis=0)).astype(int)  # the corners' mean lies on each of the three shapes
     assert red[v - 2:v + 3, u - 2:u + 3].all()
-    from gripflow.datasets.geometry import polygon_area
-
     assert red.sum() == pytest.approx(abs(polygon_area(footprint)), rel=0.1)
 
 
