@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripflow.labelers.grasp.mesh import Mesh
-from gripflow.labelers.grasp.quality import ferrari_canny_l1
-from gripflow.labelers.grasp.sampling import Grasp, Gripper, close_jaws
+from gripflow.labelers.grasp.quality import TORQUE_SCALING_PER_M
+from gripflow.labelers.grasp.sampling import Grasp, Gripper, close_jaws_many
 
 __all__ = ["GraspNoise", "object_scale", "robust_ferrari_canny"]
 
@@ -38,17 +38,21 @@ def object_scale(mesh: Mesh, com_m: np.ndarray) -> float:
 
 def robust_ferrari_canny(mesh: Mesh, grasp: Grasp, gripper: Gripper, rng: np.random.Generator, *,
                          com_m: np.ndarray, noise: GraspNoise = GraspNoise(), soft_radius_m: float = 0.005,
-                         k: int = 8) -> float:
-    """Mean Ferrari–Canny L1 of ``grasp`` on ``mesh`` over ``noise.samples`` perturbed draws (>= 0)."""
-    scale = 1.0 / max(object_scale(mesh, com_m), 1e-6)
-    total = 0.0
+                         k: int = 8, torque_scale: float = TORQUE_SCALING_PER_M) -> float:
+    """Mean Ferrari–Canny L1 of ``grasp`` on ``mesh`` over ``noise.samples`` perturbed draws (>= 0).
+
+    All draws' jaws close in one ray cast; their wrench sets are scored by the compiled two-contact
+    kernel (:mod:`.wrench_kernel`), which skips the draws without force closure.
+    """
+    from gripflow.labelers.grasp.wrench_kernel import robust_two
+
+    if k < 3 or soft_radius_m <= 0:
+        raise ValueError(f"robust Ferrari–Canny needs soft fingers and a pyramid of 3 or more sides, got "
+                         f"soft_radius_m={soft_radius_m}, k={k}")
     sigma = np.hypot(noise.grasp_sigma_m, noise.object_sigma_m)  # both are translations of one relative to the other
-    for _ in range(noise.samples):
-        mu = max(noise.mu_min, rng.normal(noise.mu_mean, noise.mu_sigma))
-        shift = rng.normal(0.0, sigma, 3)
-        g = close_jaws(mesh, grasp.centre_m + shift, grasp.axis)
-        if g is None or g.width_m > gripper.max_width_m - 2 * gripper.clearance_m or g.width_m < gripper.min_width_m:
-            continue
-        total += ferrari_canny_l1(g.contacts_m, g.normals, mu, k=k, soft_radius_m=soft_radius_m, center_m=com_m,
-                                  torque_scale=scale)
-    return total / noise.samples
+    mu = np.maximum(noise.mu_min, rng.normal(noise.mu_mean, noise.mu_sigma, noise.samples))
+    shift = rng.normal(0.0, sigma, (noise.samples, 3))
+    contacts, normals, width, ok = close_jaws_many(mesh, grasp.centre_m + shift, grasp.axis)
+    ok &= (width <= gripper.max_width_m - 2 * gripper.clearance_m) & (width >= gripper.min_width_m)
+    return float(robust_two(contacts, normals, ok, mu, int(k), float(soft_radius_m),
+                            np.asarray(com_m, dtype=np.float64), float(torque_scale)))

@@ -24,7 +24,7 @@ from gripflow.labelers.grasp.contacts import tangent_basis
 from gripflow.labelers.grasp.mesh import Mesh, cast_rays, sample_surface
 from gripflow.labelers.grasp.quality import force_closure_two
 
-__all__ = ["Grasp", "Gripper", "antipodal_grasps", "close_jaws", "jaw_collision"]
+__all__ = ["Grasp", "Gripper", "antipodal_grasps", "close_jaws", "close_jaws_many", "jaw_collision"]
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,29 @@ def close_jaws(mesh: Mesh, centre_m: np.ndarray, axis: np.ndarray, *, reach_m: f
     if width <= 0:
         return None
     return Grasp((p1 + p2) / 2, v, width, hits.point, normals)
+
+
+def close_jaws_many(mesh: Mesh, centres_m: np.ndarray, axis: np.ndarray, *, reach_m: float = 1.0
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`close_jaws` for many centres (S, 3) along one ``axis``, in one ray cast.
+
+    Returns contacts (S, 2, 3) m, inward normals (S, 2, 3), widths (S,) m and ``hit`` (S,): False where the
+    line misses the object (its other values are then meaningless).
+    """
+    v = np.asarray(axis, dtype=np.float64)
+    v = v / np.linalg.norm(v)
+    c = np.atleast_2d(np.asarray(centres_m, dtype=np.float64))
+    s = len(c)
+    origins = np.concatenate([c - reach_m * v, c + reach_m * v])
+    dirs = np.concatenate([np.repeat(v[None], s, 0), np.repeat(-v[None], s, 0)])
+    hits = cast_rays(mesh, origins, dirs)
+    face = np.where(hits.hit, hits.face, 0)
+    normals = -mesh.face_normals[face]
+    contacts = np.stack([hits.point[:s], hits.point[s:]], axis=1)
+    normals = np.stack([normals[:s], normals[s:]], axis=1)
+    ok = hits.hit[:s] & hits.hit[s:]
+    width = np.where(ok, np.einsum("sk,k->s", np.nan_to_num(contacts[:, 1] - contacts[:, 0]), v), 0.0)
+    return np.nan_to_num(contacts), normals, width, ok & (width > 0)
 
 
 def _cone_axes(inward: np.ndarray, mu: float, rng: np.random.Generator) -> np.ndarray:

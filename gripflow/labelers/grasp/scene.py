@@ -15,7 +15,7 @@ import numpy as np
 from gripflow.datasets.grasp.dexnet import grasp_crop
 from gripflow.labelers.grasp.mesh import Mesh, box_mesh, cylinder_mesh, sample_surface, sphere_mesh
 from gripflow.labelers.grasp.quality import ferrari_canny_l1
-from gripflow.labelers.grasp.robust import GraspNoise, object_scale, robust_ferrari_canny
+from gripflow.labelers.grasp.robust import GraspNoise, robust_ferrari_canny
 from gripflow.labelers.grasp.sampling import Gripper, antipodal_grasps, jaw_collision
 from gripflow.labelers.grasp.urdf_mesh import load_random_urdf
 
@@ -95,7 +95,6 @@ def label_scene(sim: dict, depth_mm: np.ndarray, camera, gripper: Gripper, rng: 
         for k, v in why.items():
             rejected[k] = rejected.get(k, 0) + v
         com = mesh.centre_of_mass()
-        scale = 1.0 / max(object_scale(mesh, com), 1e-6)
         for g in grasps[:want]:
             uv = camera.project(g.centre_m[None])[0]
             tip = camera.project((g.centre_m + 0.01 * g.axis)[None])[0]
@@ -112,8 +111,7 @@ def label_scene(sim: dict, depth_mm: np.ndarray, camera, gripper: Gripper, rng: 
             rows["image_labels"].append(image_label)
             rows["collision_free"].append(int(jaw_collision(g, gripper, scene_points) == ""))
             rows["force_closure"].append(1.0)
-            rows["ferrari_canny"].append(ferrari_canny_l1(g.contacts_m, g.normals, gripper.mu, center_m=com,
-                                                          torque_scale=scale))
+            rows["ferrari_canny"].append(ferrari_canny_l1(g.contacts_m, g.normals, gripper.mu, center_m=com))
             rows["robust_ferrari_canny"].append(robust_ferrari_canny(mesh, g, gripper, rng, com_m=com, noise=noise))
         budget -= min(want, len(grasps))
     dtypes = {"obj_labels": np.uint32, "pose_labels": np.uint32, "image_labels": np.uint32, "collision_free": np.uint8}
