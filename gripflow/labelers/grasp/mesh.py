@@ -3,7 +3,7 @@
 A mesh is ``vertices`` (V, 3) in m and ``faces`` (F, 3) vertex indices, wound
 counter-clockwise seen from outside, so that face normals point out. The objects
 grasped here have a few thousand faces at most: casting every ray against every
-face (Möller–Trumbore, vectorised) is quick and needs no acceleration structure.
+face (Möller–Trumbore, compiled in :mod:`.ray_kernel`) is quick and needs no acceleration structure.
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class RayHits:
         return np.isfinite(self.t)
 
 
-def cast_rays(mesh: Mesh, origins: np.ndarray, directions: np.ndarray, *, chunk: int = 64) -> RayHits:
+def cast_rays(mesh: Mesh, origins: np.ndarray, directions: np.ndarray) -> RayHits:
     """The first intersection (t > 0) of each ray ``origin + t * direction`` with the mesh.
 
     Parameters
@@ -91,31 +91,16 @@ def cast_rays(mesh: Mesh, origins: np.ndarray, directions: np.ndarray, *, chunk:
     origins, directions : (R, 3)
         Directions need not be unit; ``t`` is in their units.
     """
-    o = np.atleast_2d(np.asarray(origins, dtype=np.float64))
-    d = np.atleast_2d(np.asarray(directions, dtype=np.float64))
+    from gripflow.labelers.grasp.ray_kernel import first_hits
+
+    o = np.ascontiguousarray(np.atleast_2d(np.asarray(origins, dtype=np.float64)))
+    d = np.ascontiguousarray(np.atleast_2d(np.asarray(directions, dtype=np.float64)))
     tri = mesh.triangles
-    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    best_t = np.full(len(o), np.inf)
-    best_f = np.full(len(o), -1, dtype=np.int64)
     if len(tri) == 0:
-        return RayHits(best_t, best_f, np.full((len(o), 3), np.nan))
-    eps = 1e-12
-    for s in range(0, len(o), chunk):
-        oc, dc = o[s:s + chunk], d[s:s + chunk]
-        p = np.cross(dc[:, None, :], e2[None])  # (r, F, 3)
-        det = np.einsum("fk,rfk->rf", e1, p)
-        ok = np.abs(det) > eps
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tvec = oc[:, None, :] - v0[None]
-        u = np.einsum("rfk,rfk->rf", tvec, p) * inv
-        q = np.cross(tvec, e1[None])
-        v = np.einsum("rk,rfk->rf", dc, q) * inv
-        t = np.einsum("fk,rfk->rf", e2, q) * inv
-        valid = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
-        t = np.where(valid, t, np.inf)
-        f = np.argmin(t, axis=1)
-        best_t[s:s + chunk] = t[np.arange(len(oc)), f]
-        best_f[s:s + chunk] = np.where(np.isfinite(best_t[s:s + chunk]), f, -1)
+        return RayHits(np.full(len(o), np.inf), np.full(len(o), -1, dtype=np.int64), np.full((len(o), 3), np.nan))
+    v0 = np.ascontiguousarray(tri[:, 0])
+    best_t, best_f = first_hits(v0, np.ascontiguousarray(tri[:, 1] - v0), np.ascontiguousarray(tri[:, 2] - v0),
+                                o, d, 1e-9, 1e-12)
     point = o + np.where(np.isfinite(best_t), best_t, 0.0)[:, None] * d
     point[~np.isfinite(best_t)] = np.nan
     return RayHits(best_t, best_f, point)

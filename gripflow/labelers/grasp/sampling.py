@@ -73,27 +73,24 @@ def close_jaws(mesh: Mesh, centre_m: np.ndarray, axis: np.ndarray, *, reach_m: f
     return Grasp((p1 + p2) / 2, v, width, hits.point, normals)
 
 
-def close_jaws_many(mesh: Mesh, centres_m: np.ndarray, axis: np.ndarray, *, reach_m: float = 1.0
+def close_jaws_many(mesh: Mesh, centres_m: np.ndarray, axes: np.ndarray, *, reach_m: float = 1.0
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`close_jaws` for many centres (S, 3) along one ``axis``, in one ray cast.
+    """:func:`close_jaws` for many centres (S, 3), along one axis (3,) or one each (S, 3), in one ray cast.
 
     Returns contacts (S, 2, 3) m, inward normals (S, 2, 3), widths (S,) m and ``hit`` (S,): False where the
     line misses the object (its other values are then meaningless).
     """
-    v = np.asarray(axis, dtype=np.float64)
-    v = v / np.linalg.norm(v)
     c = np.atleast_2d(np.asarray(centres_m, dtype=np.float64))
     s = len(c)
-    origins = np.concatenate([c - reach_m * v, c + reach_m * v])
-    dirs = np.concatenate([np.repeat(v[None], s, 0), np.repeat(-v[None], s, 0)])
-    hits = cast_rays(mesh, origins, dirs)
-    face = np.where(hits.hit, hits.face, 0)
-    normals = -mesh.face_normals[face]
-    contacts = np.stack([hits.point[:s], hits.point[s:]], axis=1)
+    v = np.broadcast_to(np.asarray(axes, dtype=np.float64), (s, 3))
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    hits = cast_rays(mesh, np.concatenate([c - reach_m * v, c + reach_m * v]), np.concatenate([v, -v]))
+    normals = -mesh.face_normals[np.where(hits.hit, hits.face, 0)]
+    contacts = np.nan_to_num(np.stack([hits.point[:s], hits.point[s:]], axis=1))
     normals = np.stack([normals[:s], normals[s:]], axis=1)
     ok = hits.hit[:s] & hits.hit[s:]
-    width = np.where(ok, np.einsum("sk,k->s", np.nan_to_num(contacts[:, 1] - contacts[:, 0]), v), 0.0)
-    return np.nan_to_num(contacts), normals, width, ok & (width > 0)
+    width = np.where(ok, np.einsum("sk,sk->s", contacts[:, 1] - contacts[:, 0], v), 0.0)
+    return contacts, normals, width, ok & (width > 0)
 
 
 def _cone_axes(inward: np.ndarray, mu: float, rng: np.random.Generator) -> np.ndarray:
@@ -102,11 +99,13 @@ def _cone_axes(inward: np.ndarray, mu: float, rng: np.random.Generator) -> np.nd
     cos_a = 1 - rng.random(len(inward)) * (1 - np.cos(half))
     sin_a = np.sqrt(1 - cos_a ** 2)
     phi = rng.random(len(inward)) * 2 * np.pi
-    out = np.empty_like(inward)
-    for i, n in enumerate(inward):
-        t = tangent_basis(n)
-        out[i] = cos_a[i] * n + sin_a[i] * (np.cos(phi[i]) * t[0] + np.sin(phi[i]) * t[1])
-    return out
+    n = inward / np.linalg.norm(inward, axis=1, keepdims=True)
+    # tangents as contacts.tangent_basis: the cross with x, or with y where the normal is near x
+    helper = np.where((np.abs(n[:, 0]) < 0.9)[:, None], np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    t1 = np.cross(n, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return cos_a[:, None] * n + sin_a[:, None] * (np.cos(phi)[:, None] * t1 + np.sin(phi)[:, None] * t2)
 
 
 def antipodal_grasps(mesh: Mesh, gripper: Gripper, n_samples: int, rng: np.random.Generator, *,
@@ -126,30 +125,35 @@ def antipodal_grasps(mesh: Mesh, gripper: Gripper, n_samples: int, rng: np.rando
     cos_min = np.cos(np.deg2rad(min_axis_angle_deg))
     # a horizontal axis is inside the friction cone only where the surface is steeper than atan(mu)
     steep = np.abs(inward[:, 2]) < np.sin(np.arctan(gripper.mu))
-    for p, v, ok in zip(points, axes, steep):
-        if top_down:
-            v = np.array([v[0], v[1], 0.0])
-            if not ok or np.linalg.norm(v) < 1e-6:
-                rejected["vertical surface normal"] += 1
-                continue
-        g = close_jaws(mesh, p, v)
-        if g is None:
+    if top_down:
+        axes = axes * np.array([1.0, 1.0, 0.0])
+        flat = ~steep | (np.linalg.norm(axes, axis=1) < 1e-6)
+        rejected["vertical surface normal"] = int(flat.sum())
+        points, axes = points[~flat], axes[~flat]
+    if len(points) == 0:
+        return kept, rejected
+    contacts, normals, width, hit = close_jaws_many(mesh, points, axes)
+    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    for i in range(len(points)):
+        if not hit[i]:
             rejected["missed"] += 1
             continue
-        if g.width_m > gripper.max_width_m - 2 * gripper.clearance_m:
+        if width[i] > gripper.max_width_m - 2 * gripper.clearance_m:
             rejected["too wide"] += 1
             continue
-        if g.width_m < gripper.min_width_m:
+        if width[i] < gripper.min_width_m:
             rejected["too narrow"] += 1
             continue
-        if not force_closure_two(g.contacts_m[0], g.normals[0], g.contacts_m[1], g.normals[1], gripper.mu):
+        p, n = contacts[i], normals[i]
+        if not force_closure_two(p[0], n[0], p[1], n[1], gripper.mu):
             rejected["no force closure"] += 1
             continue
-        if any(np.linalg.norm(k.centre_m - g.centre_m) < min_separation_m and abs(k.axis @ g.axis) > cos_min
+        centre = (p[0] + p[1]) / 2
+        if any(np.linalg.norm(k.centre_m - centre) < min_separation_m and abs(k.axis @ axes[i]) > cos_min
                for k in kept):
             rejected["duplicate"] += 1
             continue
-        kept.append(g)
+        kept.append(Grasp(centre, axes[i], float(width[i]), p, n))
     return kept, rejected
 
 
