@@ -27,6 +27,7 @@ from _summary import write_summary  # noqa: E402
 
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import load_card, open_episode  # noqa: E402
+from gripflow.datasets.grasp import schema  # noqa: E402
 from gripflow.datasets.grasp.dexnet import POSITIVE_THRESHOLD  # noqa: E402
 from gripflow.labelers.grasp.sampling import Gripper  # noqa: E402
 from gripflow.labelers.grasp.scene import label_scene  # noqa: E402
@@ -43,7 +44,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     frame_worker()
     per_card, seconds, count = {}, 0.0, 0
-    fields: dict[str, list] = {"robust_ferrari_canny": [], "ferrari_canny": [], "collision_free": []}
+    fields: dict[str, list] = {schema.ROBUST: [], schema.FERRARI_CANNY: [], schema.COLLISION_FREE: [],
+                               schema.MAX_FORCE: []}
     with tempfile.TemporaryDirectory(prefix="gripflow-grasp-bench-") as tmp:
         for name in CARDS:
             card = load_card(name)
@@ -58,16 +60,16 @@ def main(argv=None) -> int:
                     frame = next(iter(ep.frames()))
                 t0 = time.perf_counter()
                 res = label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper,
-                                  np.random.default_rng(k), per_scene=args.grasps, image_label=k)
+                                  np.random.default_rng(k), per_scene=args.grasps)
                 s_card += time.perf_counter() - t0
                 n_card += res.count
                 for key in fields:
-                    fields[key].append(res.fields[key])
+                    fields[key].append(res.rows[key].ravel())
             per_card[name] = n_card / s_card
             seconds += s_card
             count += n_card
             print(f"{name}: {n_card} datapoints in {s_card:.1f} s = {n_card / s_card:.0f} per second per core")
-    robust = np.concatenate(fields["robust_ferrari_canny"])
+    robust = np.concatenate(fields[schema.ROBUST])
     summary = {
         "datapoints_per_s_per_core": count / seconds,
         "datapoints_per_s_per_core_by_card": per_card,
@@ -75,8 +77,9 @@ def main(argv=None) -> int:
         "positive_share": float((robust > POSITIVE_THRESHOLD).mean()),
         "robust_ferrari_canny_p50": float(np.median(robust)),
         "robust_ferrari_canny_p90": float(np.percentile(robust, 90)),
-        "ferrari_canny_p50": float(np.median(np.concatenate(fields["ferrari_canny"]))),
-        "collision_free_share": float(np.concatenate(fields["collision_free"]).mean()),
+        "ferrari_canny_p50": float(np.median(np.concatenate(fields[schema.FERRARI_CANNY]))),
+        "collision_free_share": float(np.concatenate(fields[schema.COLLISION_FREE]).mean()),
+        "force_feasible_share": float(np.isfinite(np.concatenate(fields[schema.MAX_FORCE])).mean()),
         # not built yet (see the note): written as null, never guessed
         "physical_auc_robust_fc": None, "gqcnn_val_accuracy_objectwise": None,
         "planner_success_heldout": None, "baseline_success_heldout": None,

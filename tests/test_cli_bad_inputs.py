@@ -97,7 +97,8 @@ ROWS = [
     ("export mit-push {ds} --out {new} --quiet", "a rope dataset; mit-push exports push datasets"),
     ("export mit-push {raw} --out {new} --quiet", "not a LeRobot v3.0 dataset"),
     ("export mit-push {ds} --out {ds} --quiet", "a rope dataset"),
-    ("export dexnet {ds} --out {new}", "invalid choice: 'dexnet'"),
+    ("export bogus {ds} --out {new}", "invalid choice: 'bogus'"),
+    ("export dexnet {ds} --out {new}", "a rope dataset; dexnet exports grasp datasets"),
     # push cards
     ("collect push-t --episodes 1 --out {new} --set push_object.com_m=[0.02,0.02]", "lies outside the footprint"),
     ("collect push-t --episodes 1 --out {new} --set push_object.radius_m=0.01", "a polygon object gives polygon_m"),

@@ -146,8 +146,9 @@ class EpisodeVideoEncoder:
         The episode's MP4; it appears only when :meth:`close` succeeds.
     fps : int
     width_px, height_px : int
-    frames : int
-        How many frames the episode has (it sets the pixel-statistics sample; :meth:`close` checks it).
+    frames : int or None
+        How many frames the episode has (it sets the pixel-statistics sample; :meth:`close` checks it);
+        None where that is known only at the end (a grasp scene's rows, one per grasp).
     codec : str
         "av1" (default) or "h264".
     threads : int, optional
@@ -155,7 +156,7 @@ class EpisodeVideoEncoder:
         bytes are the same either way; x264's need not be).
     """
 
-    def __init__(self, path: str | Path, *, fps: int, width_px: int, height_px: int, frames: int,
+    def __init__(self, path: str | Path, *, fps: int, width_px: int, height_px: int, frames: int | None,
                  codec: str = "av1", threads: int | None = 1):
         import av
 
@@ -163,8 +164,9 @@ class EpisodeVideoEncoder:
         self.path = Path(path)
         self.part = self.path.with_name(self.path.name + ".partial")
         self.codec = codec_named(codec)
-        self.fps, self.width_px, self.height_px, self.expected = int(fps), int(width_px), int(height_px), int(frames)
-        self._stride = pixel_sample_stride(self.expected)
+        self.fps, self.width_px, self.height_px = int(fps), int(width_px), int(height_px)
+        self.expected = None if frames is None else int(frames)
+        self._stride = pixel_sample_stride(self.expected if self.expected is not None else 400)
         self._samples: list[np.ndarray] = []
         self.frames = 0
         self.container = av.open(str(self.part), mode="w", format="mp4")
@@ -234,7 +236,7 @@ class EpisodeVideoEncoder:
         """
         from gripflow.datasets.lerobot import feature_stats
 
-        if self.frames != self.expected:
+        if self.expected is not None and self.frames != self.expected:
             self.abort()
             raise ValueError(f"{self.frames} video frames for an episode of {self.expected}")
         try:

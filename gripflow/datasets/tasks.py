@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import import_module
 
+from gripflow.datasets.grasp import schema as grasp_schema
 from gripflow.datasets.push import schema as push_schema
 from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import GripflowError
@@ -82,9 +83,11 @@ TASKS: dict[str, Task] = {t.kind: t for t in (
          ("push_object", "pushes"), "gripflow.datasets.push.card:check_push_card", marker=push_schema.POSE,
          exports=(("mit-push", "gripflow.datasets.push.mit_push:export_mit_push",
                    "the MIT push dataset's per-push HDF5 files and names (Yu et al. 2016)"),)),
-    Task("grasp", "objects dropped on the plate under an overhead depth camera (Dex-Net 2.0 scenes); grasps "
-                  "labelled next", ("grasp_objects", "grasps"), "gripflow.datasets.grasp.card:check_grasp_card",
-         labels=""),
+    Task("grasp", "objects dropped on the plate under an overhead depth camera (Dex-Net 2.0 scenes); antipodal "
+                  "grasps labelled with force closure, robust Ferrari–Canny and the force SOCP",
+         ("grasp_objects", "grasps"), "gripflow.datasets.grasp.card:check_grasp_card", marker=grasp_schema.ROBUST,
+         exports=(("dexnet", "gripflow.datasets.grasp.export:export_dexnet",
+                   "Dex-Net 2.0's tensors (tensors/<field>_%05d.npz, config.json) that GQ-CNN code trains on"),)),
 )}
 
 

@@ -106,7 +106,7 @@ def label_task(kind: str, path: str, calibration_file: str | None, calibration_s
                 return path, f"{calibration_file}: changed while the run was labelling; run the command again", ""
             calibration = _calibration(calibration_file)
         with open_episode(path) as ep:
-            cam, fps, frames = ep.header.camera, ep.header.fps, len(ep)
+            cam, fps, frames = ep.header.camera, ep.header.fps, len(ep) if labeller.rows_are_frames else None
         encoder = EpisodeVideoEncoder(mp4, fps=fps, width_px=cam.width_px, height_px=cam.height_px, frames=frames,
                                       codec=codec, threads=encoder_threads)
         labels = labeller.label(path, calibration, images=encoder.add_bgr)

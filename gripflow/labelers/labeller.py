@@ -23,14 +23,17 @@ class Labeller(ABC):
     """One task's labeller: episodes in, :class:`EpisodeLabels` out, and what its dataset is made of.
 
     Subclasses set :attr:`kind`, :attr:`version` (bumped when the same inputs give other labels:
-    cached labels of another version are relabelled), :attr:`video` (the base camera's feature)
-    and :attr:`needs_calibration`.
+    cached labels of another version are relabelled), :attr:`video` (the base camera's feature),
+    :attr:`needs_calibration` and :attr:`rows_are_frames` (False where an episode's rows are not its
+    frames, as a grasp scene's one frame gives a row per grasp: the labeller then hands ``images``
+    one image per row).
     """
 
     kind: str = ""
     version: str = ""
     video: str = ""
     needs_calibration: bool = True
+    rows_are_frames: bool = True
 
     @abstractmethod
     def options(self, card) -> object:

@@ -121,21 +121,30 @@ class GraspScene:
         return body
 
     def settle(self) -> tuple[int, bool]:
-        """Step until every object rests (checked every 10 steps) or the budget runs out: (steps, at rest)."""
+        """Step until every object rests (checked every 10 steps) or the budget runs out: (steps, at rest).
+
+        Rest is judged by how far each object moved over the last 10 steps (its base by the card's
+        ``rest_speed_m_s``, its turn by that speed over 2 cm), not by the velocity the solver reports:
+        a body resting on a sharp mesh edge can report a spin it never makes.
+        """
         g = self.card.grasp_objects
+        dt = p.getPhysicsEngineParameters(physicsClientId=self.cid)["fixedTimeStep"]
+        last = self.poses()
         for step in range(1, g.settle_steps + 1):
             p.stepSimulation(physicsClientId=self.cid)
-            if step % 10 == 0 and self.at_rest():
-                return step, True
-        return g.settle_steps, self.at_rest()
+            if step % 10 == 0:
+                now = self.poses()
+                if self._still(last, now, 10 * dt):
+                    return step, True
+                last = now
+        return g.settle_steps, False
 
-    def at_rest(self) -> bool:
+    def _still(self, before: np.ndarray, after: np.ndarray, seconds: float) -> bool:
         speed = self.card.grasp_objects.rest_speed_m_s
-        for b in self.bodies:
-            v, w = p.getBaseVelocity(b, physicsClientId=self.cid)
-            if np.linalg.norm(v) > speed or np.linalg.norm(w) * 0.02 > speed:
-                return False
-        return True
+        moved = np.linalg.norm(after[:, :3] - before[:, :3], axis=1)
+        dots = np.clip(np.abs(np.einsum("ij,ij->i", after[:, 3:], before[:, 3:])), 0.0, 1.0)
+        turned = 2 * np.arccos(dots)  # rad
+        return bool(np.all(moved / seconds <= speed) and np.all(turned * 0.02 / seconds <= speed))
 
     def poses(self) -> np.ndarray:
         """(K, 7) each object's base position (m) and orientation quaternion (x, y, z, w)."""

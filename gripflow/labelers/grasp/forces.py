@@ -19,7 +19,7 @@ import numpy as np
 
 from gripflow.labelers.grasp.contacts import cone_edges, grasp_matrix, tangent_basis
 
-__all__ = ["GraspForces", "gravity_wrench", "optimal_forces"]
+__all__ = ["GraspForces", "gravity_wrench", "max_contact_force", "optimal_forces"]
 
 G_M_S2 = 9.81
 
@@ -105,3 +105,63 @@ def optimal_forces(points_m: np.ndarray, normals: np.ndarray, mu: float, w_ext: 
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         return GraspForces(False, float("inf"), np.full((m, 3), np.nan), np.full(m, np.nan), problem.status)
     return GraspForces(True, float(t.value), np.asarray(f.value), np.asarray(tau.value), problem.status)
+
+
+def max_contact_force(points_m: np.ndarray, normals: np.ndarray, mu: float, w_ext: np.ndarray, *,
+                      torsion_m: float = 0.0, center_m: np.ndarray | None = None) -> float:
+    """The SOCP of :func:`optimal_forces` with the exact cones, built for Clarabel directly: its optimal largest
+    contact force (N), or inf where no forces hold the object.
+
+    The same program without cvxpy's modelling layer, for labelling every grasp (about 0.3 ms a solve,
+    where cvxpy spends tens of milliseconds building it). Variables x = (f_1 … f_M, τ_1 … τ_M, t);
+    Clarabel's form is A x + s = b with s in the cones.
+    """
+    import clarabel
+    from scipy import sparse
+
+    p = np.atleast_2d(np.asarray(points_m, dtype=np.float64))
+    n = np.atleast_2d(np.asarray(normals, dtype=np.float64))
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    m = len(p)
+    nx = 4 * m + 1
+    it = nx - 1
+    rows: list[np.ndarray] = []
+    b: list[np.ndarray] = []
+    cones = []
+    # balance: G f + torsion + w_ext = 0  ->  [G, N] x + s = -w_ext, s in {0}
+    eq = np.zeros((6, nx))
+    eq[:, :3 * m] = grasp_matrix(p, center_m)
+    for i in range(m):
+        eq[3:, 3 * m + i] = n[i]
+    rows.append(eq)
+    b.append(-np.asarray(w_ext, dtype=np.float64))
+    cones.append(clarabel.ZeroConeT(6))
+    for i in range(m):
+        fi = slice(3 * i, 3 * i + 3)
+        t = tangent_basis(n[i])
+        cone = np.zeros((3, nx))  # s = (mu f_n, t1.f, t2.f) in the second-order cone
+        cone[0, fi], cone[1, fi], cone[2, fi] = -mu * n[i], -t[0], -t[1]
+        bound = np.zeros((4, nx))  # s = (t, f) in the second-order cone: ||f|| <= t
+        bound[0, it] = -1.0
+        bound[1:, fi] = -np.eye(3)
+        rows += [cone, bound]
+        b += [np.zeros(3), np.zeros(4)]
+        cones += [clarabel.SecondOrderConeT(3), clarabel.SecondOrderConeT(4)]
+    tors = np.zeros((2 * m, nx))  # s = torsion_m f_n -/+ tau >= 0 (tau = 0 for point contacts)
+    for i in range(m):
+        fi = slice(3 * i, 3 * i + 3)
+        tors[2 * i, fi] = tors[2 * i + 1, fi] = -torsion_m * n[i]
+        tors[2 * i, 3 * m + i], tors[2 * i + 1, 3 * m + i] = 1.0, -1.0
+    rows.append(tors)
+    b.append(np.zeros(2 * m))
+    cones.append(clarabel.NonnegativeConeT(2 * m))
+    q = np.zeros(nx)
+    q[it] = 1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solver = clarabel.DefaultSolver(sparse.csc_matrix((nx, nx)), q, sparse.csc_matrix(np.vstack(rows)),
+                                    np.concatenate(b), cones, settings)
+    sol = solver.solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        return float("inf")
+    return float(sol.x[it])

@@ -135,3 +135,24 @@ def test_frictionless_contacts_can_still_be_in_form_closure():
     assert ferrari_canny_l1(p, n, 0.0, torque_scale=50) > 0
     keep = p[:, 2] > -0.02  # no contact pushes up from below: the cube falls out
     assert ferrari_canny_l1(p[keep], n[keep], 0.0, torque_scale=50) == 0.0
+
+
+def test_the_direct_clarabel_program_matches_cvxpy():
+    from gripflow.labelers.grasp.forces import max_contact_force
+
+    rng = np.random.default_rng(3)
+    w = gravity_wrench(0.08, np.array([0.004, -0.002, 0.001]))
+    feasible = 0
+    for _ in range(12):
+        n = N + rng.normal(0, 0.25, (2, 3))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        p = P + rng.normal(0, 0.003, (2, 3))
+        for torsion in (0.0, 0.002):
+            ref = optimal_forces(p, n, 0.5, w, torsion_m=torsion)
+            got = max_contact_force(p, n, 0.5, w, torsion_m=torsion)
+            if ref.feasible:
+                feasible += 1
+                assert got == pytest.approx(ref.max_force_n, rel=1e-4)
+            else:
+                assert got == float("inf")
+    assert 4 < feasible < 24

@@ -7,7 +7,9 @@ import pytest
 
 from gripflow.collectors.run import collect
 from gripflow.datasets import load_card, open_episode
+from gripflow.datasets.grasp import schema
 from gripflow.datasets.grasp.dexnet import DexNetWriter, read_dexnet
+from gripflow.datasets.grasp.export import dexnet_fields
 from gripflow.labelers.grasp.robust import GraspNoise
 from gripflow.labelers.grasp.sampling import Gripper
 from gripflow.labelers.grasp.scene import label_scene, quaternion_matrix, scene_meshes
@@ -46,8 +48,11 @@ def test_a_scenes_grasps_become_datapoints_dexnet_reads(scene, tmp_path):
     res = label_scene(sim, depth, cam, gripper, np.random.default_rng(0), per_scene=12,
                       noise=GraspNoise(samples=5))
     assert 0 < res.count <= 12
-    f = res.fields
-    assert set(f["obj_labels"]) <= {0, 1}
+    rows = res.rows
+    assert set(rows[schema.OBJECT][:, 0]) <= {0, 1}
+    f = dexnet_fields({**rows, "episode_index": np.zeros(res.count, np.int64)})
+    assert set(f["obj_labels"]) <= {schema.PRIMITIVE_ID_BASE}  # both boxes (the cube is a box)
+    assert set(f["pose_labels"]) <= {0, 1}
     # the crop is centred on the object: its middle is nearer than the plate by the grasp's height
     middle = f["depth_ims_tf_table"][:, 14:18, 14:18, 0].mean(axis=(1, 2))
     assert np.all(middle < cam.position_m[2] - 0.004)
