@@ -278,6 +278,30 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_trial(args) -> int:
+    from pathlib import Path
+
+    from gripflow.datasets.lerobot_reader import read_dataset_kind
+    from gripflow.datasets.outputs import check_not_input
+    from gripflow.datasets.tasks import TASKS, resolve
+    from gripflow.errors import DatasetError
+
+    if not (Path(args.dataset) / "meta" / "info.json").is_file():
+        raise DatasetError(f"{args.dataset}: not a LeRobot v3.0 dataset (no meta/info.json); trials run on "
+                           "datasets made by `gripflow label`")
+    kind = read_dataset_kind(args.dataset)
+    t = TASKS.get(kind)
+    if t is None or not t.trials:
+        able = ", ".join(k for k, v in TASKS.items() if v.trials)
+        raise DatasetError(f"{args.dataset}: a {kind} dataset; `gripflow trial` executes {able} datasets")
+    check_not_input(args.out, [args.dataset])
+    s = resolve(t.trials[0])(args.dataset, args.out, trials=args.trials, seed=args.seed,
+                             sigma_m=args.sigma_mm / 1000.0, workers=args.workers, overwrite=args.overwrite,
+                             progress=_count_bar("trial", "trial", args.quiet))
+    print(f"{s.out}: {s.trials} trials, {s.successes} succeeded ({s.success_rate:.0%}); outcomes in {s.table}")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from gripflow.demo import run_demo
 
@@ -288,7 +312,7 @@ def _cmd_demo(args) -> int:
 
 _COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "label": _cmd_label,
              "info": _cmd_info, "train": _cmd_train, "view": _cmd_view, "stats": _cmd_stats,
-             "eval": _cmd_eval, "export": _cmd_export, "demo": _cmd_demo}
+             "eval": _cmd_eval, "export": _cmd_export, "trial": _cmd_trial, "demo": _cmd_demo}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -267,6 +267,30 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--overwrite", action="store_true", help="replace an earlier export at --out")
     ex.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    from gripflow.datasets.tasks import TASKS
+
+    tried = {k: t.trials[1] for k, t in TASKS.items() if t.trials}
+    tri = sub.add_parser("trial", help="execute a labelled dataset's actions physically in the simulator",
+                         description="Execute a sample of a labelled dataset's actions in PyBullet on the scenes they "
+                                     "were labelled on, and record each as an episode with its outcome "
+                                     "(OUT/episodes/, OUT/trials.csv):\n\n"
+                                     + "\n".join(f"  {kind:10s} {text}" for kind, text in tried.items()),
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    tri.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset from `gripflow label`")
+    tri.add_argument("--out", required=True, metavar="DIR", help="directory to write (new, or an earlier trial run "
+                                                                 "with --overwrite)")
+    tri.add_argument("--trials", type=_whole(1, 10_000_000), default=100, metavar="N",
+                     help="actions to execute, drawn without replacement (default 100)")
+    tri.add_argument("--seed", type=_whole(0, 2**63 - 1), default=0, metavar="S",
+                     help="draws the sample and the execution error (default 0)")
+    tri.add_argument("--sigma-mm", type=_real(0.0), default=5.0, metavar="MM",
+                     help="execution error: the jaws' offset from the planned grasp, per axis (default 5, "
+                          "Dex-Net's grasp pose noise)")
+    tri.add_argument("--workers", type=_whole(1, 1024), default=usable_cores(), metavar="K",
+                     help="trials at once (default: the cores this process may use)")
+    tri.add_argument("--overwrite", action="store_true", help="replace an earlier trial run at --out")
+    tri.add_argument("--quiet", action="store_true", help="no progress bar")
+
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_whole(1, 1000), default=2, metavar="N",

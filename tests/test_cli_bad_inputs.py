@@ -99,6 +99,8 @@ ROWS = [
     ("export mit-push {ds} --out {ds} --quiet", "a rope dataset"),
     ("export bogus {ds} --out {new}", "invalid choice: 'bogus'"),
     ("export dexnet {ds} --out {new}", "a rope dataset; dexnet exports grasp datasets"),
+    ("trial {ds} --out {new}", "a rope dataset; `gripflow trial` executes grasp datasets"),
+    ("trial {ds} --out {new} --trials 0", "--trials"),
     # push cards
     ("collect push-t --episodes 1 --out {new} --set push_object.com_m=[0.02,0.02]", "lies outside the footprint"),
     ("collect push-t --episodes 1 --out {new} --set push_object.radius_m=0.01", "a polygon object gives polygon_m"),

@@ -54,6 +54,10 @@ class Task:
     marker : str or None
         A feature only this task's datasets have: how a LeRobot dataset that does not say its
         task (another tool's, or an older gripflow's) is recognised.
+    trials : tuple of (str, str) or ()
+        How its datasets' actions are executed physically (``gripflow trial``): (``"module:function"``,
+        one line for ``--help``); the function is ``f(dataset, out, *, trials, seed, sigma_m, workers,
+        overwrite, progress)`` returning a summary with ``trials``, ``successes`` and ``table``.
     exports : tuple of (str, str, str)
         The field's own formats its datasets export to (``gripflow export FORMAT``): (format name,
         ``"module:function"``, one line for ``--help``); the function is
@@ -67,6 +71,7 @@ class Task:
     labels: str = "label"
     marker: str | None = None
     exports: tuple[tuple[str, str, str], ...] = ()
+    trials: tuple[str, str] | tuple[()] = ()
 
     def checks(self, card) -> list[str]:
         """The task's cross-checks of ``card`` (its sections present)."""
@@ -87,7 +92,9 @@ TASKS: dict[str, Task] = {t.kind: t for t in (
                   "grasps labelled with force closure, robust Ferrari–Canny and the force SOCP",
          ("grasp_objects", "grasps"), "gripflow.datasets.grasp.card:check_grasp_card", marker=grasp_schema.ROBUST,
          exports=(("dexnet", "gripflow.datasets.grasp.export:export_dexnet",
-                   "Dex-Net 2.0's tensors (tensors/<field>_%05d.npz, config.json) that GQ-CNN code trains on"),)),
+                   "Dex-Net 2.0's tensors (tensors/<field>_%05d.npz, config.json) that GQ-CNN code trains on"),),
+         trials=("gripflow.collectors.grasp.trials:run_trials",
+                 "grasp datasets: each grasp approached, closed, lifted 12.5 cm and shaken on its replayed scene")),
 )}
 
 

@@ -85,25 +85,34 @@ class GraspScene:
     objects : list of SceneObject
     rng : numpy.random.Generator
         Draws where and how each object is dropped.
+    poses : (K, 7) array, optional
+        Each object's recorded resting pose (position, quaternion x, y, z, w as :meth:`poses` gives
+        them): the objects are placed there instead of dropped (a physical trial replays a scene).
     """
 
-    def __init__(self, card, objects: list[SceneObject], rng: np.random.Generator):
+    def __init__(self, card, objects: list[SceneObject], rng: np.random.Generator | None = None,
+                 poses: np.ndarray | None = None):
         self.card = card
         self.cid = connect(card.sim)
         p.setGravity(0, 0, -9.81, physicsClientId=self.cid)
         self.plate = build_plate(self.cid, card.workspace)
         self.walls = build_walls(self.cid, card.workspace)
         self.objects = objects
-        self.bodies = [self._drop(o, k, rng) for k, o in enumerate(objects)]
+        if poses is None and rng is None:
+            raise ValueError("a scene is either dropped (rng) or placed (poses)")
+        self.bodies = [self._drop(o, k, rng, None if poses is None else poses[k]) for k, o in enumerate(objects)]
 
-    def _drop(self, obj: SceneObject, k: int, rng: np.random.Generator) -> int:
+    def _drop(self, obj: SceneObject, k: int, rng: np.random.Generator | None, pose: np.ndarray | None) -> int:
         cid, g = self.cid, self.card.grasp_objects
-        (x0, x1), (y0, y1) = self.card.workspace.enclosure_x_m, self.card.workspace.enclosure_y_m
-        m = self.card.workspace.margin_m + 0.01
-        pos = [float(rng.uniform(x0 + m, x1 - m)), float(rng.uniform(y0 + m, y1 - m)),
-               g.drop_height_m * (k + 1)]
-        q = rng.normal(size=4)
-        orn = (q / np.linalg.norm(q)).tolist()
+        if pose is None:
+            (x0, x1), (y0, y1) = self.card.workspace.enclosure_x_m, self.card.workspace.enclosure_y_m
+            m = self.card.workspace.margin_m + 0.01
+            pos = [float(rng.uniform(x0 + m, x1 - m)), float(rng.uniform(y0 + m, y1 - m)),
+                   g.drop_height_m * (k + 1)]
+            q = rng.normal(size=4)
+            orn = (q / np.linalg.norm(q)).tolist()
+        else:
+            pos, orn = [float(v) for v in pose[:3]], [float(v) for v in pose[3:]]
         if obj.kind == "urdf":
             body = p.loadURDF(urdf_path(obj.urdf), pos, orn, globalScaling=obj.dims_m[0], physicsClientId=cid)
         else:
@@ -118,6 +127,8 @@ class GraspScene:
         p.changeDynamics(body, -1, mass=obj.mass_kg, lateralFriction=obj.mu, rollingFriction=0.0005,
                          spinningFriction=0.0005, physicsClientId=cid)
         p.setCollisionFilterGroupMask(body, -1, OBJECT, SOLID | OBJECT, physicsClientId=cid)
+        if pose is not None:  # the recorded pose is the base's inertial frame, as getBasePositionAndOrientation's
+            p.resetBasePositionAndOrientation(body, pos, orn, physicsClientId=cid)
         return body
 
     def settle(self) -> tuple[int, bool]:

@@ -68,6 +68,8 @@ def label_episode(path: str | Path, *, params: GraspParams | None = None, images
         if camera is None:
             raise EpisodeError(path, "no depth camera in the header; grasp scenes are labelled from its frame")
         frames = list(frames_with_images(ep))
+    if frames and "trial/phase" in frames[0][0].sim:
+        raise EpisodeError(path, "a physical grasp trial (`gripflow trial`), not a scene: its outcome is its label")
     if len(frames) != 1:
         raise EpisodeError(path, f"{len(frames)} frames; a grasp scene has exactly one")
     frame, image, error = frames[0]
