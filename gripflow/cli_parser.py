@@ -100,15 +100,20 @@ def _quiet(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _train_options(p: argparse.ArgumentParser) -> None:
-    """The budget, optimiser and split every model's training takes."""
-    p.add_argument("--minutes", type=_real(0.0), default=3.0, metavar="M", help="wall-time budget (default 3)")
-    p.add_argument("--epochs", type=_count, default=1000, metavar="E", help="at most this many passes")
-    p.add_argument("--batch-size", type=_count, default=256, metavar="B", help="windows per step (default 256)")
-    p.add_argument("--lr", type=_real(0.0, above=True), default=1e-3,
-                   help="Adam learning rate, cosine-decayed (default 1e-3)")
-    p.add_argument("--val-share", type=_real(0.0, 1.0), default=0.2, metavar="S",
-                   help="episodes held out (default 0.2)")
+def _train_options(p: argparse.ArgumentParser, defaults=()) -> None:
+    """The budget, optimiser and split every model's training takes (``defaults``: the model's own)."""
+    d = {"minutes": 3.0, "epochs": 1000, "batch_size": 256, "lr": 1e-3, "val_share": 0.2, **dict(defaults)}
+    own = dict(defaults)
+    p.add_argument("--minutes", type=_real(0.0), default=d["minutes"], metavar="M",
+                   help=f"wall-time budget (default {d['minutes']:g})")
+    p.add_argument("--epochs", type=_count, default=d["epochs"], metavar="E",
+                   help=f"at most this many passes (default {d['epochs']})")
+    p.add_argument("--batch-size", type=_count, default=d["batch_size"], metavar="B",
+                   help=f"examples per step (default {d['batch_size']})")
+    p.add_argument("--lr", type=_real(0.0, above=True), default=d["lr"],
+                   help=f"learning rate (default {d['lr']:g}{'' if 'lr' in own else ', Adam, cosine-decayed'})")
+    p.add_argument("--val-share", type=_real(0.0, 1.0), default=d["val_share"], metavar="S",
+                   help=f"share held out (default {d['val_share']:g})")
     p.add_argument("--seed", type=_seed, default=0, metavar="S", help="split and initialisation seed")
 
 
@@ -203,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
         m.add_argument("--out", required=True, metavar="RUN", help="run directory to write")
         for o in spec.options:
             _model_option(m, o)
-        _train_options(m)
+        _train_options(m, spec.train_defaults)
         _overwrite(m, "an existing run (a gripflow training run)")
         _quiet(m)
 

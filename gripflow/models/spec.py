@@ -52,6 +52,9 @@ class ModelSpec:
     options: tuple[Option, ...]
     train: str
     evaluate: str
+    #: the command line's training defaults where this model's recipe differs (``minutes``, ``batch_size``,
+    #: ``lr``, ``epochs``, ``val_share``), as (dest, value) pairs
+    train_defaults: tuple[tuple[str, object], ...] = ()
 
     def entry(self, which: str):
         """The ``train`` or ``evaluate`` function (imports the model's code, torch with it)."""

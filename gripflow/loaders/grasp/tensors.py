@@ -20,6 +20,7 @@ Augmentations (training only, ``augment=True``), after Dex-Net 2.0:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,21 @@ import numpy as np
 from gripflow.datasets.grasp.dexnet import POSITIVE_THRESHOLD, read_dexnet
 from gripflow.errors import DatasetError
 
-__all__ = ["GQCNNDataset", "split_indices"]
+__all__ = ["GQCNNDataset", "gqcnn_fields", "split_indices"]
+
+
+def gqcnn_fields(root: str | Path) -> dict[str, np.ndarray]:
+    """Dex-Net's fields of a LeRobot grasp dataset (``gripflow label``'s), in memory, as the export writes them."""
+    from gripflow.datasets.grasp import schema
+    from gripflow.datasets.grasp.export import dexnet_fields
+    from gripflow.datasets.lerobot_reader import read_columns, read_info
+
+    feats = read_info(root)["features"]
+    missing = [k for k in schema.REQUIRED if k not in feats]
+    if missing:
+        raise DatasetError(f"{root}: not a grasp dataset (no {', '.join(missing)}); `gripflow label` makes one "
+                           "from grasp episodes")
+    return dexnet_fields(read_columns(root, [*schema.REQUIRED, "episode_index"]))
 
 
 def split_indices(groups: np.ndarray, val_share: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -48,7 +63,8 @@ class GQCNNDataset:
 
     Parameters
     ----------
-    root : str or Path
+    root : str, Path or mapping
+        A tensor directory, or its fields already in memory (:func:`gqcnn_fields` of a grasp dataset).
     split : {"train", "val", "all"}
     split_mode : {"image", "object"}
     val_share : float
@@ -59,15 +75,15 @@ class GQCNNDataset:
         Dex-Net's augmentations on each item drawn (training).
     """
 
-    def __init__(self, root: str | Path, *, split: str = "train", split_mode: str = "image", val_share: float = 0.2,
+    def __init__(self, root, *, split: str = "train", split_mode: str = "image", val_share: float = 0.2,
                  seed: int = 0, augment: bool = False, gamma_shape: float = 1000.0, gp_sigma_m: float = 0.005,
                  gp_rescale: int = 8, gp_probability: float = 0.5):
         if split not in ("train", "val", "all"):
             raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
         if split_mode not in ("image", "object"):
             raise ValueError(f"split_mode must be 'image' or 'object', got {split_mode!r}")
-        data = read_dexnet(root)
-        self.root = Path(root)
+        data = root if isinstance(root, Mapping) else read_dexnet(root)
+        self.root = None if isinstance(root, Mapping) else Path(root)
         self.depth = np.ascontiguousarray(data["depth_ims_tf_table"][..., 0], dtype=np.float32)
         self.pose = np.ascontiguousarray(data["hand_poses"][:, 2:3], dtype=np.float32)
         self.quality = np.asarray(data["robust_ferrari_canny"], dtype=np.float32)

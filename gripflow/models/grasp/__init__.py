@@ -1,5 +1,25 @@
-"""The grasp task's models: Dex-Net 2.0's grasp-quality CNN (:mod:`.gqcnn`), trained on Dex-Net tensors.
+"""The grasp task's models: Dex-Net 2.0's grasp-quality CNN (:mod:`.gqcnn`), trained on a grasp dataset's
+datapoints (:mod:`.train`), scored beside the majority label and the plain Ferrari–Canny metric
+(:mod:`.evaluate`), and the cross-entropy grasp planner over it (:mod:`.planner`). Importing this
+package imports no torch; the entry points do."""
 
-The ``gripflow train gqcnn`` command comes with the grasp task's registration (its scenes and
-labeller); until then the model trains from Python. Importing this package imports no torch.
-"""
+from gripflow.models.spec import ModelSpec, Option
+
+MODELS = (
+    ModelSpec(
+        name="gqcnn", kind="grasp",
+        summary="Dex-Net 2.0's grasp-quality CNN: a depth crop and the gripper depth to P(robust grasp)",
+        description="Train a GQ-CNN (Dex-Net 2.0's layers and recipe: SGD, momentum 0.9, learning rate 0.01 "
+                    "decayed x0.95 every 0.66 epoch, batch 64, L2 5e-4) on DATASET's grasps, held-out objects "
+                    "(object-wise split) by default, with Dex-Net's augmentations, on the CPU within a time "
+                    "budget. RUN gets model.pt (state dict) and config.json (split, settings, history).",
+        baselines=("majority", "ferrari_canny"),
+        options=(
+            Option("--image-wise", "image_wise", "flag", False, "hold out whole depth images instead of objects"),
+            Option("--no-augment", "no_augment", "flag", False, "train without symmetrisation and depth noise"),
+        ),
+        train="gripflow.models.grasp.train:train_from_options",
+        evaluate="gripflow.models.grasp.evaluate:evaluate_gqcnn",
+        train_defaults=(("minutes", 15.0), ("batch_size", 64), ("lr", 0.01), ("epochs", 25)),
+    ),
+)
