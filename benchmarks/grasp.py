@@ -1,18 +1,30 @@
-"""Grasp datapoints (issue: grasping): what exists so far is measured; the other keys come with their parts.
+"""Grasp datapoints, physical trials, the GQ-CNN and the planner (issue: grasping).
 
-Collects scenes of both grasp cards, then times ``label_scene`` (antipodal sampling,
-the jaws' collision check, force closure, Ferrari–Canny, robust Ferrari–Canny and the
-depth crop of every grasp) on one core, and reports the labels' shares. The physical
-trials, the GQ-CNN's object-wise accuracy and the planner's success are not built yet:
-their keys (``physical_auc_robust_fc``, ``gqcnn_val_accuracy_objectwise``,
-``planner_success_heldout``, ``baseline_success_heldout``) are written as null.
+1. **Speed.** Scenes of both grasp cards; ``label_scene`` (antipodal sampling, the jaws' collision
+   check, force closure, Ferrari–Canny, robust Ferrari–Canny, the force SOCP and the depth crop of
+   every grasp) timed on one core: ``datapoints_per_s_per_core`` (target >= 200).
+2. **GQ-CNN.** ``--train-scenes`` scenes of ``grasp-random-objects`` (the train objects) labelled by
+   ``gripflow label``; a GQ-CNN trained object-wise for ``--train-minutes``:
+   ``gqcnn_val_accuracy_objectwise`` (target >= 0.90), beside the majority label's accuracy.
+3. **Physical trials on held-out objects.** ``--test-scenes`` scenes of the test objects (the
+   ``random_urdfs`` whose name ends in 0), labelled; ``--trials`` of their grasps executed in PyBullet
+   (``gripflow trial``: approach, close, lift 12.5 cm, shake, 5 mm execution error):
+   ``physical_auc_robust_fc`` (target >= 0.85), ``physical_auc_ferrari_canny``,
+   ``physical_auc_force_closure`` (ROC AUC of each metric against success).
+4. **Planner.** On each held-out scene's depth image, the cross-entropy planner over the GQ-CNN picks
+   a grasp, and a random antipodal grasp on the same image is the baseline; both executed as
+   trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
+   planner must reach 1.3 times it: ``planner_over_baseline``).
 
-    python benchmarks/grasp.py [--scenes 6] [--grasps 50] [--json PATH]
+    python benchmarks/grasp.py [--scenes 6] [--grasps 50] [--train-scenes 60] [--train-minutes 10]
+                               [--test-scenes 20] [--trials 200] [--json PATH]
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import math
 import sys
 import tempfile
 import time
@@ -36,57 +48,151 @@ from gripflow.runtime import frame_worker  # noqa: E402
 CARDS = ("grasp-primitives", "grasp-random-objects")
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenes", type=int, default=6, help="scenes per card (default 6)")
-    parser.add_argument("--grasps", type=int, default=50, help="grasps sampled per scene (default 50)")
-    parser.add_argument("--json", metavar="PATH")
-    args = parser.parse_args(argv)
+def speed(tmp: Path, scenes: int, grasps: int) -> dict:
     frame_worker()
     per_card, seconds, count = {}, 0.0, 0
     fields: dict[str, list] = {schema.ROBUST: [], schema.FERRARI_CANNY: [], schema.COLLISION_FREE: [],
                                schema.MAX_FORCE: []}
-    with tempfile.TemporaryDirectory(prefix="gripflow-grasp-bench-") as tmp:
-        for name in CARDS:
-            card = load_card(name)
-            collect(card, Path(tmp) / name, episodes=args.scenes, seed=0)
-            g = card.grasps
-            gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
-                              finger_width_m=g.finger_width_m, mu=g.mu)
-            n_card, s_card = 0, 0.0
-            for k, path in enumerate(sorted((Path(tmp) / name / "episodes").glob("*.mcap"))):
-                with open_episode(path) as ep:
-                    cam = ep.header.cameras["depth"]
-                    frame = next(iter(ep.frames()))
-                t0 = time.perf_counter()
-                res = label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper,
-                                  np.random.default_rng(k), per_scene=args.grasps)
-                s_card += time.perf_counter() - t0
-                n_card += res.count
-                for key in fields:
-                    fields[key].append(res.rows[key].ravel())
-            per_card[name] = n_card / s_card
-            seconds += s_card
-            count += n_card
-            print(f"{name}: {n_card} datapoints in {s_card:.1f} s = {n_card / s_card:.0f} per second per core")
+    for name in CARDS:
+        card = load_card(name)
+        collect(card, tmp / name, episodes=scenes, seed=0)
+        g = card.grasps
+        gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
+                          finger_width_m=g.finger_width_m, mu=g.mu)
+        n_card, s_card = 0, 0.0
+        for k, path in enumerate(sorted((tmp / name / "episodes").glob("*.mcap"))):
+            with open_episode(path) as ep:
+                cam = ep.header.cameras["depth"]
+                frame = next(iter(ep.frames()))
+            t0 = time.perf_counter()
+            res = label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper,
+                              np.random.default_rng(k), per_scene=grasps)
+            s_card += time.perf_counter() - t0
+            n_card += res.count
+            for key in fields:
+                fields[key].append(res.rows[key].ravel())
+        per_card[name] = n_card / s_card
+        seconds += s_card
+        count += n_card
+        print(f"{name}: {n_card} datapoints in {s_card:.1f} s = {n_card / s_card:.0f} per second per core")
     robust = np.concatenate(fields[schema.ROBUST])
-    summary = {
-        "datapoints_per_s_per_core": count / seconds,
-        "datapoints_per_s_per_core_by_card": per_card,
-        "datapoints": count,
-        "positive_share": float((robust > POSITIVE_THRESHOLD).mean()),
-        "robust_ferrari_canny_p50": float(np.median(robust)),
-        "robust_ferrari_canny_p90": float(np.percentile(robust, 90)),
-        "ferrari_canny_p50": float(np.median(np.concatenate(fields[schema.FERRARI_CANNY]))),
-        "collision_free_share": float(np.concatenate(fields[schema.COLLISION_FREE]).mean()),
-        "force_feasible_share": float(np.isfinite(np.concatenate(fields[schema.MAX_FORCE])).mean()),
-        # not built yet (see the issue's note): written as null, never guessed
-        "physical_auc_robust_fc": None, "gqcnn_val_accuracy_objectwise": None,
-        "planner_success_heldout": None, "baseline_success_heldout": None,
-    }
-    print(f"{summary['datapoints_per_s_per_core']:.0f} datapoints/s per core (target >= 200); "
-          f"positive share {summary['positive_share']:.1%} (Dex-Net 2.0: about 21 %); "
-          f"collision-free {summary['collision_free_share']:.0%}")
+    return {"datapoints_per_s_per_core": count / seconds, "datapoints_per_s_per_core_by_card": per_card,
+            "datapoints": count, "positive_share": float((robust > POSITIVE_THRESHOLD).mean()),
+            "robust_ferrari_canny_p50": float(np.median(robust)),
+            "robust_ferrari_canny_p90": float(np.percentile(robust, 90)),
+            "ferrari_canny_p50": float(np.median(np.concatenate(fields[schema.FERRARI_CANNY]))),
+            "collision_free_share": float(np.concatenate(fields[schema.COLLISION_FREE]).mean()),
+            "force_feasible_share": float(np.isfinite(np.concatenate(fields[schema.MAX_FORCE])).mean())}
+
+
+def labelled(tmp: Path, name: str, split: str, scenes: int, grasps: int, seed: int) -> Path:
+    from gripflow.labelers.run import label_directory
+
+    card = load_card("grasp-random-objects", overrides={"grasp_objects.split": split, "grasps.per_scene": grasps})
+    collect(card, tmp / f"{name}-col", episodes=scenes, seed=seed, workers=2)
+    s = label_directory(tmp / f"{name}-col", None, tmp / f"{name}-ds", workers=2)
+    print(f"{name}: {s.episodes} scenes, {s.frames} grasps labelled")
+    return tmp / f"{name}-ds"
+
+
+def physical(ds: Path, out: Path, trials: int) -> dict:
+    import pyarrow.parquet as pq
+
+    from gripflow.collectors.grasp.trials import run_trials
+    from gripflow.models.grasp.gqcnn import roc_auc
+
+    t0 = time.perf_counter()
+    s = run_trials(ds, out, trials=trials, seed=0, workers=2)
+    rows = list(csv.DictReader(open(s.table)))
+    r = np.array([int(x["row"]) for x in rows])
+    y = np.array([int(x["success"]) for x in rows])
+    t = pq.read_table(ds / "data" / "chunk-000" / "file-000.parquet")
+    col = {k: np.asarray(t[k].to_pylist(), np.float64).ravel()[r] for k in (schema.ROBUST, schema.FERRARI_CANNY,
+                                                                           schema.CLOSURE)}
+    out = {"physical_trials": len(y), "physical_success_share": float(y.mean()),
+           "physical_auc_robust_fc": roc_auc(col[schema.ROBUST], y),
+           "physical_auc_ferrari_canny": roc_auc(col[schema.FERRARI_CANNY], y),
+           "physical_auc_force_closure": roc_auc(col[schema.CLOSURE], y),
+           "physical_trial_s": (time.perf_counter() - t0) / max(len(y), 1)}
+    print(f"trials: {len(y)} on held-out objects, {y.mean():.0%} held; ROC AUC robust Ferrari-Canny "
+          f"{out['physical_auc_robust_fc']:.3f}, Ferrari-Canny {out['physical_auc_ferrari_canny']:.3f}, force closure "
+          f"{out['physical_auc_force_closure']}")
+    return out
+
+
+def planning(model, col: Path, scenes: int) -> dict:
+    from gripflow.collectors.grasp.trial import GraspTrial, GraspTrialWorkcell
+    from gripflow.collectors.grasp.trials import GRASP_SIGMA_M, MU_MEAN, MU_MIN, MU_SIGMA
+    from gripflow.datasets.card import card_from_dict
+    from gripflow.models.grasp.planner import antipodal_candidates, plan_grasp
+
+    rng = np.random.default_rng(7)
+    hits = {"planner": [], "baseline": []}
+    t_plan = []
+    for k, path in enumerate(sorted((col / "episodes").glob("*.mcap"))[:scenes]):
+        with open_episode(path) as ep:
+            card = card_from_dict(ep.header.card)
+            cam = ep.header.cameras["depth"]
+            frame = next(iter(ep.frames()))
+        sim = dict(frame.sim)
+        depth = frame.images["depth"].decode().astype(np.float64) / 1000.0
+        t0 = time.perf_counter()
+        plan = plan_grasp(model, depth, cam, rng, max_width_m=card.grasps.max_width_m, mu=card.grasps.mu)
+        t_plan.append(time.perf_counter() - t0)
+        cands = antipodal_candidates(depth, cam, rng, 50, max_width_m=card.grasps.max_width_m, mu=card.grasps.mu)
+        pick = cands[int(rng.integers(len(cands)))] if cands else None
+        for name, g in (("planner", plan), ("baseline", pick)):
+            if g is None:
+                hits[name].append(False)
+                continue
+            centre, axis, width = g.in_world(cam)
+            obj = int(np.argmin(np.linalg.norm(np.asarray(sim["objects/pose_m"])[:, :2] - centre[:2], axis=1)))
+            trial = GraspTrial(tuple(centre), tuple(axis), width, obj, -1,
+                               offset_m=tuple(rng.normal(0.0, GRASP_SIGMA_M, 3)),
+                               mu=max(MU_MIN, float(rng.normal(MU_MEAN, MU_SIGMA))))
+            with GraspTrialWorkcell(card, 0, k, sim, trial) as cell:
+                for _ in cell.frames():
+                    pass
+                hits[name].append(cell.success)
+    p, b = float(np.mean(hits["planner"])), float(np.mean(hits["baseline"]))
+    print(f"planner: {p:.0%} of {len(hits['planner'])} held-out scenes grasped (random antipodal: {b:.0%}); "
+          f"{np.mean(t_plan):.1f} s per plan")
+    return {"planner_success_heldout": p, "baseline_success_heldout": b,
+            "planner_over_baseline": p / b if b > 0 else math.inf, "planner_s_per_plan": float(np.mean(t_plan)),
+            "planner_scenes": len(hits["planner"])}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=6, help="scenes per card for the speed (default 6)")
+    parser.add_argument("--grasps", type=int, default=50, help="grasps sampled per scene (default 50)")
+    parser.add_argument("--train-scenes", type=int, default=60, help="train-object scenes for the GQ-CNN (default 60)")
+    parser.add_argument("--train-minutes", type=float, default=10.0, help="GQ-CNN budget (default 10; issue: <= 15)")
+    parser.add_argument("--test-scenes", type=int, default=20, help="held-out-object scenes (default 20)")
+    parser.add_argument("--trials", type=int, default=200, help="physical trials of held-out grasps (default 200)")
+    parser.add_argument("--json", metavar="PATH")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="gripflow-grasp-bench-") as tmp_name:
+        tmp = Path(tmp_name)
+        summary = speed(tmp, args.scenes, args.grasps)
+        print(f"{summary['datapoints_per_s_per_core']:.0f} datapoints/s per core (target >= 200); positive share "
+              f"{summary['positive_share']:.1%} (Dex-Net 2.0: about 21 %)")
+        from gripflow.models.grasp.gqcnn import GQCNNSettings
+        from gripflow.models.grasp.train import train_gqcnn_run
+
+        train_ds = labelled(tmp, "train", "train", args.train_scenes, args.grasps, seed=1)
+        r = train_gqcnn_run(train_ds, tmp / "run", GQCNNSettings(minutes=args.train_minutes, epochs=1000))
+        summary |= {"gqcnn_val_accuracy_objectwise": r.val["accuracy"], "gqcnn_val_roc_auc": r.val["roc_auc"],
+                    "gqcnn_val_positive_share": r.val["positive_share"],
+                    "gqcnn_majority_accuracy": max(r.val["positive_share"], 1 - r.val["positive_share"]),
+                    "gqcnn_train_datapoints": r.train_datapoints, "gqcnn_minutes": r.minutes}
+        print(r.describe()[0])
+        test_ds = labelled(tmp, "test", "test", args.test_scenes, args.grasps, seed=2)
+        summary |= physical(test_ds, tmp / "trials", args.trials)
+        from gripflow.models.grasp.evaluate import load_gqcnn_run
+
+        _, model = load_gqcnn_run(tmp / "run")
+        summary |= planning(model, tmp / "test-col", args.test_scenes)
     write_summary(args.json, summary)
     return 0
 
