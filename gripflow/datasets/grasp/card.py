@@ -47,6 +47,9 @@ class GraspsSpec:
     per_scene: int = _f(50, min=1, max=100000)  # grasps sampled per scene
     camera_height_m: tuple[float, float] = _f((0.65, 0.75), len=2, gt=0.05, max=3.0)  # above the plate
     depth_noise_mm: float = _f(0.5, min=0.0, max=50.0)
+    # the robust metric's uncertainty (Dex-Net 2.0's by default): grasp and object translation σ per axis
+    grasp_sigma_m: float = _f(0.005, min=0.0, max=0.1)
+    object_sigma_m: float = _f(0.01, min=0.0, max=0.1)
 
 
 def check_grasp_card(card) -> list[str]:

@@ -43,7 +43,8 @@ class GraspParams:
     def from_card(cls, card) -> "GraspParams":
         g = card.grasps
         return cls(Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
-                           finger_width_m=g.finger_width_m, mu=g.mu), g.per_scene)
+                           finger_width_m=g.finger_width_m, mu=g.mu), g.per_scene,
+                   GraspNoise(grasp_sigma_m=g.grasp_sigma_m, object_sigma_m=g.object_sigma_m))
 
 
 def label_episode(path: str | Path, *, params: GraspParams | None = None, images=None) -> EpisodeLabels:

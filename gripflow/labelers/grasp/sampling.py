@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripflow.labelers.grasp.contacts import tangent_basis
 from gripflow.labelers.grasp.mesh import Mesh, cast_rays, sample_surface
 from gripflow.labelers.grasp.quality import force_closure_two
 
