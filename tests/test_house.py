@@ -88,6 +88,7 @@ ALLOWED = {
     "datasets": {"errors"},
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
+    "envs": {"collectors", "datasets", "errors", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
     "viz": {"datasets", "errors", "loaders", "models"},

@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gripflow.collectors.cell import pybullet as p
+from gripflow.collectors.grasp.jaws import FINGER_HEIGHT_M, Jaws
 from gripflow.collectors.grasp.scene import GraspScene, SceneObject
 from gripflow.collectors.imaging import Renderer, sample_appearance
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
@@ -40,8 +41,6 @@ GRIP_FORCE_N = 10.0  # the jaws' squeeze (a hobby servo's parallel gripper: a fe
 LIFT_M = 0.125  # Dex-Net's and the RL task's lift
 SUCCESS_LIFT_M = 0.10
 SHAKE_M, SHAKE_HZ = 0.01, 2.0  # across the grasp axis
-FINGER_HEIGHT_M = 0.03
-FINGER_MASS_KG = 0.05
 TRIAL_FPS = 10
 PHASES = ("approach", "close", "lift", "shake", "pause")
 _DURATION_S = {"approach": 0.4, "close": 0.5, "lift": 1.0, "shake": 1.0, "pause": 0.3}
@@ -99,27 +98,6 @@ class GraspTrialWorkcell(Workcell):
         self.success = False
         self.lift_m = 0.0
 
-    # -- the jaws ---------------------------------------------------------------------------------
-    def _fingers(self, cid: int, yaw: float) -> tuple[list[int], list[int]]:
-        g = self.card.grasps
-        half = [g.finger_thickness_m / 2, g.finger_width_m / 2, FINGER_HEIGHT_M / 2]
-        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-        quat = p.getQuaternionFromEuler([0, 0, yaw])
-        bodies, joints = [], []
-        target = self.sim["objects/mu"][self.trial.object_index]
-        mu = self.trial.mu
-        for _ in range(2):
-            b = p.createMultiBody(FINGER_MASS_KG, shape, basePosition=[0, 0, 0.5], baseOrientation=quat,
-                                  physicsClientId=cid)
-            # PyBullet multiplies the two bodies' coefficients: the jaw's is set so that jaw on object is the
-            # card's jaw friction
-            p.changeDynamics(b, -1, lateralFriction=mu / max(float(target), 1e-3), spinningFriction=0.002,
-                             physicsClientId=cid)
-            joints.append(p.createConstraint(b, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 0.5],
-                                             childFrameOrientation=quat, physicsClientId=cid))
-            bodies.append(b)
-        return bodies, joints
-
     def frames(self) -> Iterator[SimFrame]:
         t0 = time.perf_counter()
         objects, poses = scene_objects(self.sim)
@@ -132,7 +110,10 @@ class GraspTrialWorkcell(Workcell):
         across = np.array([-axis[1], axis[0], 0.0])
         yaw = math.atan2(axis[1], axis[0])
         quat = p.getQuaternionFromEuler([0, 0, yaw])
-        bodies, joints = self._fingers(cid, yaw)
+        target = float(self.sim["objects/mu"][tr.object_index])
+        # PyBullet multiplies the two bodies' coefficients: the jaws' is set so that jaw on object is the trial's
+        jaws = Jaws(cid, g, friction=tr.mu / max(target, 1e-3), yaw=yaw, collide=False)
+        bodies = jaws.bodies
         bottom = max(c[2] - 0.01, 0.002)
         z_grasp = bottom + FINGER_HEIGHT_M / 2
         open_half = max(g.max_width_m / 2, tr.width_m / 2 + 0.002) + g.finger_thickness_m / 2  # fully open
@@ -143,17 +124,15 @@ class GraspTrialWorkcell(Workcell):
         every = max(1, round(1.0 / (TRIAL_FPS * dt)))
         strong = 200.0
 
+        def at(dz: float, shift: float) -> np.ndarray:
+            return np.array([c[0], c[1], z_grasp + dz]) + shift * across
+
         def place(half: float, dz: float, shift: float, force: float) -> None:
-            for sign, joint in zip((-1.0, 1.0), joints):
-                pos = c + sign * half * axis + shift * across
-                p.changeConstraint(joint, jointChildPivot=[float(pos[0]), float(pos[1]), float(z_grasp + dz)],
-                                   jointChildFrameOrientation=quat, maxForce=force, physicsClientId=cid)
+            jaws.drive(at(dz, shift), yaw, half, force)
 
         # start open above the grasp, the fingers put there at once
-        for sign, b in zip((-1.0, 1.0), bodies):
-            pos = c + sign * open_half * axis
-            p.resetBasePositionAndOrientation(b, [float(pos[0]), float(pos[1]), float(z_grasp + 0.1)], quat,
-                                              physicsClientId=cid)
+        for b, pos in zip(bodies, jaws.targets(at(0.1, 0.0), yaw, open_half)):
+            p.resetBasePositionAndOrientation(b, pos.tolist(), quat, physicsClientId=cid)
         step = 0
         t0 = self._clock("physics", t0)
         for phase_index, phase in enumerate(PHASES):
