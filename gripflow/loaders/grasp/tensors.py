@@ -107,9 +107,12 @@ class GQCNNDataset:
     def positive_share(self) -> float:
         return float(self.labels[self.rows].mean()) if len(self.rows) else float("nan")
 
-    def normalisation(self) -> dict[str, float]:
-        """Mean and std of the depth pixels and of the gripper depth over this split (the network's input scaling)."""
+    def normalisation(self, *, subtract: bool = False) -> dict[str, float]:
+        """Mean and std of the depth pixels (minus the gripper depth with ``subtract``) and of the gripper depth
+        over this split (the network's input scaling)."""
         d, p = self.depth[self.rows], self.pose[self.rows]
+        if subtract:
+            d = d - p[:, :, None]
         return {"depth_mean": float(d.mean()), "depth_std": float(d.std() + 1e-8), "pose_mean": float(p.mean()),
                 "pose_std": float(p.std() + 1e-8)}
 

@@ -17,6 +17,9 @@ MODELS = (
         options=(
             Option("--image-wise", "image_wise", "flag", False, "hold out whole depth images instead of objects"),
             Option("--no-augment", "no_augment", "flag", False, "train without symmetrisation and depth noise"),
+            Option("--adam", "adam", "flag", False, "Adam instead of Dex-Net's SGD (pass --lr 1e-3 with it)"),
+            Option("--subtract", "subtract", "flag", False,
+                   "the image stream sees the crop minus the gripper depth (gqcnn's im_depth_sub mode)"),
         ),
         train="gripflow.models.grasp.train:train_from_options",
         evaluate="gripflow.models.grasp.evaluate:evaluate_gqcnn",

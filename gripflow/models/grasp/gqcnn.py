@@ -26,9 +26,11 @@ class GQCNN(nn.Module):
     """Dex-Net 2.0's GQ-CNN; ``forward(depth (B, 1, 32, 32), pose (B, 1)) -> logits (B, 2)``.
 
     ``norm`` holds the training set's depth and pose mean and std (buffers, saved with the weights).
+    ``subtract`` (gqcnn's ``im_depth_sub`` input mode): the image stream sees the crop minus the gripper
+    depth, the object's shape relative to the jaws rather than the camera's height.
     """
 
-    def __init__(self, image_px: int = 32):
+    def __init__(self, image_px: int = 32, *, subtract: bool = False):
         super().__init__()
         self.image = nn.Sequential(
             nn.Conv2d(1, 64, 7, padding=3), nn.ReLU(),
@@ -39,8 +41,11 @@ class GQCNN(nn.Module):
         self.pose = nn.Sequential(nn.Linear(1, 16), nn.ReLU())
         self.head = nn.Sequential(nn.Linear(1024 + 16, 1024), nn.ReLU(), nn.Linear(1024, 2))
         self.register_buffer("norm", torch.tensor([0.0, 1.0, 0.0, 1.0]))  # depth mean, std, pose mean, std
+        self.register_buffer("subtract", torch.tensor(bool(subtract)))
 
     def forward(self, depth: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        if bool(self.subtract):
+            depth = depth - pose.reshape(-1, 1, 1, 1)
         d = (depth - self.norm[0]) / self.norm[1]
         p = (pose - self.norm[2]) / self.norm[3]
         return self.head(torch.cat([self.image(d), self.pose(p)], dim=1))
@@ -59,6 +64,8 @@ class GQCNNSettings:
     decay_every_epochs: float = 0.66
     weight_decay: float = 5e-4
     seed: int = 0
+    optimizer: str = "sgd"  # Dex-Net's; "adam" (learning rate 1e-3 is usual) learns small datasets sooner
+    subtract: bool = False  # gqcnn's im_depth_sub input mode (see GQCNN)
 
 
 def predict(model: GQCNN, depth: np.ndarray, pose: np.ndarray, *, batch: int = 512) -> np.ndarray:
@@ -108,13 +115,16 @@ def train_gqcnn(train, val, settings: GQCNNSettings = GQCNNSettings(), *, progre
     """
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    model = GQCNN()
-    norm = train.normalisation()
+    if settings.optimizer not in ("sgd", "adam"):
+        raise ValueError(f"optimizer must be 'sgd' or 'adam', got {settings.optimizer!r}")
+    model = GQCNN(subtract=settings.subtract)
+    norm = train.normalisation(subtract=settings.subtract)
     model.norm.copy_(torch.tensor([norm["depth_mean"], norm["depth_std"], norm["pose_mean"], norm["pose_std"]]))
     decay_params = [p for n, p in model.named_parameters() if n.endswith("weight")]
     other = [p for n, p in model.named_parameters() if not n.endswith("weight")]
-    opt = torch.optim.SGD([{"params": decay_params, "weight_decay": settings.weight_decay},
-                           {"params": other, "weight_decay": 0.0}], lr=settings.lr, momentum=settings.momentum)
+    groups = [{"params": decay_params, "weight_decay": settings.weight_decay}, {"params": other, "weight_decay": 0.0}]
+    opt = torch.optim.SGD(groups, lr=settings.lr, momentum=settings.momentum) if settings.optimizer == "sgd" \
+        else torch.optim.Adam(groups, lr=settings.lr)
     steps_per_epoch = max(1, math.ceil(len(train) / settings.batch_size))
     decay_steps = max(1, int(round(settings.decay_every_epochs * steps_per_epoch)))
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=decay_steps, gamma=settings.decay)

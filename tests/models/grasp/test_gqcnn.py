@@ -35,11 +35,36 @@ def test_a_short_training_learns_which_grasps_fit(tmp_path):
     root = synthetic_tensors(tmp_path / "dn", objects=16)
     train = GQCNNDataset(root, split="train", split_mode="object", seed=0, augment=True)
     val = GQCNNDataset(root, split="val", split_mode="object", seed=0)
-    # Dex-Net's recipe but a smaller batch: a few hundred steps would take a CPU minute
-    model, info = train_gqcnn(train, val, GQCNNSettings(minutes=1.0, epochs=7, batch_size=16, seed=0))
+    # Dex-Net's recipe but a smaller batch; the 7 epochs bound it (the minutes only guard a stuck machine)
+    model, info = train_gqcnn(train, val, GQCNNSettings(minutes=10.0, epochs=7, batch_size=16, seed=0))
     d, p, y = val.arrays(np.arange(len(val)))
     metrics = classification_metrics(predict(model, d, p), y)
     assert metrics["roc_auc"] > 0.9, metrics
     losses = [h["loss"] for h in info["history"]]
     assert losses[-1] < 0.8 * losses[0], losses
     assert info["history"][-1]["steps"] > 0 and abs(float(model.norm[0]) - train.normalisation()["depth_mean"]) < 1e-6
+
+
+def test_the_subtract_mode_sees_the_crop_relative_to_the_jaws():
+    """gqcnn's im_depth_sub mode: raising the whole scene (crop and gripper depth alike) changes nothing."""
+    import torch
+
+    from gripflow.models.grasp.gqcnn import GQCNN
+
+    torch.manual_seed(0)
+    model = GQCNN(subtract=True).eval()
+    depth = torch.rand(4, 1, 32, 32) * 0.01 + 0.7
+    pose = torch.full((4, 1), 0.705)
+    with torch.no_grad():
+        model.pose[0].weight.zero_()  # the pose stream silenced: only the image stream's input matters
+        a = model(depth, pose)
+        b = model(depth + 0.05, pose + 0.05)
+    torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    plain = GQCNN(subtract=False).eval()
+    plain.pose[0].weight.data.zero_()
+    with torch.no_grad():
+        assert not torch.allclose(plain(depth, pose), plain(depth + 0.05, pose + 0.05))
+    state = model.state_dict()
+    back = GQCNN()
+    back.load_state_dict(state)
+    assert bool(back.subtract)
