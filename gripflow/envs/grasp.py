@@ -46,6 +46,7 @@ REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision"
 LIFT_M = 0.125
 GRIP_FORCE_N = 10.0
 SUBSTEPS = 10  # physics steps per action (4 ms each: 25 actions a second)
+SOLVER_ITERATIONS = 15
 
 
 class GraspEnv(gym.Env):
@@ -70,6 +71,7 @@ class GraspEnv(gym.Env):
         self.camera = replace(depth, width_px=image_px, height_px=int(round(depth.height_px * k)),
                               fx_px=depth.fx_px * k, fy_px=depth.fy_px * k, cx_px=(image_px - 1) / 2,
                               cy_px=(round(depth.height_px * k) - 1) / 2)
+        self._plate_depth = self.camera.plane_depth_m(0.0).astype(np.float32)  # the camera never moves
         h, w = self.camera.height_px, self.camera.width_px
         self.with_rgb = rgb
         obs = {"depth": spaces.Box(0.0, 5.0, (h, w, 1), np.float32),
@@ -96,6 +98,8 @@ class GraspEnv(gym.Env):
                 break
             self.scene.close()
         cid = self.scene.cid
+        # the scene settled with the card's solver; the episode's contacts need fewer iterations per step
+        p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
         ws = self.card.workspace
         self.bounds = (np.array([ws.enclosure_x_m[0] + 0.01, ws.enclosure_y_m[0] + 0.01, -0.002]),
                        np.array([ws.enclosure_x_m[1] - 0.01, ws.enclosure_y_m[1] - 0.01, 0.2]))
@@ -170,8 +174,7 @@ class GraspEnv(gym.Env):
 
     def _observe(self) -> dict:
         depth, seg = render_depth_m(self.scene.cid, self.camera)
-        plate = self.camera.plane_depth_m(0.0)
-        depth = np.where(np.isfinite(depth), depth, plate).astype(np.float32)
+        depth = np.where(np.isfinite(depth), depth, self._plate_depth).astype(np.float32)
         obs = {"depth": np.nan_to_num(depth, nan=0.0)[..., None], "state": self._state()}
         if self.with_rgb:
             obs["rgb"] = self._rgb(seg)
