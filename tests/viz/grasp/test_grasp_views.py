@@ -38,3 +38,28 @@ def test_the_viewer_draws_scenes_trials_grasps_and_the_plan(grasp_run, tmp_path)
     s = view(grasp_run / "ds", episode=0, run=str(grasp_run / "run"), save=str(tmp_path / "plan.rrd"))
     assert {"grasp/gqcnn", "world/plan"} <= set(s.entities)
     assert (tmp_path / "plan.rrd").stat().st_size > 10_000
+
+
+def test_the_grasp_report_counts_and_draws(grasp_run, tmp_path):
+    import numpy as np
+    import pyarrow.parquet as pq
+    from PIL import Image
+
+    from gripflow.cli import main
+    from gripflow.datasets.grasp import schema
+    from gripflow.viz.stats import compute_stats, merge_stats, write_report
+
+    s = compute_stats(grasp_run / "ds")
+    t = pq.read_table(grasp_run / "ds" / "data" / "chunk-000" / "file-000.parquet")
+    robust = np.asarray(t[schema.ROBUST].to_pylist()).ravel()
+    assert s.kind == "grasp" and s.scenes == 3 and s.grasps == t.num_rows
+    np.testing.assert_allclose(s.robust, robust, rtol=1e-6)
+    files = write_report(s, tmp_path / "report")
+    assert {"quality", "robust_vs_plain", "widths", "summary"} <= set(files)
+    for name, path in files.items():
+        if path.suffix == ".png":
+            assert np.asarray(Image.open(path).convert("L"), float).std() > 5, f"{name} looks blank"
+    md = files["summary"].read_text()
+    assert f"| grasps | {t.num_rows} |" in md and "| grasp-primitives |" in md
+    assert merge_stats([s, s]).grasps == 2 * s.grasps
+    assert main(["stats", str(grasp_run / "ds"), "--out", str(tmp_path / "cli-report")]) == 0
