@@ -141,7 +141,7 @@ def _cmd_label(args) -> int:
     s = label_directory(args.raw_dir, args.calibration, args.out, workers=args.workers, backend=args.backend,
                         address=args.address, overwrite=args.overwrite, progress=progress, card=card,
                         states_csv=args.states, notice=_notice(args.quiet), video_codec=args.video_codec)
-    print(f"{s.out}: {s.episodes} episodes, {s.frames} frames, {s.flagged} flagged ({s.flagged_share:.1%})")
+    print(f"{s.out}: {s.episodes} episodes, {s.frames} {s.rows}, {s.flagged} flagged ({s.flagged_share:.1%})")
     for reason, share in s.reasons.items():
         print(f"  {share:6.1%}  {reason}")
     for line in s.lines:
@@ -250,7 +250,8 @@ def _cmd_stats(args) -> int:
     check_not_input(args.out, args.dataset)
     s = merge_stats([compute_stats(d) for d in args.dataset])
     files = write_report(s, args.out)
-    print(f"{args.out}: {len(files) - 1} plots and summary.md for {s.episodes} episodes, {s.frames} frames "
+    print(f"{args.out}: {len(files) - 1} plots and summary.md for {s.episodes} episodes, {s.frames} "
+          f"{getattr(s, 'rows', 'frames')} "
           f"({s.flagged / max(s.frames, 1):.1%} flagged)")
     return 0
 

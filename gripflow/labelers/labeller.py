@@ -34,6 +34,7 @@ class Labeller(ABC):
     video: str = ""
     needs_calibration: bool = True
     rows_are_frames: bool = True
+    rows_name: str = "frames"  # what the command's summary calls the dataset's rows
 
     @abstractmethod
     def options(self, card) -> object:

@@ -56,6 +56,7 @@ class LabelSummary:
     details: dict = field(default_factory=dict)
     failed: dict = field(default_factory=dict)  # file → error
     lines: tuple = ()
+    rows: str = "frames"  # what the dataset's rows are (the labeller's ``rows_name``: a grasp dataset's are grasps)
 
     @property
     def flagged_share(self) -> float:
@@ -275,4 +276,4 @@ def _summarise(labeller: Labeller, out: Path, labelled, failed) -> LabelSummary:
     share = {k: v / frames for k, v in reasons.most_common()}
     details = labeller.summarise([lab for _, lab, _ in labelled])
     return LabelSummary(str(out), labeller.kind, len(labelled), frames, flagged, share, details, failed,
-                        tuple(labeller.describe(details)))
+                        tuple(labeller.describe(details)), labeller.rows_name)

@@ -22,6 +22,7 @@ class GraspLabeller(Labeller):
     video = schema.VIDEO
     needs_calibration = False
     rows_are_frames = False
+    rows_name = "grasps"
 
     def options(self, card) -> GraspParams:
         return GraspParams.from_card(card)

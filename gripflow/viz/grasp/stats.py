@@ -37,6 +37,7 @@ class GraspStats:
     object_id: np.ndarray
     flagged: int = 0  # rows whose crop reaches outside the depth image
     kind: str = "grasp"
+    rows: str = "grasps"  # what the command's summary calls the rows
 
     @property
     def grasps(self) -> int:
