@@ -28,8 +28,7 @@ from pathlib import Path
 
 from gripflow.errors import OutputError
 
-__all__ = ["KINDS", "LABEL_CACHE_MARKER", "PARTIAL_MARKER", "REPORT_TITLE", "check_file_output", "check_not_input",
-           "check_replaceable", "is_output", "remove_output", "writable_dir"]
+__all__ = ["KINDS", "LABEL_CACHE_MARKER", "PARTIAL_MARKER", "REPORT_TITLE", "check_file_output", "check_marked_output", "check_not_input", "check_replaceable", "check_run_dir", "is_output", "remove_output", "writable_dir"]
 
 LABEL_CACHE_MARKER = ".gripflow-label-cache"
 PARTIAL_MARKER = ".gripflow-partial"
@@ -203,3 +202,43 @@ def writable_dir(path: str | Path, *, option: str = "--out") -> Path:
         raise OutputError(f"{p}: cannot write there ({exc.strerror or exc}); choose another {option} "
                           "or fix its permissions") from None
     return p
+
+
+def check_run_dir(run: str | Path, inputs: Iterable[str | Path], *, overwrite: bool) -> Path:
+    """A training run's directory may be written: not an input, not a file, empty or a gripflow run (replaced
+    only with ``overwrite``). Returns it as a Path.
+
+    Raises
+    ------
+    OutputError
+        Naming what is in the way and the fix.
+    """
+    run = Path(run)
+    check_not_input(run, inputs)
+    if run.exists() and not run.is_dir():
+        raise OutputError(f"{run}: is a file, not a directory; choose another --out")
+    if run.is_dir() and any(run.iterdir()) and not is_output(run, "run"):
+        raise OutputError(f"{run}: holds files that are not a gripflow training run; choose another --out")
+    if (run / "config.json").exists() and not overwrite:
+        raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
+    return run
+
+
+def check_marked_output(out: str | Path, *, overwrite: bool, marker: str, what: str) -> bool:
+    """Whether ``out`` (a directory an export or a trial run writes) exists and may be replaced: it must not
+    exist, or, with ``overwrite``, be empty or hold ``marker`` (what gripflow wrote there as ``what``).
+
+    Raises
+    ------
+    OutputError
+        When ``out`` exists without ``overwrite``, or holds files that are not ``what``.
+    """
+    out = Path(out)
+    if not out.exists():
+        return False
+    if not overwrite:
+        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+    if out.is_dir() and any(out.iterdir()) and not (out / marker).is_file():
+        raise OutputError(f"{out}: not a {what} (no {marker}); --overwrite removes only what gripflow wrote: "
+                          "move it away or choose another --out")
+    return True

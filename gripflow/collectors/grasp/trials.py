@@ -77,10 +77,10 @@ def run_trials(dataset: str | Path, out: str | Path, *, trials: int = 100, seed:
     OutputError
         When ``out`` exists without ``overwrite`` (or is not an earlier trial run).
     """
-    from gripflow.datasets.card import card_to_dict
     from gripflow.datasets.episode_reader import open_episode
     from gripflow.datasets.grasp import schema
     from gripflow.datasets.lerobot_reader import read_columns, read_info
+    from gripflow.datasets.outputs import check_marked_output
     from gripflow.datasets.side_files import read_provenance
     from gripflow.parallel import run_tasks
 
@@ -98,13 +98,8 @@ def run_trials(dataset: str | Path, out: str | Path, *, trials: int = 100, seed:
                            "scenes of datasets written by `gripflow label`")
     if trials < 1 and rows is None:
         raise DatasetError(f"--trials must be at least 1, got {trials}")
-    if out.exists():
-        if not overwrite:
-            raise OutputError(f"{out}: exists; pass --overwrite to replace it")
-        if any(out.iterdir()) and not (out / MARKER).is_file():
-            raise OutputError(f"{out}: not a gripflow trial run (no {MARKER}); --overwrite removes only what "
-                              "gripflow wrote: move it away or choose another --out")
-        shutil.rmtree(out)
+    if check_marked_output(out, overwrite=overwrite, marker=MARKER, what="gripflow trial run"):
+        shutil.rmtree(out) if out.is_dir() else out.unlink()
     cols = read_columns(dataset, [schema.POSE, schema.OBJECT, "episode_index"])
     n = len(cols["episode_index"])
     rng = np.random.default_rng([int(seed), 0x747269])
@@ -119,9 +114,7 @@ def run_trials(dataset: str | Path, out: str | Path, *, trials: int = 100, seed:
                 raise DatasetError(f"{dataset}: episode {e}'s scene ({episodes[e] if e < len(episodes) else '?'}) "
                                    "is missing; trials replay the scene episodes the dataset was labelled from")
             with open_episode(episodes[e]) as ep:
-                from gripflow.datasets.card import card_from_dict
-
-                scenes[e] = (card_to_dict(card_from_dict(ep.header.card)), dict(next(iter(ep.frames())).sim))
+                scenes[e] = (ep.header.card, dict(next(iter(ep.frames())).sim))
         pose = cols[schema.POSE][r].astype(np.float64)
         offset = rng.normal(0.0, sigma, 3)  # per axis, as the robust metric's draws
         mu = max(MU_MIN, float(rng.normal(MU_MEAN, MU_SIGMA)))

@@ -29,7 +29,8 @@ import numpy as np
 
 from gripflow.datasets.grasp import schema
 from gripflow.datasets.grasp.dexnet import IMAGE_PX, DexNetWriter
-from gripflow.errors import DatasetError, OutputError
+from gripflow.datasets.outputs import check_marked_output
+from gripflow.errors import DatasetError
 
 __all__ = ["MARKER", "dexnet_fields", "export_dexnet"]
 
@@ -79,12 +80,7 @@ def export_dexnet(root: str | Path, out: str | Path, *, overwrite: bool = False,
     if missing:
         raise DatasetError(f"{root}: not a grasp dataset (no {', '.join(missing)}); `gripflow label` makes one "
                            "from grasp episodes")
-    if out.exists():
-        if not overwrite:
-            raise OutputError(f"{out}: exists; pass --overwrite to replace it")
-        if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
-            raise OutputError(f"{out}: not a gripflow Dex-Net export (no {MARKER}); --overwrite removes only what "
-                              "gripflow wrote: move it away or choose another --out")
+    check_marked_output(out, overwrite=overwrite, marker=MARKER, what="gripflow Dex-Net export")
     cols = read_columns(root, [*schema.REQUIRED, "episode_index"])
     fields = dexnet_fields(cols)
     work = out.with_name(out.name + ".partial")

@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.push import schema
-from gripflow.errors import DatasetError, OutputError
+from gripflow.datasets.outputs import check_marked_output
+from gripflow.errors import DatasetError
 
 __all__ = ["MitPush", "export_mit_push", "face_place_angle", "mit_name", "read_mit_push"]
 
@@ -144,7 +145,7 @@ def export_mit_push(root: str | Path, out: str | Path, *, surface: str = "acryli
     if not isinstance(push_meta, dict) or norm is None:
         raise DatasetError(f"{root / 'meta' / 'gripflow.json'}: no push footprint or normaliser entry; export "
                            "datasets written by `gripflow label`")
-    _check_out(out, overwrite)
+    check_marked_output(out, overwrite=overwrite, marker=MARKER, what="gripflow MIT push export")
     footprint = np.asarray(push_meta["footprint_m"], np.float64)
     disc = push_meta.get("disc_radius_m") is not None
     names = [schema.STATE, schema.POSE, schema.PUSH_INDEX, schema.PUSH_PARAMS, schema.PUSHER_VELOCITY, "timestamp",
@@ -214,16 +215,6 @@ def _shape_name(row: dict) -> str:
     m = re.search(r"\(([^)]+)\)\s*$", text)
     card = m.group(1) if m else "object"
     return re.sub(r"[^A-Za-z0-9]+", "", card.removeprefix("push-")) or "object"
-
-
-def _check_out(out: Path, overwrite: bool) -> None:
-    if not out.exists():
-        return
-    if not overwrite:
-        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
-    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
-        raise OutputError(f"{out}: not a gripflow MIT push export (no {MARKER}); --overwrite removes only what "
-                          "gripflow wrote: move it away or choose another --out")
 
 
 def _readme(root: Path, surface: str, written: dict, simulated: bool) -> str:

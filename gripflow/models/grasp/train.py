@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gripflow.datasets.outputs import check_not_input, is_output
-from gripflow.errors import GripflowError, OutputError
+from gripflow.datasets.outputs import check_run_dir
+from gripflow.errors import GripflowError
 from gripflow.loaders.grasp.tensors import GQCNNDataset, gqcnn_fields
 from gripflow.models.grasp.gqcnn import GQCNNSettings, classification_metrics, predict, train_gqcnn
 
@@ -45,14 +45,7 @@ def train_gqcnn_run(dataset: str | Path, run_dir: str | Path, settings: GQCNNSet
                     split_mode: str = "object", val_share: float = 0.2, augment: bool = True,
                     overwrite: bool = False, progress=None, threads: int = 2) -> GQCNNTrainResult:
     """Train a GQ-CNN on ``dataset`` (a grasp dataset) into ``run_dir``."""
-    run = Path(run_dir)
-    check_not_input(run, [dataset])
-    if run.exists() and not run.is_dir():
-        raise OutputError(f"{run}: is a file, not a directory; choose another --out")
-    if run.is_dir() and any(run.iterdir()) and not is_output(run, "run"):
-        raise OutputError(f"{run}: holds files that are not a gripflow training run; choose another --out")
-    if (run / "config.json").exists() and not overwrite:
-        raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
+    run = check_run_dir(run_dir, [dataset], overwrite=overwrite)
     fields = gqcnn_fields(dataset)
     kw = {"split_mode": split_mode, "val_share": val_share, "seed": settings.seed}
     train = GQCNNDataset(fields, split="train", augment=augment, **kw)

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gripflow.datasets.outputs import check_not_input, is_output
-from gripflow.errors import GripflowError, OutputError
+from gripflow.datasets.outputs import check_run_dir
+from gripflow.errors import GripflowError
 from gripflow.loaders.push.windows import load_push_data, split_episodes
 from gripflow.models.push.nets import W_RAD_S, V_M_S, HybridTwist, LearnedTwist, NetConfig
 
@@ -113,14 +113,7 @@ def train_push(dataset, run_dir: str | Path, config: NetConfig = NetConfig(),
     ``cards``, when given, trains on those cards' episodes only (the held-out-shape test).
     """
     roots = [dataset] if isinstance(dataset, (str, Path)) else list(dataset)
-    run = Path(run_dir)
-    check_not_input(run, roots)
-    if run.exists() and not run.is_dir():
-        raise OutputError(f"{run}: is a file, not a directory; choose another --out")
-    if run.is_dir() and any(run.iterdir()) and not is_output(run, "run"):
-        raise OutputError(f"{run}: holds files that are not a gripflow training run; choose another --out")
-    if (run / "config.json").exists() and not overwrite:
-        raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
+    run = check_run_dir(run_dir, roots, overwrite=overwrite)
     data = load_push_data(roots)
     episodes = data.episodes
     if cards is not None:

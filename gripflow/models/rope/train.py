@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gripflow.datasets.outputs import check_not_input, is_output
-from gripflow.errors import GripflowError, OutputError
+from gripflow.datasets.outputs import check_run_dir
+from gripflow.errors import GripflowError
 from gripflow.loaders import GraphDLODataset, GraphDLOFeatures
 from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, graphdlo_loss, predict, save_checkpoint
 
@@ -132,14 +132,7 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
         The dataset's feature names (recorded in the run, so evaluation reads the same).
     progress : callable(epoch, steps, loss, elapsed_s, budget_s), optional
     """
-    run = Path(run_dir)
-    check_not_input(run, [dataset])
-    if run.exists() and not run.is_dir():
-        raise OutputError(f"{run}: is a file, not a directory; choose another --out")
-    if run.is_dir() and any(run.iterdir()) and not is_output(run, "run"):
-        raise OutputError(f"{run}: holds files that are not a gripflow training run; choose another --out")
-    if (run / "config.json").exists() and not overwrite:
-        raise OutputError(f"{run}: holds a training run; pass --overwrite to replace it")
+    run = check_run_dir(run_dir, [dataset], overwrite=overwrite)
     horizon = config.horizon if config else 10
     kw = dict(horizon=horizon, val_share=settings.val_share, seed=settings.seed, features=features,
               require_ok=require_ok)
