@@ -303,6 +303,110 @@ def _cmd_trial(args) -> int:
     return 0
 
 
+API_KEY_ENV = "GRIPFLOW_API_KEY"
+
+
+def _server_key(args) -> str:
+    """The key ``gripflow serve`` checks: from --token-file, else the GRIPFLOW_API_KEY environment variable."""
+    import os
+
+    if args.token_file:
+        path = Path(args.token_file)
+        try:
+            key = path.read_text(encoding="utf-8").strip()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise GripflowError(f"{path}: cannot read the key file ({getattr(exc, 'strerror', None) or exc})") \
+                from None
+        if not key:
+            raise GripflowError(f"{path}: the key file is empty; write the API key into it")
+        return key
+    key = os.environ.get(API_KEY_ENV, "").strip()
+    if not key:
+        raise GripflowError(f"gripflow serve needs an API key: --token-file F (a file holding it) or the "
+                            f"{API_KEY_ENV} environment variable")
+    return key
+
+
+def _cmd_serve(args) -> int:
+    from gripflow.collectors.api.cells import make_live_cell
+    from gripflow.collectors.api.server import CellHost, run_server
+    from gripflow.datasets.card import load_card
+
+    card = load_card(args.card, overrides=args.overrides)
+    key = _server_key(args)
+    host = CellHost(card, args.seed, robot=args.robot, realtime=args.realtime, make_cell=make_live_cell)
+    clock = "realtime" if args.realtime else "as fast as possible"
+
+    def ready(url: str) -> None:
+        print(f"serving {card.name} ({card.kind}, seed {args.seed}, {clock}) as {args.robot} at {url} "
+              f"(REST {url}/api/v1.1/robot/..., WebSocket {url.replace('http', 'ws', 1)}/api/v1.1/robot/ws); "
+              "Ctrl-C stops", file=sys.stderr, flush=True)
+
+    if args.bind not in ("127.0.0.1", "localhost", "::1"):
+        print(f"gripflow: warning: listening on {args.bind}: other machines can reach this server (the key "
+              "still guards it)", file=sys.stderr)
+    try:
+        run_server(host, key, bind=args.bind, port=args.port, on_ready=ready)
+    finally:
+        host.close()
+    return 0
+
+
+def _cmd_record(args) -> int:
+    import os
+
+    from gripflow.datasets.card import card_from_dict, load_card
+    from gripflow.robots.client import RobotClient
+    from gripflow.robots.policies import make_policy
+    from gripflow.robots.record import record
+
+    token = os.environ.get(args.token_env, "").strip()
+    if not token:
+        raise GripflowError(f"--token-env {args.token_env}: that environment variable is not set or empty; "
+                            f"export {args.token_env}=YOUR_KEY first (the key is never taken on the command line)")
+    policy = make_policy(args.policy)
+    with RobotClient(args.url, args.robot, token, transport=args.transport, retries=args.retries) as client:
+        served = client.served_card()
+        if args.card:
+            card = load_card(args.card)
+        elif served is not None:
+            card = card_from_dict(served["card"], source=f"{args.url} (gripflow serve)")
+        else:
+            raise GripflowError(f"{args.url}: not a gripflow server, so the cell's card is unknown: pass --card "
+                                "(a shipped card such as rope-standard, or your own .toml describing the cell)")
+        if args.with_truth and served is None:
+            raise GripflowError(f"{args.url}: --with-truth needs gripflow serve (a real robot has no truth)")
+        seed = args.seed if args.seed is not None else (int(served["seed"]) if served else 0)
+        workcell = card.kind if served is not None else "real"
+        summary = record(client, card, policy, args.out, episodes=args.episodes, seed=seed,
+                         with_truth=args.with_truth, workcell=workcell, overwrite=args.overwrite,
+                         progress=_record_bar(card.name, args.quiet))
+    print(f"{summary.out_dir}: {summary.episodes} episodes ({summary.recorded} recorded now, {summary.skipped} "
+          f"kept), {summary.frames} frames in {summary.wall_s:.1f} s ({summary.frames_per_s:.0f} frames/s over "
+          f"{summary.transport}), {summary.unphysical} marked unphysical")
+    return 0
+
+
+def _record_bar(label: str, quiet: bool):
+    state = {"bar": None, "frames": 0}
+
+    def update(rec, done, total):
+        if quiet:
+            return
+        from tqdm import tqdm
+
+        if state["bar"] is None:
+            state["bar"] = tqdm(total=total, desc=label, unit="ep", file=sys.stderr, dynamic_ncols=True)
+            return
+        state["frames"] += rec.frames
+        state["bar"].set_postfix(frames=state["frames"], last=rec.status)
+        state["bar"].update(1)
+        if done == total or rec.status == "interrupted":
+            state["bar"].close()
+
+    return update
+
+
 def _cmd_demo(args) -> int:
     from gripflow.demo import run_demo
 
@@ -313,7 +417,8 @@ def _cmd_demo(args) -> int:
 
 _COMMANDS = {"collect": _cmd_collect, "cards": _cmd_cards, "calibrate": _cmd_calibrate, "label": _cmd_label,
              "info": _cmd_info, "train": _cmd_train, "view": _cmd_view, "stats": _cmd_stats,
-             "eval": _cmd_eval, "export": _cmd_export, "trial": _cmd_trial, "demo": _cmd_demo}
+             "eval": _cmd_eval, "export": _cmd_export, "trial": _cmd_trial, "demo": _cmd_demo, "serve": _cmd_serve,
+             "record": _cmd_record}
 
 
 def main(argv: list[str] | None = None) -> int:

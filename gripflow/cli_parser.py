@@ -296,6 +296,70 @@ def build_parser() -> argparse.ArgumentParser:
     tri.add_argument("--overwrite", action="store_true", help="replace an earlier trial run at --out")
     tri.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    srv = sub.add_parser("serve", help="serve a simulated workcell behind the CloudGripper platform's API",
+                         description="Serve CARD's simulated cell with the CloudGripper platform's REST routes "
+                                     "(/api/v1.1/robot/..., /api/v1.1/eval/...) and WebSocket "
+                                     "(/api/v1.1/robot/ws), in the platform's JSON shapes and units, also under "
+                                     "/ROBOT/api/... as the platform's gateway has them. Every request needs the "
+                                     "key in its apiKey header (401 otherwise). env/reset starts the next "
+                                     "episode (?episode=N: that one); episode i is what `gripflow collect "
+                                     "--seed S` records as episode i. Push cards answer the evaluation routes "
+                                     "with the RGMC 2026 score. gripflow's own side routes (/gripflow/v1/card, "
+                                     "/gripflow/v1/truth) give the served card and the simulator's truth.")
+    srv.add_argument("card", metavar="CARD", help="a shipped card name or a path to a .toml card "
+                                                  "(rope, push or calibration)")
+    srv.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                     help="override a card value (repeatable)")
+    srv.add_argument("--seed", type=_seed, default=0, metavar="S", help="the episodes' seed (default 0)")
+    srv.add_argument("--robot", default="robot1", metavar="NAME", help="the robot's name in /NAME/api/... "
+                                                                        "(default robot1)")
+    srv.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                     help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 exposes it)")
+    srv.add_argument("--port", type=_whole(0, 65535), default=8000, metavar="P",
+                     help="TCP port (default 8000; 0 picks a free one)")
+    srv.add_argument("--token-file", metavar="F",
+                     help="a file holding the API key (default: the GRIPFLOW_API_KEY environment variable)")
+    clock = srv.add_mutually_exclusive_group()
+    clock.add_argument("--realtime", action="store_true",
+                       help="the cell's clock follows the wall clock: moves take their real time")
+    clock.add_argument("--as-fast-as-possible", action="store_true",
+                       help="(default) a move's simulated time passes at once; camera frames are a frame apart")
+
+    rec = sub.add_parser("record", help="record episodes from a CloudGripper (real, or gripflow serve) over its API",
+                         description="Drive ROBOT at URL with a policy and write the episodes as `gripflow "
+                                     "collect` does (DIR/manifest.json, DIR/episodes/*.mcap): base and top images "
+                                     "with the server's times, the state, the commands. The WebSocket is used when "
+                                     "the server offers it, REST otherwise; failed requests are retried with "
+                                     "backoff. A lost connection or a server error ends the episode as "
+                                     "interrupted, its frames kept; running the same command again resumes. The "
+                                     "key is read from the environment variable --token-env names and never "
+                                     "written anywhere. Policies: random-waypoints (the GraphDLO protocol of "
+                                     "rope cards; needs --with-truth), calibration-grid (the red-cube grid, for "
+                                     "`gripflow calibrate`), replay:EPISODE.mcap (a recorded episode's poses).")
+    rec.add_argument("--url", required=True, metavar="URL",
+                     help="the server, e.g. https://cloudgripper.eecs.kth.se:8443 or http://127.0.0.1:8000")
+    rec.add_argument("--robot", default="robot1", metavar="NAME", help="the robot, robot1 ... robot32 (default robot1)")
+    rec.add_argument("--token-env", default="CLOUDGRIPPER_TOKEN", metavar="VAR",
+                     help="environment variable holding the API key (default CLOUDGRIPPER_TOKEN)")
+    rec.add_argument("--policy", required=True, metavar="POLICY",
+                     help="random-waypoints, calibration-grid or replay:EPISODE.mcap")
+    rec.add_argument("--episodes", type=_whole(1, 1_000_000), required=True, metavar="N",
+                     help="episodes the collection should hold")
+    rec.add_argument("--out", required=True, metavar="DIR", help="collection directory")
+    rec.add_argument("--card", metavar="CARD",
+                     help="the card describing the cell (default: the card gripflow serve serves; required for "
+                          "a real robot)")
+    rec.add_argument("--seed", type=_seed, default=None, metavar="S",
+                     help="the policy's seed (default: gripflow serve's seed, else 0)")
+    rec.add_argument("--with-truth", action="store_true",
+                     help="also record the simulator's truth (/sim/ topics) from gripflow serve's side route")
+    rec.add_argument("--transport", choices=("auto", "ws", "rest"), default="auto",
+                     help="auto (default): the WebSocket when offered, REST otherwise")
+    rec.add_argument("--retries", type=_whole(0, 100), default=3, metavar="K",
+                     help="attempts after a failed request before the episode is interrupted (default 3)")
+    _overwrite(rec, "an existing collection of another card or seed")
+    _quiet(rec)
+
     d = sub.add_parser("demo", help="collect, calibrate and label a small demo dataset and print a summary")
     d.add_argument("--out", default="demo", metavar="DIR", help="where to write it (default demo/)")
     d.add_argument("--episodes", type=_whole(1, 1000), default=2, metavar="N",

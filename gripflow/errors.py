@@ -16,15 +16,21 @@ Each message is one line that names the file or option, what is wrong and the fi
     ├── ViewError           a path or an option that cannot be viewed
     ├── OutputError         an output location that cannot be written
     │   └── LockedError     another gripflow process is writing there
-    └── CollectError        a collection run that cannot start or continue
-        └── CollectInterrupted   Ctrl-C; finished episodes are kept
+    ├── CollectError        a collection run that cannot start or continue
+    │   └── CollectInterrupted   Ctrl-C; finished episodes are kept
+    └── ApiError            talking to a robot over the CloudGripper API failed
+        ├── ApiFormatError      a request or response without the platform's shape
+        ├── ApiAuthError        the server refused the key (401)
+        ├── ApiConnectionError  the server could not be reached, or the connection dropped
+        ├── ApiServerError      the server answered with an error (5xx, or an "error" field)
+        └── ApiRequestError     (server side) a request gripflow serve answers with an HTTP error
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["CalibrationError", "CardError", "CheckpointError", "CollectError", "CollectInterrupted", "DatasetError",
+__all__ = ["ApiAuthError", "ApiConnectionError", "ApiError", "ApiFormatError", "ApiRequestError", "ApiServerError", "CalibrationError", "CardError", "CheckpointError", "CollectError", "CollectInterrupted", "DatasetError",
            "EpisodeError", "GripflowError", "LockedError", "OutputError", "ViewError"]
 
 
@@ -93,3 +99,31 @@ class CollectError(GripflowError):
 
 class CollectInterrupted(CollectError):
     """Ctrl-C during a collection; finished episodes are kept."""
+
+
+class ApiError(GripflowError):
+    """Talking to a robot over the CloudGripper API failed."""
+
+
+class ApiFormatError(ApiError, ValueError):
+    """A request or a response that does not have the platform's shape."""
+
+
+class ApiAuthError(ApiError):
+    """The server refused the API key (HTTP 401)."""
+
+
+class ApiConnectionError(ApiError):
+    """The server could not be reached, or the connection dropped, after every retry."""
+
+
+class ApiServerError(ApiError):
+    """The server answered with an error: a 5xx status, or a response carrying an ``error`` field."""
+
+
+class ApiRequestError(ApiError):
+    """(gripflow serve) A request answered with ``{"error": message}`` and the HTTP ``status``."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = int(status)

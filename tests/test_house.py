@@ -89,12 +89,13 @@ ALLOWED = {
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
     "envs": {"collectors", "datasets", "errors", "runtime"},
+    "robots": {"collectors", "datasets", "errors", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
     "viz": {"datasets", "errors", "loaders", "models"},
     "demo": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "viz"},
     "cli_parser": {"datasets", "errors", "models"},
-    "cli": {"cli_parser", "collectors", "datasets", "demo", "errors", "labelers", "models", "viz"},
+    "cli": {"cli_parser", "collectors", "datasets", "demo", "errors", "labelers", "models", "robots", "viz"},
     "__init__": {"errors"},
 }
 

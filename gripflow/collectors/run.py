@@ -30,7 +30,8 @@ from gripflow.runtime import frame_worker
 from gripflow.errors import CollectError, CollectInterrupted, EpisodeError, OutputError
 from gripflow.parallel import BACKENDS, MAX_WORKERS, run_tasks
 
-__all__ = ["BACKENDS", "CollectInterrupted", "CollectSummary", "collect", "record_one"]
+__all__ = ["BACKENDS", "CollectInterrupted", "CollectSummary", "collect", "finished_episodes", "prepare_collection",
+           "record_one"]
 
 
 @dataclass(frozen=True)
@@ -82,8 +83,9 @@ def _clear(out: Path) -> None:
     (out / MANIFEST_NAME).unlink(missing_ok=True)
 
 
-def _prepare(out: Path, card: Card, seed: int, overwrite: bool) -> Manifest:
-    """Called holding the collection's lock."""
+def prepare_collection(out: Path, card: Card, seed: int, overwrite: bool) -> Manifest:
+    """The collection's manifest, old or new, after clearing partial files (and with ``overwrite``, the old
+    collection); called holding the collection's lock."""
     digest = card_digest(card)
     fresh = Manifest(card.name, digest, card.kind, seed)
     if overwrite:
@@ -99,7 +101,7 @@ def _prepare(out: Path, card: Card, seed: int, overwrite: bool) -> Manifest:
     return old or fresh
 
 
-def _finished(out: Path, manifest: Manifest, episodes: int) -> dict[int, EpisodeEntry]:
+def finished_episodes(out: Path, manifest: Manifest, episodes: int) -> dict[int, EpisodeEntry]:
     """Entries of the finished, readable episodes ``0..episodes-1`` of this collection already on disk.
 
     A torn file (finished name, no footer) is removed to be recorded again; a file of another card
@@ -188,8 +190,8 @@ def collect(card: Card, out_dir: str | Path, *, episodes: int, seed: int = 0, wo
 
 
 def _collect(card, out: Path, episodes, seed, workers, backend, address, overwrite, progress, notice):
-    manifest = _prepare(out, card, seed, overwrite)
-    entries = _finished(out, manifest, episodes)
+    manifest = prepare_collection(out, card, seed, overwrite)
+    entries = finished_episodes(out, manifest, episodes)
     manifest = replace(manifest, episodes=tuple(entries.values()))
     write_manifest(out, manifest)
     n_pending = episodes - len(entries)

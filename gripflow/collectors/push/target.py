@@ -31,7 +31,8 @@ from gripflow.datasets.geometry import inside_polygon
 from gripflow.datasets.push.card import footprint_m
 from gripflow.datasets.push.score import HORIZON_S, footprint_iou, iou_integral, pose_footprint_px
 
-__all__ = ["OBSERVE_S", "PushCommand", "TargetCell", "TargetRun", "run_to_target", "sample_start_target"]
+__all__ = ["LOWER_S", "OBSERVE_S", "TRAVEL_M_S", "PushCommand", "TargetCell", "TargetRun", "run_to_target",
+           "sample_start_target"]
 
 TRAVEL_M_S = 0.1  # the gantry between pushes
 LOWER_S = 0.3  # lowering or lifting the fingers

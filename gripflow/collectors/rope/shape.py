@@ -7,7 +7,10 @@ import numpy as np
 from gripflow.datasets.card_specs import Card
 from gripflow.errors import CollectError
 
-__all__ = ["sample_rope_shape"]
+__all__ = ["BEND_LIMIT_RAD", "START_BEND_RAD", "sample_rope_shape"]
+
+BEND_LIMIT_RAD = 0.9  # sharpest bend one joint may take
+START_BEND_RAD = 0.6 * BEND_LIMIT_RAD  # the sharpest bend an episode starts with
 
 
 def sample_rope_shape(card: Card, rng: np.random.Generator, *, max_bend_rad: float,

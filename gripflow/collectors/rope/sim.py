@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from gripflow.collectors.rope.shape import BEND_LIMIT_RAD
 from gripflow.collectors.cell import OBJECT, SOLID, KinematicGripper, build_walls, connect
 from gripflow.collectors.cell import pybullet as p
 from gripflow.datasets.card_specs import Card
@@ -23,7 +24,6 @@ from gripflow.datasets.card_specs import Card
 __all__ = ["BEND_LIMIT_RAD", "RopeSim"]
 
 _ROOT_JOINTS = 2  # prismatic x, prismatic y; then one revolute joint per link
-BEND_LIMIT_RAD = 0.9  # sharpest bend one joint may take
 _BEND_GAIN = 0.3
 _KINK_RAD = 0.12  # a bend this far from its neighbours' mean is a kink
 _GRASP_FORCE_N = 5.0

@@ -14,15 +14,15 @@ from gripflow.collectors.depth import DepthRenderer
 from gripflow.collectors.gripper import draw_fingers, draw_fingers_px, finger_polygons_m
 from gripflow.collectors.imaging import Renderer, sample_appearance
 from gripflow.collectors.rope.draw import ROPE_COLOURS, RopePainter, rope_points_m
-from gripflow.collectors.rope.shape import sample_rope_shape
-from gripflow.collectors.rope.sim import BEND_LIMIT_RAD, RopeSim
+from gripflow.collectors.rope.plan import RopePlanner
+from gripflow.collectors.rope.shape import START_BEND_RAD, sample_rope_shape
+from gripflow.collectors.rope.sim import RopeSim
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
 from gripflow.datasets.geometry import resample_polyline
 
 __all__ = ["RopeWorkcell", "check_rope"]
 
-_PUSH_TRIES = 20
 _REST_M = 1e-4  # a rope that moved less than this (0.3 px) in a frame is at rest
 
 
@@ -85,7 +85,7 @@ class RopeWorkcell(Workcell):
         super().__init__(card, seed, episode_index)
         self.rng = episode_rng(seed, episode_index, 0)
         look_rng = episode_rng(seed, episode_index, 1)
-        angles, start = sample_rope_shape(card, self.rng, max_bend_rad=0.6 * BEND_LIMIT_RAD)
+        angles, start = sample_rope_shape(card, self.rng, max_bend_rad=START_BEND_RAD)
         self.sim = RopeSim(card, angles, start)
         self.sim.step(card.sim.settle_steps)
         rope = card.rope
@@ -103,7 +103,8 @@ class RopeWorkcell(Workcell):
             self.depth = DepthRenderer(self.cameras["depth"], episode_rng(seed, episode_index, 3))
         b = motion.workspace_bounds(card)
         self.pose = GripperState(float(b[0].mean()), float(b[1].mean()), card.gripper.lift_m, math.pi / 2, 1.0)
-        self.n_waypoints = int(self.rng.integers(card.episode.waypoints_min, card.episode.waypoints_max + 1))
+        self.planner = RopePlanner(card, self.rng)
+        self.n_waypoints = self.planner.n_waypoints
         self.grasped_node = -1
         self._index = 0
         self._prev = None
@@ -113,15 +114,16 @@ class RopeWorkcell(Workcell):
     # -- the episode ---------------------------------------------------------------------------
     def frames(self) -> Iterator[SimFrame]:
         wp = 0
-        ep = self.card.episode
         while wp < self.n_waypoints and not self._violation:
-            plan = self._push_plan() if self.rng.random() < ep.push_share else self._grasp_plan()
-            for target, mode, collide, action in plan:
+            plan = self.planner.next_plan(self.pose, self._nodes_m(), self.sim.centreline_m())
+            for target, mode, collide, action, node in plan:
                 if wp >= self.n_waypoints or self._violation:
                     break
                 if action == "release":
                     self.sim.release()
                     self.grasped_node = -1
+                elif action == "grasp":
+                    self.grasped_node = node
                 command = GripperCommand(target.x_m, target.y_m, target.z_m, target.theta_rad, target.opening, wp, mode)
                 yield from self._transition(target, command, collide)
                 if action == "grasp":
@@ -136,85 +138,10 @@ class RopeWorkcell(Workcell):
     def _arc(self, node: int) -> float:
         return self.card.rope.length_m * node / (self.card.rope.gt_nodes - 1)
 
-    def _grasp_plan(self):
-        """Rotate, move to node i_g, close on it, follow random waypoints, release."""
-        ep, g = self.card.episode, self.card.gripper
-        nodes = self._nodes_m()
-        i_g = int(self.rng.integers(0, self.card.rope.gt_nodes))
-        theta_g = motion.grasp_angle(motion.local_heading(nodes[:, :2], i_g))
-        x, y = float(nodes[i_g, 0]), float(nodes[i_g, 1])
-        closed = min(1.0, 2 * self.card.rope.radius_m / g.max_opening_m)
-        rotated = replace(self.pose, z_m=g.lift_m, theta_rad=theta_g, opening=1.0)
-        yield rotated, "rotate", False, None
-        above = replace(rotated, x_m=x, y_m=y)
-        yield above, "approach", False, None
-        self.grasped_node = i_g
-        pose = replace(above, z_m=0.0, opening=closed)
-        yield pose, "close", False, "grasp"
-        for _ in range(int(self.rng.integers(ep.grasp_waypoints_min, ep.grasp_waypoints_max + 1))):
-            pose = motion.random_step(self.rng, pose, self.card)
-            yield pose, "grasp", False, None
-        yield replace(pose, z_m=g.lift_m, opening=1.0), "release", False, "release"
-
-    def _push_start(self, nodes: np.ndarray, bounds: np.ndarray):
-        """A node, push direction and clear start point beside the rope, or None when none is clear."""
-        g, r = self.card.gripper, self.card.rope.radius_m
-        clearance = r + 0.5 * np.hypot(g.finger_length_m, 2 * g.finger_width_m) + 0.003
-        centre = self.sim.centreline_m()[:, :2]
-        for _ in range(_PUSH_TRIES):
-            i = int(self.rng.integers(0, self.card.rope.gt_nodes))
-            normal = motion.local_heading(nodes[:, :2], i) + math.pi / 2 * (1 if self.rng.random() < 0.5 else -1)
-            direction = np.array([math.cos(normal), math.sin(normal)])
-            start = np.clip(nodes[i, :2] - direction * (clearance + 0.004), bounds[:, 0], bounds[:, 1])
-            if np.linalg.norm(centre - start, axis=1).min() > clearance:
-                return normal, start
-        return None
-
-    def _push_plan(self):
-        """Lower the closed gripper beside the rope and push through it (a grasp if no start is clear)."""
-        ep, g, r = self.card.episode, self.card.gripper, self.card.rope.radius_m
-        nodes = self._nodes_m()
-        # pushes stay far enough from the walls that the rope in front is never crushed into one
-        b = motion.workspace_bounds(self.card) + np.array([1.0, -1.0]) * (2 * r + g.finger_width_m)
-        found = self._push_start(nodes, b)
-        if found is None:
-            yield from self._grasp_plan()
-            return
-        normal, start = found
-        theta = motion.grasp_angle(normal + math.pi / 2)
-        above = replace(self.pose, x_m=float(start[0]), y_m=float(start[1]), z_m=g.lift_m, theta_rad=theta, opening=0.0)
-        yield above, "approach", False, None
-        pose = replace(above, z_m=0.0)
-        yield pose, "lower", True, None
-        for _ in range(int(self.rng.integers(1, 4))):
-            dist = self.rng.uniform(0.4, 1.0) * ep.step_max_m
-            heading = normal + self.rng.normal(0.0, 0.25)
-            x = float(np.clip(pose.x_m + dist * math.cos(heading), *b[0]))
-            y = float(np.clip(pose.y_m + dist * math.sin(heading), *b[1]))
-            pose = replace(pose, x_m=x, y_m=y)
-            yield pose, "push", True, None
-        yield replace(pose, z_m=g.lift_m, opening=1.0), "lift", False, None
-
     def _transition(self, target: GripperState, command: GripperCommand, collide: bool) -> Iterator[SimFrame]:
-        steps, dt = self.card.sim.steps_per_pose, self.card.sim.dt_s
         for pose in motion.interpolate(self.pose, target, self.card.episode.poses_per_transition):
             t0 = time.perf_counter()
-            prev = self.pose
-            # A rope at rest that nothing touches stays exactly where it is: skip its physics.
-            if collide or self.sim.grasp_cid is not None or self._moving:
-                self.sim.relax()
-                for s in range(1, steps + 1):
-                    self.sim.set_gripper(*motion.between(prev, pose, s / steps), collide=collide)
-                    self.sim.step(1)
-                centre = self.sim.centreline_m()
-            else:
-                self.sim.set_gripper(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, collide=False)
-                centre = self._prev
-            self.pose = pose
-            self._violation = check_rope(centre, self._prev, self.card, steps * dt, self.card.rope.length_m)
-            moved = np.abs(centre - self._prev).max() if self._prev is not None else np.inf
-            self._moving = bool(moved > _REST_M)
-            self._prev = centre
+            centre = self._advance(pose, collide)
             t1 = self._clock("physics", t0)
             frame = self._render(centre, command)
             self._clock("render", t1)
@@ -222,6 +149,28 @@ class RopeWorkcell(Workcell):
             self._index += 1
             if self._violation:
                 return
+
+    def _advance(self, pose: GripperState, collide: bool) -> np.ndarray:
+        """Move the gripper to ``pose`` over one pose's physics steps; returns the rope's centreline and sets
+        :attr:`_violation` when the rope breaks a validity check."""
+        steps, dt = self.card.sim.steps_per_pose, self.card.sim.dt_s
+        prev = self.pose
+        # A rope at rest that nothing touches stays exactly where it is: skip its physics.
+        if collide or self.sim.grasp_cid is not None or self._moving:
+            self.sim.relax()
+            for s in range(1, steps + 1):
+                self.sim.set_gripper(*motion.between(prev, pose, s / steps), collide=collide)
+                self.sim.step(1)
+            centre = self.sim.centreline_m()
+        else:
+            self.sim.set_gripper(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, collide=False)
+            centre = self._prev
+        self.pose = pose
+        self._violation = check_rope(centre, self._prev, self.card, steps * dt, self.card.rope.length_m)
+        moved = np.abs(centre - self._prev).max() if self._prev is not None else np.inf
+        self._moving = bool(moved > _REST_M)
+        self._prev = centre
+        return centre
 
     def _render(self, centre: np.ndarray, command: GripperCommand) -> SimFrame:
         cam, rope, pose, r = self.camera, self.card.rope, self.pose, self.renderer

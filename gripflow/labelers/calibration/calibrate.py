@@ -26,8 +26,8 @@ def calibrate_directory(path: str | Path, *, params: CubeParams = CubeParams(), 
     frame_no = 0
     for file in find_episodes(path):
         with open_episode(file) as ep:
-            if ep.header.workcell != "calibration":
-                raise CalibrationError(f"{file}: a {ep.header.workcell!r} episode, not a calibration run; "
+            if ep.header.kind != "calibration":  # simulated, served or real: the card says what was recorded
+                raise CalibrationError(f"{file}: a {ep.header.kind!r} episode, not a calibration run; "
                                        "record one with `gripflow collect calibration`")
             for frame in ep.frames():
                 if frame.command is None:
