@@ -326,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="(default) a move's simulated time passes at once; camera frames are a frame apart")
 
     rec = sub.add_parser("record", help="record episodes from a CloudGripper (real, or gripflow serve) over its API",
-                         description="Drive ROBOT at URL with a policy and write the episodes as `gripflow "
+                         description="Drive a CloudGripper robot (the platform's, or gripflow serve's) with a "
+                                     "policy and write the episodes as `gripflow "
                                      "collect` does (DIR/manifest.json, DIR/episodes/*.mcap): base and top images "
                                      "with the server's times, the state, the commands. The WebSocket is used when "
                                      "the server offers it, REST otherwise; failed requests are retried with "

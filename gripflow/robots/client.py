@@ -8,6 +8,7 @@ header; no message, exception or ``repr`` shows it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -69,7 +70,7 @@ class RobotClient:
         self.retries, self.backoff_s, self.timeout_s = int(retries), float(backoff_s), float(timeout_s)
         self._headers = {"apiKey": token}
         self._http = httpx.Client(headers=self._headers, timeout=timeout_s)
-        self._ws = None
+        self._ws = self._ws_stack = None
         self._wanted = transport
         self.transport = "rest"
         self._last: _Target | None = None
@@ -86,8 +87,11 @@ class RobotClient:
 
         ws_url = "ws" + self.base[len("http"):] + "/ws" if self.base.startswith("http") else self.base + "/ws"
         try:
-            self._ws = connect(ws_url, additional_headers=self._headers, open_timeout=self.timeout_s,
-                               max_size=64 * 2 ** 20, compression=None)
+            stack = contextlib.ExitStack()
+            self._ws = stack.enter_context(connect(ws_url, additional_headers=self._headers,
+                                                   open_timeout=self.timeout_s, max_size=64 * 2 ** 20,
+                                                   compression=None))
+            self._ws_stack = stack
             self.transport = "ws"
         except InvalidStatus as exc:
             status = exc.response.status_code
@@ -101,13 +105,16 @@ class RobotClient:
                     from None
 
     def close(self) -> None:
-        if self._ws is not None:
-            try:
-                self._ws.close()
-            except Exception:
-                pass
-            self._ws = None
+        self._drop_ws()
         self._http.close()
+
+    def _drop_ws(self) -> None:
+        stack, self._ws, self._ws_stack = self._ws_stack, None, None
+        if stack is not None:
+            try:
+                stack.close()
+            except Exception:  # a connection already gone closes with an error: nothing is lost
+                pass
 
     def __enter__(self):
         return self
@@ -158,7 +165,7 @@ class RobotClient:
                 if action in _NOT_IDEMPOTENT:
                     break
                 self._wait(attempt - 1)
-                self._ws = None
+                self._drop_ws()
                 try:
                     self._open_ws(required=True)
                 except ApiConnectionError as exc:

@@ -23,12 +23,12 @@ from gripflow.collectors import motion
 from gripflow.collectors.calibration.workcell import CalibrationWorkcell, cube_polygon_px, grid_points
 from gripflow.collectors.gripper import draw_fingers
 from gripflow.collectors.imaging import polygon_centroid
+from gripflow.collectors.push.workcell import object_polygon_m
 from gripflow.collectors.push.target import LOWER_S, TRAVEL_M_S, TargetCell, sample_start_target
 from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.cloudgripper import lift_m
 from gripflow.datasets.frames import GripperCommand, GripperState
-from gripflow.datasets.geometry import resample_polyline
 from gripflow.datasets.push.score import footprint_iou, pose_footprint_px
 from gripflow.errors import CollectError
 
@@ -132,6 +132,7 @@ class LiveRope(LiveCell):
         self.command = None
         self.waypoint = 0
         self._frame_cache = None
+        self._pending = None  # where the claw closed on the rope; it holds from the next move on (as in collect)
 
     @property
     def gripper(self) -> GripperState:
@@ -148,6 +149,9 @@ class LiveRope(LiveCell):
         w, g = self.w, self.card.gripper
         start = w.pose
         closed = min(1.0, 2 * self.card.rope.radius_m / g.max_opening_m)
+        if self._pending is not None:  # the claw closed on the rope at the last move's end: it holds it now
+            self._grasp(self._pending)
+            self._pending = None
         if self._grasping() and target.opening > closed + 0.1:
             w.sim.release()
             w.grasped_node = -1
@@ -166,7 +170,7 @@ class LiveRope(LiveCell):
             self.t_s += self.frame_s
         self._frame_cache = None
         if not self._grasping() and target.z_m <= 0.001 and target.opening <= closed + 0.05:
-            self._grasp(target)
+            self._pending = target
 
     def _grasp(self, at: GripperState) -> None:
         """Close on the rope at the centreline point nearest the fingers, if it lies between them."""
@@ -206,11 +210,8 @@ class LiveRope(LiveCell):
         return img.to_array() if hasattr(img, "to_array") else img
 
     def truth(self) -> dict[str, np.ndarray]:
-        w = self.w
-        centre = w._prev if w._prev is not None else w.sim.centreline_m()
-        nodes_m = resample_polyline(centre, self.card.rope.gt_nodes)
-        return {"rope/nodes_m": nodes_m, "rope/nodes_px": self.camera.project(nodes_m), "rope/centreline_m": centre,
-                "rope/grasped_node": np.int64(w.grasped_node if self._grasping() else -1)}
+        """The frame's ``/sim/`` truth, as the workcell writes it (from the frame :meth:`image` shows)."""
+        return dict(self._frame().sim)
 
     @property
     def violation(self) -> str:
@@ -279,9 +280,18 @@ class LivePush(LiveCell):
                              pose_footprint_px(self.camera, self.cell.footprint, t))
 
     def truth(self) -> dict[str, np.ndarray]:
-        pose = self.cell.pose()
-        return {"object/pose_m": pose, "object/target_m": self.target_pose,
-                "object/footprint_px": pose_footprint_px(self.camera, self.cell.footprint, pose)}
+        """The push workcell's ``/sim/`` truth (but the per-push parameters), and the episode's target pose."""
+        c = self.cell
+        pose = c.pose()
+        contact = c.sim.contact()
+        nan2 = np.full(2, np.nan)
+        return {"object/pose_m": pose, "object/footprint_px": self.camera.project(object_polygon_m(c.footprint, pose)),
+                "object/contact_m": contact.point_m if contact else nan2,
+                "object/contact_normal": contact.normal if contact else nan2,
+                "object/contact_force_n": np.float64(contact.force_n if contact else 0.0),
+                "object/sticking": np.int64(contact.sticking if contact else -1),
+                "object/mu_ground": np.float64(c.mu_ground), "object/mu_pusher": np.float64(c.mu_pusher),
+                "object/com_m": c.com, "object/target_m": self.target_pose}
 
     def close(self) -> None:
         self.cell.close()

@@ -212,8 +212,9 @@ def _number(value, name: str, lo: float, hi: float) -> float:
         raise RequestError(400, str(exc)) from None
 
 
-def create_app(host: CellHost, token: str):
-    """The FastAPI application serving ``host`` to clients that send ``apiKey: token``."""
+def create_app(host: CellHost, token: str, *, websocket: bool = True):
+    """The FastAPI application serving ``host`` to clients that send ``apiKey: token``; ``websocket=False``
+    leaves the WebSocket out (REST only, as behind a proxy that does not pass it)."""
     if not token:
         raise ValueError("the server needs a non-empty API key")
     key = token.encode()
@@ -343,7 +344,9 @@ def create_app(host: CellHost, token: str):
         app.include_router(ev, prefix=prefix + EVAL_PREFIX)
     app.include_router(side, prefix=SIDE_PREFIX)
 
-    async def websocket(ws: WebSocket):
+    ws_on = websocket
+
+    async def websocket_route(ws: WebSocket):
         name = ws.path_params.get("robot")
         if (name is not None and name != host.robot) or not authorised(ws.headers.get("apikey")):
             why = f"no robot {name!r} here" if name not in (None, host.robot) else "missing or wrong apiKey header"
@@ -364,8 +367,9 @@ def create_app(host: CellHost, token: str):
         except WebSocketDisconnect:
             return
 
-    app.add_api_websocket_route(API_PREFIX + "/ws", websocket)
-    app.add_api_websocket_route("/{robot}" + API_PREFIX + "/ws", websocket)
+    if ws_on:
+        app.add_api_websocket_route(API_PREFIX + "/ws", websocket_route)
+        app.add_api_websocket_route("/{robot}" + API_PREFIX + "/ws", websocket_route)
     return app
 
 
@@ -473,11 +477,11 @@ class ServerThread:
     connections drop, as a real server's do when it goes away).
     """
 
-    def __init__(self, host: CellHost, token: str, *, bind: str = "127.0.0.1", port: int = 0):
+    def __init__(self, host: CellHost, token: str, *, bind: str = "127.0.0.1", port: int = 0, websocket: bool = True):
         import uvicorn
 
         self.host = host
-        self.server = uvicorn.Server(_config(create_app(host, token), bind, port))
+        self.server = uvicorn.Server(_config(create_app(host, token, websocket=websocket), bind, port))
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.url = ""
 

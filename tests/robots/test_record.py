@@ -1,0 +1,199 @@
+"""``gripflow record`` against ``gripflow serve`` over real HTTP and a real WebSocket on 127.0.0.1."""
+
+from __future__ import annotations
+
+import socket
+import threading
+
+import numpy as np
+import pytest
+
+from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.collectors.run import collect
+from gripflow.datasets import load_card
+from gripflow.datasets.episode_reader import open_episode
+from gripflow.datasets.manifest import load_manifest
+from gripflow.errors import ApiAuthError, CollectError
+from gripflow.robots.client import RobotClient
+from gripflow.robots.policies import make_policy
+from gripflow.robots.record import record
+
+KEY = "rec-key-91c2e"
+
+
+@pytest.fixture(scope="module")
+def rope_collected(tmp_path_factory, small_rope_card):
+    out = tmp_path_factory.mktemp("rope-collect")
+    collect(small_rope_card, out, episodes=2, seed=4)
+    return out
+
+
+@pytest.fixture(scope="module")
+def rope_recorded(tmp_path_factory, small_rope_card):
+    out = tmp_path_factory.mktemp("rope-record")
+    host = CellHost(small_rope_card, 4)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        summary = record(client, small_rope_card, make_policy("random-waypoints"), out, episodes=2, seed=4,
+                         with_truth=True, workcell="rope")
+    host.close()
+    return out, summary
+
+
+def _frames(path):
+    with open_episode(path) as ep:
+        return ep.header, ep.summary, list(ep.frames())
+
+
+def test_a_websocket_recording_of_our_server_is_the_episode_collect_records(rope_recorded, rope_collected):
+    out, summary = rope_recorded
+    assert summary.transport == "ws" and summary.recorded == 2 and summary.interrupted == 0
+    for i in range(2):
+        h, s, rec = _frames(out / f"episodes/episode_{i:06d}.mcap")
+        _, s_col, col = _frames(rope_collected / f"episodes/episode_{i:06d}.mcap")
+        assert h.kind == "rope" and h.seed == 4 and s.status == "ok" and len(rec) == len(col) == s_col.frames
+        t = np.array([f.t_ns for f in rec])
+        assert (np.diff(t) > 0).all()
+        for a, b in zip(rec, col):
+            assert a.command.mode == b.command.mode and a.command.waypoint_index == b.command.waypoint_index
+            assert np.allclose([a.command.x_m, a.command.y_m, a.command.z_m, a.command.theta_rad, a.command.opening],
+                               [b.command.x_m, b.command.y_m, b.command.z_m, b.command.theta_rad, b.command.opening],
+                               atol=1e-9)
+            assert np.abs(a.sim["rope/nodes_m"] - b.sim["rope/nodes_m"]).max() < 1e-9
+            assert int(a.sim["rope/grasped_node"]) == int(b.sim["rope/grasped_node"])
+            # the reported state is the platform's: normalised to 1e-9, rotation in whole degrees
+            turn = (a.gripper.theta_rad - b.gripper.theta_rad + np.pi / 2) % np.pi - np.pi / 2
+            assert abs(a.gripper.x_m - b.gripper.x_m) < 1e-6 and abs(turn) < 0.01
+            assert set(a.sim) == set(b.sim)
+
+
+def test_recordings_label_unchanged(rope_recorded, label_raw, tmp_path):
+    from gripflow.labelers.run import label_directory
+
+    out, summary = rope_recorded
+    result = label_directory(out, label_raw / "calib.json", tmp_path / "ds", workers=1)
+    assert result.frames == summary.frames and result.flagged < 0.5 * result.frames and not result.failed
+
+
+def test_a_calibration_grid_recorded_without_truth_calibrates(tmp_path, small_calibration_card):
+    from gripflow.labelers.calibration.calibrate import calibrate_directory
+
+    host = CellHost(small_calibration_card, 0)
+    with ServerThread(host, KEY, websocket=False) as url, RobotClient(url, "robot1", KEY) as client:
+        assert client.transport == "rest"  # no WebSocket offered: REST
+        summary = record(client, small_calibration_card, make_policy("calibration-grid"), tmp_path / "cal",
+                         episodes=1, workcell="real")
+    host.close()
+    assert summary.frames == 24 and summary.transport == "rest"
+    header, _, frames = _frames(tmp_path / "cal/episodes/episode_000000.mcap")
+    assert header.workcell == "real" and all(not f.sim for f in frames)  # no /sim/ topics without --with-truth
+    cal = calibrate_directory(tmp_path / "cal")
+    assert len(cal.points[0]) == 24
+
+
+def test_replay_sends_an_episodes_poses_and_resume_keeps_finished_episodes(tmp_path, rope_collected,
+                                                                           small_rope_card):
+    src = rope_collected / "episodes/episode_000001.mcap"
+    _, _, original = _frames(src)
+    host = CellHost(small_rope_card, 4)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy(f"replay:{src}")
+        first = record(client, small_rope_card, policy, tmp_path / "r", episodes=1, seed=4, workcell="rope")
+        again = record(client, small_rope_card, policy, tmp_path / "r", episodes=2, seed=4, workcell="rope")
+        with pytest.raises(CollectError, match="seed 4"):
+            record(client, small_rope_card, policy, tmp_path / "r", episodes=2, seed=5, workcell="rope")
+    host.close()
+    assert (first.recorded, again.recorded, again.skipped) == (1, 1, 1)
+    _, _, replayed = _frames(tmp_path / "r/episodes/episode_000000.mcap")
+    assert len(replayed) == len(original)
+    assert all(a.command == b.command for a, b in zip(replayed, original))
+    assert [e.status for e in load_manifest(tmp_path / "r").episodes] == ["ok", "ok"]
+
+
+def test_a_bad_key_is_refused_before_anything_is_written(tmp_path, small_rope_card):
+    host = CellHost(small_rope_card, 0)
+    with ServerThread(host, KEY) as url:
+        with pytest.raises(ApiAuthError, match="refused the API key"):
+            RobotClient(url, "robot1", "not-the-key")
+        with pytest.raises(ApiAuthError, match="refused the API key"):
+            RobotClient(url, "robot1", "not-the-key", transport="rest").state()
+    host.close()
+    assert not (tmp_path / "out").exists()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _Dropping(CellHost):
+    """A cell whose server goes away after ``stop_after`` base images (a lost connection)."""
+
+    stop_after = 10
+    thread = None
+
+    def image(self, camera):
+        self.count = getattr(self, "count", 0) + 1
+        if self.count == self.stop_after:
+            threading.Thread(target=self.thread.stop).start()
+        return super().image(camera)
+
+
+def test_a_lost_connection_interrupts_the_episode_keeps_its_frames_and_resume_records_it_again(
+        tmp_path, small_rope_card, rope_collected):
+    port = _free_port()
+    host = _Dropping(small_rope_card, 4)
+    server = ServerThread(host, KEY, port=port)
+    host.thread = server
+    url = server.start()
+    client = RobotClient(url, "robot1", KEY, retries=2, backoff_s=0.05, timeout_s=5)
+    with pytest.raises(CollectError, match="episode 0 was interrupted.*run the same command again to resume"):
+        record(client, small_rope_card, make_policy("random-waypoints"), tmp_path / "r", episodes=1, seed=4,
+               with_truth=True, workcell="rope")
+    client.close()
+    server.stop()
+    host.close()
+    _, summary, frames = _frames(tmp_path / "r/episodes/episode_000000.mcap")
+    assert summary.status == "interrupted" and "failed after" in summary.reason
+    assert 5 <= len(frames) == summary.frames < 30
+    assert load_manifest(tmp_path / "r").episodes[0].status == "interrupted"
+
+    host = CellHost(small_rope_card, 4)
+    with ServerThread(host, KEY, port=port) as url2, RobotClient(url2, "robot1", KEY) as client:
+        resumed = record(client, small_rope_card, make_policy("random-waypoints"), tmp_path / "r", episodes=1,
+                         seed=4, with_truth=True, workcell="rope")
+    host.close()
+    assert resumed.recorded == 1
+    _, summary, frames = _frames(tmp_path / "r/episodes/episode_000000.mcap")
+    _, _, col = _frames(rope_collected / "episodes/episode_000000.mcap")
+    assert summary.status == "ok" and len(frames) == len(col)
+
+
+def test_a_server_error_interrupts_the_episode_with_the_servers_reason(tmp_path, small_calibration_card):
+    class Failing(CellHost):
+        def image(self, camera):
+            self.count = getattr(self, "count", 0) + 1
+            if self.count > 5:
+                raise RuntimeError("camera unplugged")
+            return super().image(camera)
+
+    host = Failing(small_calibration_card, 0)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY, retries=1, backoff_s=0.01) as client:
+        with pytest.raises(CollectError, match="interrupted"):
+            record(client, small_calibration_card, make_policy("calibration-grid"), tmp_path / "c", episodes=1)
+    host.close()
+    _, summary, frames = _frames(tmp_path / "c/episodes/episode_000000.mcap")
+    assert summary.status == "interrupted" and "camera unplugged" in summary.reason and len(frames) == 5
+
+
+def test_policies_refuse_what_they_cannot_drive(small_rope_card, small_calibration_card):
+    with pytest.raises(CollectError, match="--with-truth"):
+        make_policy("random-waypoints").check(small_rope_card, with_truth=False)
+    with pytest.raises(CollectError, match="drives rope cards"):
+        make_policy("random-waypoints").check(small_calibration_card, with_truth=True)
+    with pytest.raises(CollectError, match="drives calibration cards"):
+        make_policy("calibration-grid").check(small_rope_card, with_truth=False)
+    with pytest.raises(CollectError, match="unknown --policy 'dance'.*calibration-grid"):
+        make_policy("dance")
+    with pytest.raises(CollectError, match="needs a file"):
+        make_policy("replay:")
