@@ -89,7 +89,7 @@ ALLOWED = {
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
     "envs": {"collectors", "datasets", "errors", "runtime"},
-    "robots": {"collectors", "datasets", "errors", "runtime"},
+    "robots": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
     "viz": {"datasets", "errors", "loaders", "models"},
