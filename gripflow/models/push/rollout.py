@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gripflow.datasets.push.contact import contact_features, find_contact, pusher_polygon_m
+from gripflow.datasets.push.contact import contact_features, pusher_polygon_m
+from gripflow.datasets.push.contact_kernel import find_contacts
 from gripflow.datasets.push.mechanics import rotate
 
 __all__ = ["rollout", "static_rollout"]
@@ -22,27 +23,40 @@ __all__ = ["rollout", "static_rollout"]
 
 def _step_contacts(pusher: np.ndarray, lowered, meta_of, pred: np.ndarray, k: int, rate: np.ndarray):
     """(r, n, v, g, seg) of every window at step k: the contact with the predicted object, in its frame (NaN
-    where there is none), the fingers' velocity there, the contact's features and a line contact's ends."""
+    where there is none), the fingers' velocity there, the contact's features and a line contact's ends.
+
+    The windows of each card are searched at once by the compiled kernel
+    (:func:`gripflow.datasets.push.contact_kernel.find_contacts`)."""
     w_n = len(pusher)
     r = np.full((w_n, 2), np.nan)
     n = np.full((w_n, 2), np.nan)
-    v = np.zeros((w_n, 2))
     g = np.zeros((w_n, 3))
     seg = np.full((w_n, 2, 2), np.nan)
-    for w in range(w_n):
-        meta = meta_of[w]
-        move = (pusher[w, k + 1, :2] - pusher[w, k, :2]) * rate[w]  # in t₀'s object frame
-        v[w] = rotate(move, -pred[w, 2])[0]
-        if lowered is not None and not (lowered[w, k] and lowered[w, k + 1]):
-            continue  # the fingers are up (lifting, travelling above the object): they cannot touch it
-        px, py, pth = pusher[w, k]
-        block = pusher_polygon_m(meta.pusher_m, px, py, pth)
-        found = find_contact(meta.footprint_m, pred[w], block, disc_radius_m=meta.disc_radius_m, segment=True)
-        if found is not None and float(found[1] @ v[w]) > 1e-6:
-            r[w], n[w] = found[0] - meta.com_m, found[1]
-            g[w] = contact_features(meta.footprint_m, found[0], pth - pred[w, 2], disc=meta.disc_radius_m is not None)[0]
-            if found[2] is not None:
-                seg[w] = found[2] - meta.com_m
+    move = (pusher[:, k + 1, :2] - pusher[:, k, :2]) * rate[:, None]  # in t₀'s object frame
+    v = rotate(move, -pred[:, 2])
+    # the fingers up (lifting, travelling above the object) cannot touch it
+    down = np.ones(w_n, bool) if lowered is None else lowered[:, k] & lowered[:, k + 1]
+    groups: dict[int, list] = {}
+    for w in np.flatnonzero(down):
+        groups.setdefault(id(meta_of[w]), []).append(w)
+    for rows in groups.values():
+        rows = np.asarray(rows)
+        meta = meta_of[rows[0]]
+        px, py, pth = pusher[rows, k, 0], pusher[rows, k, 1], pusher[rows, k, 2]
+        local = pusher_polygon_m(meta.pusher_m, 0.0, 0.0, 0.0)  # the block's corners about its centre
+        c, s = np.cos(pth)[:, None], np.sin(pth)[:, None]
+        blocks = np.stack([c * local[:, 0] - s * local[:, 1] + px[:, None],
+                           s * local[:, 0] + c * local[:, 1] + py[:, None]], axis=-1)
+        found, point, normal, ends = find_contacts(meta.footprint_m, pred[rows], blocks,
+                                                   disc_radius_m=meta.disc_radius_m)
+        pressing = found & ((normal * v[rows]).sum(axis=1) > 1e-6)
+        hit = rows[pressing]
+        if not len(hit):
+            continue
+        r[hit], n[hit] = point[pressing] - meta.com_m, normal[pressing]
+        g[hit] = contact_features(meta.footprint_m, point[pressing], pth[pressing] - pred[hit, 2],
+                                  disc=meta.disc_radius_m is not None)
+        seg[hit] = ends[pressing] - meta.com_m  # NaN stays NaN for a point contact
     return r, n, v, g, seg
 
 
