@@ -12,11 +12,17 @@ Runs with no arguments (its data are made once and cached in ``.bench/api/``):
    120 s), by the push issue's model-predictive pusher (``--mpc-model``: the analytic limit-surface
    model, or a ``gripflow train push`` run's hybrid model) and by the straight-line heuristic, both
    seeing only the push labeller's pose fit through a calibration from the red-cube grid.
-3. **Rope shape control** (``rope_control_error_ratio``) is not built yet: reported as null.
+3. **Rope shape control** through the API: ``--rope-targets`` seeded targets, each the rope of served
+   episode *k* after three random grasp-and-drags (done in a cell of its own, so every target is
+   reachable from the episode's start); GraphDLO's model-predictive planner and the farthest-node
+   heuristic each get ``--moves`` moves from that start; ``rope_control_error_ratio`` is the planner's
+   final mean node error ÷ the heuristic's. GraphDLO is ``benchmarks/graphdlo.py``'s run (trained
+   here first, about 25 minutes, when it is missing).
 
 Keys: ``record_frames_per_s`` (target >= 100), ``rest_frames_per_s``, ``rest_vs_ws_speedup``,
 ``push_final_score_mpc``, ``push_final_score_straight``, ``push_final_score_ratio`` (target >= 1.5),
-``push_targets``, ``push_by_target``, ``rope_control_error_ratio``.
+``push_targets``, ``push_by_target``, ``rope_control_error_ratio`` (target <= 0.5),
+``rope_control_error_mm_mpc``, ``rope_control_error_mm_heuristic``, ``rope_control_by_move``.
 """
 
 from __future__ import annotations
@@ -115,6 +121,66 @@ def measure_push(calib_path: Path, targets: int, mpc_model: str) -> dict:
             "push_targets": len(rows), "push_mpc_model": mpc_model, "push_by_target": rows}
 
 
+def graphdlo_run() -> Path:
+    """benchmarks/graphdlo.py's trained run (its dataset and an 8-minute training made first when missing)."""
+    import graphdlo
+
+    run = graphdlo.BASE / "run"
+    if not (run / "model.pt").exists():
+        from gripflow.models.rope.graphdlo import GraphDLOConfig
+        from gripflow.models.rope.train import TrainSettings, train_graphdlo
+
+        ds, _ = graphdlo.make_dataset(graphdlo.BASE)
+        train_graphdlo(ds, run, GraphDLOConfig(horizon=10, opening=True), TrainSettings(minutes=8.0), overwrite=True)
+    return run
+
+
+def rope_target(card, seed: int, index: int, drags: int = 3) -> np.ndarray:
+    """(N, 3) the rope of episode ``index`` after ``drags`` random grasp-and-drags: a reachable target shape."""
+    from gripflow.collectors.api.cells import LiveRope
+    from gripflow.robots.rope_control import RopeMove, move_poses
+
+    rng = np.random.default_rng([99, index])
+    with LiveRope(card, seed, index) as cell:
+        for _ in range(drags):
+            nodes = cell.truth()["rope/nodes_m"]
+            j = int(rng.integers(0, card.rope.gt_nodes))
+            a, r = rng.uniform(0, 2 * np.pi), rng.uniform(0.02, card.episode.step_max_m)
+            move = RopeMove(j, nodes[j, :2] + r * np.array([np.cos(a), np.sin(a)]))
+            for pose, _ in move_poses(card, cell.gripper, nodes, move):
+                cell.move(pose)
+        return cell.truth()["rope/nodes_m"]
+
+
+def measure_rope_control(targets: int, moves: int) -> dict:
+    """GraphDLO's MPC against the farthest-node heuristic on ``targets`` targets through the API."""
+    from gripflow.robots.rope_control import FarthestNodePlanner, GraphDLOPlanner, control_rope
+
+    card = load_card("rope-standard")
+    planners = (GraphDLOPlanner(graphdlo_run(), card), FarthestNodePlanner(card))
+    errors = {p.name: [] for p in planners}
+    host = CellHost(card, 0)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        for k in range(targets):
+            target = rope_target(card, 0, k)
+            for planner in planners:
+                client.reset(episode=k)
+                errors[planner.name].append(control_rope(client, card, planner, target, moves=moves).errors_mm)
+            print(f"  rope target {k:2d}: start {errors['farthest-node'][-1][0]:5.1f} mm, after {moves} moves "
+                  f"GraphDLO MPC {errors['graphdlo-mpc'][-1][-1]:5.2f} mm, farthest node "
+                  f"{errors['farthest-node'][-1][-1]:5.2f} mm", flush=True)
+    host.close()
+    if not targets:
+        return {"rope_control_error_ratio": None, "rope_targets": 0}
+    mpc, heur = np.array(errors["graphdlo-mpc"]), np.array(errors["farthest-node"])
+    return {"rope_control_error_ratio": float(mpc[:, -1].mean() / heur[:, -1].mean()),
+            "rope_control_error_mm_mpc": float(mpc[:, -1].mean()),
+            "rope_control_error_mm_heuristic": float(heur[:, -1].mean()),
+            "rope_control_start_error_mm": float(heur[:, 0].mean()), "rope_targets": targets, "rope_moves": moves,
+            "rope_control_by_move": {"graphdlo-mpc": mpc.mean(axis=0).tolist(),
+                                     "farthest-node": heur.mean(axis=0).tolist()}}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -122,6 +188,8 @@ def main(argv=None) -> int:
     parser.add_argument("--targets", type=int, default=20, help="push-to-target evaluations (default 20)")
     parser.add_argument("--mpc-model", default="analytic",
                         help="'analytic' (default) or a `gripflow train push` run directory (its hybrid model)")
+    parser.add_argument("--rope-targets", type=int, default=20, help="rope shape-control targets (default 20)")
+    parser.add_argument("--moves", type=int, default=6, help="moves each rope planner gets (default 6)")
     parser.add_argument("--json", help="write the summary here")
     args = parser.parse_args(argv)
     CACHE.mkdir(parents=True, exist_ok=True)
@@ -131,16 +199,21 @@ def main(argv=None) -> int:
     print(f"recording {ws['frames']} frames through gripflow serve: WebSocket {ws['frames_per_s']:.0f} frames/s "
           f"(target >= 100), REST {rest['frames_per_s']:.0f} frames/s ({ws['frames_per_s'] / rest['frames_per_s']:.2f}x)",
           flush=True)
-    push = measure_push(data["calibration"], args.targets, args.mpc_model)
+    push = measure_push(data["calibration"], args.targets, args.mpc_model) if args.targets else \
+        {"push_final_score_ratio": None, "push_targets": 0}
     if push["push_targets"]:
         print(f"pushing to {push['push_targets']} targets through the evaluation routes: MPC ({args.mpc_model}) "
               f"{push['push_final_score_mpc']:.1f}, straight line {push['push_final_score_straight']:.1f}: ratio "
               f"{push['push_final_score_ratio']:.2f} (target >= 1.5)")
+    rope = measure_rope_control(args.rope_targets, args.moves)
+    if rope["rope_targets"]:
+        print(f"rope shape control, {rope['rope_targets']} targets, {args.moves} moves: GraphDLO MPC "
+              f"{rope['rope_control_error_mm_mpc']:.2f} mm, farthest node {rope['rope_control_error_mm_heuristic']:.2f} mm "
+              f"(from {rope['rope_control_start_error_mm']:.1f} mm): ratio {rope['rope_control_error_ratio']:.2f} "
+              "(target <= 0.5)")
     summary = {"record_frames_per_s": ws["frames_per_s"], "rest_frames_per_s": rest["frames_per_s"],
                "rest_vs_ws_speedup": ws["frames_per_s"] / rest["frames_per_s"], "record_frames": ws["frames"],
-               **push, "rope_control_error_ratio": None,
-               "rope_control_note": "not built: the rope-shape MPC over GraphDLO is the issue's next slice"}
-    print("rope shape control: not built yet (rope_control_error_ratio = null)")
+               **push, **rope}
     if args.json:
         write_summary(args.json, summary)
     return 0

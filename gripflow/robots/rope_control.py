@@ -1,0 +1,214 @@
+"""The competition's second task through the API: bring a rope to a target shape, one grasp-and-drag at a time.
+
+A *move* is one primitive of the GraphDLO protocol: turn the claw across the rope at
+node ``j``, travel above it, close on it at the plate, drag it in a straight line to
+``goal`` over one transition (``poses_per_transition`` frames, at most
+``episode.step_max_m``), let go and lift. Two planners choose the moves:
+
+- :class:`GraphDLOPlanner`, model-predictive: for every node, a cross-entropy search over
+  the drag's end, each candidate scored by GraphDLO's prediction of the rope at the drag's
+  end (mean node distance to the target); the best node's best drag is the move.
+- :class:`FarthestNodePlanner`, the heuristic: grasp the node farthest from its target and
+  drag it there.
+
+:func:`control_rope` runs a planner through a :class:`~gripflow.robots.client.RobotClient`
+for a fixed number of moves, observing the rope's nodes after each (from ``gripflow serve``'s
+truth: the labeller in the loop is for a real cell).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gripflow.collectors import motion
+from gripflow.datasets.cloudgripper import Normaliser
+from gripflow.datasets.frames import GripperState
+
+__all__ = ["FarthestNodePlanner", "GraphDLOPlanner", "RopeMove", "RopeRun", "control_rope", "move_poses",
+           "node_error_mm"]
+
+
+@dataclass(frozen=True)
+class RopeMove:
+    """Grasp node ``node`` and drag it to ``goal_m`` (2,) on the plate."""
+
+    node: int
+    goal_m: np.ndarray
+
+
+@dataclass(frozen=True)
+class RopeRun:
+    """A controlled run: the node error (mm) to the target before and after each move, and the moves."""
+
+    errors_mm: list
+    moves: list
+
+    @property
+    def final_error_mm(self) -> float:
+        return float(self.errors_mm[-1])
+
+
+def node_error_mm(nodes_m: np.ndarray, target_m: np.ndarray) -> float:
+    """Mean distance (mm) of the nodes (N, 2+) from the target's (N, 2+), on the plate."""
+    d = np.asarray(nodes_m, np.float64)[:, :2] - np.asarray(target_m, np.float64)[:, :2]
+    return float(np.linalg.norm(d, axis=1).mean() * 1000.0)
+
+
+def _clip_goal(card, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The drag's end: at most ``step_max_m`` from its start, inside the commandable workspace."""
+    d = np.asarray(goal, np.float64) - start
+    length = float(np.linalg.norm(d))
+    limit = card.episode.step_max_m
+    if length > limit:
+        d = d * (limit / length)
+    b = motion.workspace_bounds(card)
+    return np.clip(start + d, b[:, 0], b[:, 1])
+
+
+def move_poses(card, pose: GripperState, nodes_m: np.ndarray, move: RopeMove) -> list[tuple[GripperState, str]]:
+    """The move's poses, one per frame, from ``pose``: rotate, approach, close, drag, release (each a transition)."""
+    g, ppt = card.gripper, card.episode.poses_per_transition
+    theta = motion.grasp_angle(motion.local_heading(nodes_m[:, :2], move.node))
+    x, y = float(nodes_m[move.node, 0]), float(nodes_m[move.node, 1])
+    closed = min(1.0, 2 * card.rope.radius_m / g.max_opening_m)
+    goal = _clip_goal(card, np.array([x, y]), move.goal_m)
+    targets = [(replace(pose, z_m=g.lift_m, theta_rad=theta, opening=1.0), "rotate")]
+    targets.append((replace(targets[-1][0], x_m=x, y_m=y), "approach"))
+    targets.append((replace(targets[-1][0], z_m=0.0, opening=closed), "close"))
+    targets.append((replace(targets[-1][0], x_m=float(goal[0]), y_m=float(goal[1])), "grasp"))
+    targets.append((replace(targets[-1][0], z_m=g.lift_m, opening=1.0), "release"))
+    out, here = [], pose
+    for target, mode in targets:
+        out += [(p, mode) for p in motion.interpolate(here, target, ppt)]
+        here = target
+    return out
+
+
+class FarthestNodePlanner:
+    """The heuristic: grasp the node farthest from its target and drag it there (at most one step's length)."""
+
+    name = "farthest-node"
+
+    def __init__(self, card):
+        self.card = card
+
+    def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:
+        d = np.linalg.norm(nodes_m[:, :2] - target_m[:, :2], axis=1)
+        j = int(np.argmax(d))
+        return RopeMove(j, np.asarray(target_m[j, :2], np.float64))
+
+
+class GraphDLOPlanner:
+    """Model-predictive moves: cross-entropy over each node's drag, scored by GraphDLO's predicted rope.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A ``gripflow train graphdlo`` run (its horizon is the drag's frames).
+    card : Card
+        The rope card (its enclosure normalises the model's inputs).
+    population, iterations, elites : int
+        The cross-entropy search's samples per node per round, rounds and elite count.
+    seed : int
+    """
+
+    name = "graphdlo-mpc"
+
+    def __init__(self, run_dir, card, *, population: int = 32, iterations: int = 4, elites: int = 6, seed: int = 0):
+        import torch
+
+        from gripflow.models.rope.graphdlo import load_checkpoint
+
+        self.torch = torch
+        self.model = load_checkpoint(run_dir).eval()
+        self.card = card
+        self.horizon = self.model.config.horizon
+        if self.horizon != card.episode.poses_per_transition:
+            from gripflow.errors import CheckpointError
+
+            raise CheckpointError(f"{run_dir}: GraphDLO predicts {self.horizon} frames, a drag is "
+                                  f"{card.episode.poses_per_transition}; train it with --horizon "
+                                  f"{card.episode.poses_per_transition}")
+        ws = card.workspace
+        self.lo = np.array([ws.enclosure_x_m[0], ws.enclosure_y_m[0]])
+        self.span = np.array([ws.enclosure_x_m[1] - ws.enclosure_x_m[0], ws.enclosure_y_m[1] - ws.enclosure_y_m[0]])
+        self.population, self.iterations, self.elites = population, iterations, elites
+        self.rng = np.random.default_rng(seed)
+
+    def _norm(self, xy: np.ndarray) -> np.ndarray:
+        return (xy - self.lo) / self.span
+
+    def predict_end(self, nodes_m: np.ndarray, node: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+        """(B, N, 2) the rope (m) at the end of dragging node ``node[b]`` to ``goal_m[b]``, by GraphDLO."""
+        torch, card, t = self.torch, self.card, self.horizon
+        b, n = len(node), len(nodes_m)
+        g = card.gripper
+        closed = min(1.0, 2 * card.rope.radius_m / g.max_opening_m)
+        start = nodes_m[node, :2]  # (B, 2)
+        goal = np.stack([_clip_goal(card, s, e) for s, e in zip(start, goal_m)])
+        theta = np.array([motion.grasp_angle(motion.local_heading(nodes_m[:, :2], int(j))) for j in node])
+        f = (np.arange(1, t + 1) / t)[None, :, None]
+        path = start[:, None, :] + (goal - start)[:, None, :] * f  # (B, T, 2): the drag's poses
+        path = np.concatenate([path, goal[:, None, :]], axis=1)  # a^{t+T}: the release's first pose
+        actions = np.concatenate([self._norm(path), np.repeat((theta / math.pi)[:, None, None], t + 1, axis=1)],
+                                 axis=2)
+        opening = np.full((b, t + 1), closed)
+        opening[:, -1] = closed + (1.0 - closed) / t
+        grasp = np.zeros((b, n))
+        grasp[np.arange(b), node] = 1.0
+        x = np.repeat(self._norm(nodes_m[None, :, :2]), b, axis=0)
+        with torch.no_grad():
+            pred = self.model(torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(grasp, dtype=torch.float32),
+                              torch.as_tensor(actions, dtype=torch.float32),
+                              torch.as_tensor(opening, dtype=torch.float32)).numpy()
+        return pred[:, -1].astype(np.float64) * self.span + self.lo
+
+    def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:
+        n, k = len(nodes_m), self.population
+        step = self.card.episode.step_max_m
+        mu = np.asarray(target_m[:, :2], np.float64) - nodes_m[:, :2]  # each node's drag: start at its own error
+        length = np.linalg.norm(mu, axis=1, keepdims=True)
+        mu = np.where(length > step, mu * step / np.maximum(length, 1e-12), mu)
+        sigma = np.full((n, 2), step / 2)
+        best = (math.inf, 0, nodes_m[0, :2])
+        target = np.asarray(target_m[:, :2], np.float64)
+        for _ in range(self.iterations):
+            d = mu[:, None, :] + sigma[:, None, :] * self.rng.standard_normal((n, k, 2))
+            d[:, 0] = mu  # the mean itself is always a candidate
+            node = np.repeat(np.arange(n), k)
+            goal = nodes_m[node, :2] + d.reshape(-1, 2)
+            end = self.predict_end(nodes_m, node, goal)
+            cost = np.linalg.norm(end - target[None], axis=2).mean(axis=1).reshape(n, k)
+            order = np.argsort(cost, axis=1)[:, :self.elites]
+            elite = np.take_along_axis(d, order[:, :, None], axis=1)
+            mu, sigma = elite.mean(axis=1), elite.std(axis=1) + 1e-4
+            j, i = np.unravel_index(int(np.argmin(cost)), cost.shape)
+            if cost[j, i] < best[0]:
+                best = (float(cost[j, i]), int(j), nodes_m[j, :2] + d[j, i])
+        return RopeMove(best[1], np.asarray(best[2], np.float64))
+
+
+def control_rope(client, card, planner, target_m: np.ndarray, *, moves: int = 6, observe=None) -> RopeRun:
+    """Bring the served rope towards ``target_m`` (N, 2+) with ``moves`` of ``planner``'s moves.
+
+    ``observe()`` returns the rope's nodes (N, 2+) in metres; by default ``gripflow serve``'s truth.
+    """
+    norm = Normaliser.from_card(card)
+    observe = observe or (lambda: client.truth()["arrays"]["rope/nodes_m"])
+    state, _ = client.state()
+    pose = norm.state_from_json(state)
+    nodes = np.asarray(observe(), np.float64)
+    errors, done = [node_error_mm(nodes, target_m)], []
+    for _ in range(moves):
+        move = planner.plan(nodes, np.asarray(target_m, np.float64), pose)
+        for p, _mode in move_poses(card, pose, nodes, move):
+            x, y = norm.to_norm(p.x_m, p.y_m)
+            client.move(x, y, p.z_m / norm.lift_m, math.degrees(p.theta_rad), p.opening)
+            pose = p
+        nodes = np.asarray(observe(), np.float64)
+        errors.append(node_error_mm(nodes, target_m))
+        done.append(move)
+    return RopeRun(errors, done)

@@ -1,0 +1,74 @@
+"""Rope shape control through the API: the moves, the heuristic, GraphDLO's planner plumbing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gripflow.collectors.api.cells import LiveRope
+from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.errors import CheckpointError
+from gripflow.robots.client import RobotClient
+from gripflow.robots.rope_control import (FarthestNodePlanner, GraphDLOPlanner, RopeMove, control_rope, move_poses,
+                                          node_error_mm)
+
+KEY = "rope-key-3c9d"
+
+
+def _target(card, index):
+    """The rope of episode ``index`` after two drags: reachable from the episode's start."""
+    with LiveRope(card, 0, index) as cell:
+        for j, d in ((3, (0.03, 0.01)), (12, (-0.01, 0.03))):
+            nodes = cell.truth()["rope/nodes_m"]
+            for pose, _ in move_poses(card, cell.gripper, nodes, RopeMove(j, nodes[j, :2] + np.array(d))):
+                cell.move(pose)
+        return cell.truth()["rope/nodes_m"]
+
+
+def test_a_move_grasps_its_node_drags_it_and_lets_go(small_rope_card):
+    card = small_rope_card
+    with LiveRope(card, 0, 0) as cell:
+        nodes = cell.truth()["rope/nodes_m"]
+        goal = nodes[5, :2] + np.array([0.02, -0.01])
+        poses = move_poses(card, cell.gripper, nodes, RopeMove(5, goal))
+        assert len(poses) == 5 * card.episode.poses_per_transition
+        for pose, mode in poses:
+            cell.move(pose)
+            if mode == "grasp":
+                assert int(cell.truth()["rope/grasped_node"]) == 5
+        after = cell.truth()["rope/nodes_m"]
+        assert int(cell.truth()["rope/grasped_node"]) == -1  # let go
+    assert np.linalg.norm(after[5, :2] - goal) < 0.004  # the held node went where it was dragged
+    assert np.linalg.norm(after[0, :2] - nodes[0, :2]) < np.linalg.norm(after[5, :2] - nodes[5, :2])
+
+
+def test_the_heuristic_brings_the_served_rope_nearer_its_target(small_rope_card):
+    card = small_rope_card
+    target = _target(card, 1)
+    host = CellHost(card, 0)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        client.reset(episode=1)
+        run = control_rope(client, card, FarthestNodePlanner(card), target, moves=3)
+    host.close()
+    assert len(run.errors_mm) == 4 and len(run.moves) == 3
+    assert run.errors_mm[0] > 10 and run.final_error_mm < 0.5 * run.errors_mm[0]
+    assert node_error_mm(target, target) == 0.0
+
+
+def test_graphdlos_planner_feeds_the_model_its_candidate_drags(small_rope_card, tmp_path):
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+
+    card = small_rope_card
+    save_checkpoint(GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True)), tmp_path / "run")
+    planner = GraphDLOPlanner(tmp_path / "run", card, population=8, iterations=2, elites=2)
+    with LiveRope(card, 0, 2) as cell:
+        nodes = cell.truth()["rope/nodes_m"]
+    node = np.array([0, 7, 15])
+    end = planner.predict_end(nodes, node, nodes[node, :2] + 0.01)
+    # an untrained GraphDLO is the static rope: every candidate's predicted end is the rope as it is, in metres
+    assert end.shape == (3, len(nodes), 2) and np.allclose(end, nodes[None, :, :2], atol=1e-6)
+    move = planner.plan(nodes, nodes + 0.005, cell.gripper)
+    assert 0 <= move.node < len(nodes) and np.isfinite(move.goal_m).all()
+    save_checkpoint(GraphDLO(GraphDLOConfig(horizon=4, hidden=32, opening=True)), tmp_path / "short")
+    with pytest.raises(CheckpointError, match="--horizon 10"):
+        GraphDLOPlanner(tmp_path / "short", card)
