@@ -251,7 +251,11 @@ class LivePush(LiveCell):
         duration = max(math.hypot(target.x_m - g.x_m, target.y_m - g.y_m) / speed,
                        abs(target.z_m - g.z_m) / c.clear_m * LOWER_S, abs(target.theta_rad - g.theta_rad) / math.pi,
                        1e-3)
-        c._move(replace(target, opening=0.0), duration, collide=min(g.z_m, target.z_m) < h, on_time=self._tick)
+        # as the simulated push-to-target runs: lowering and lifting pass through the object (a real gripper would
+        # stop on it), moving across with the fingers below its top pushes it
+        across = math.hypot(target.x_m - g.x_m, target.y_m - g.y_m) > 1e-6
+        c._move(replace(target, opening=0.0), duration, collide=across and min(g.z_m, target.z_m) < h,
+                on_time=self._tick)
         self.claw = target.opening
 
     @property

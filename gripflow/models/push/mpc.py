@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripflow.datasets.push.contact import pusher_polygon_m
 from gripflow.datasets.push.mechanics import rotate, wrap_angle
 from gripflow.loaders.push.windows import CONTEXT, STEP_FEATURES, PushWindows
 from gripflow.models.push.rollout import rollout
@@ -110,9 +111,25 @@ class MPCPusher:
         for c, n in places:
             for ang in self.angles:
                 d = rotate(n, ang)[0]
+                if not self._clear_start(c, d):
+                    continue
                 for length in self.lengths:
                     out.append((c, d, length))
         return out
+
+    def _clear_start(self, contact: np.ndarray, direction: np.ndarray) -> bool:
+        """Whether the fingers, lowered where a push from ``contact`` along ``direction`` starts, stay clear of the
+        object: on a non-convex footprint (the T) a face's start can lie over another part of it, and
+        fingers lowered there would start the push from inside the object."""
+        from shapely.geometry import Point, Polygon
+
+        m = self.meta
+        half = m.pusher_m[0] / 2
+        start = contact - direction * (half + APPROACH_M)
+        block = Polygon(pusher_polygon_m(m.pusher_m, float(start[0]), float(start[1]),
+                                         math.atan2(direction[1], direction[0])))
+        body = Point(0.0, 0.0).buffer(m.disc_radius_m) if m.disc_radius_m is not None else Polygon(m.footprint_m)
+        return block.distance(body) > 0.0
 
     def _windows(self, context: np.ndarray) -> tuple[PushWindows, list]:
         fps, half = self.meta.fps, self.meta.pusher_m[0] / 2

@@ -53,3 +53,22 @@ def test_train_and_eval_push_from_the_command_line(push_dataset, tmp_path, capsy
     assert r.errors["mm"]["static"][9] > r.errors["mm"]["static"][0]  # the object moves away from where it was
     with pytest.raises(Exception, match="holds a training run"):
         train_push(root, run, settings=PushTrainSettings(minutes=0.01))
+
+
+@pytest.mark.parametrize("name", ["push-cube", "push-t", "push-cylinder"])
+def test_every_mpc_push_starts_with_the_fingers_clear_of_the_object(name):
+    from shapely.geometry import Point, Polygon
+
+    from gripflow.datasets import load_card
+    from gripflow.datasets.push.contact import pusher_polygon_m
+    from gripflow.loaders.push.windows import PushMeta
+    from gripflow.models.push.mpc import APPROACH_M, MPCPusher
+
+    meta = PushMeta.from_card(load_card(name))
+    pusher = MPCPusher(meta, name, None)
+    body = Point(0, 0).buffer(meta.disc_radius_m) if meta.disc_radius_m else Polygon(meta.footprint_m)
+    assert len(pusher._candidates) >= 36
+    for c, d, _ in pusher._candidates:  # lowered there, the fingers would start the push from inside the T
+        start = c - d * (meta.pusher_m[0] / 2 + APPROACH_M)
+        block = Polygon(pusher_polygon_m(meta.pusher_m, *start, float(np.arctan2(d[1], d[0]))))
+        assert not block.intersects(body)
