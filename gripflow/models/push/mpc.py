@@ -28,6 +28,7 @@ from gripflow.models.push.rollout import rollout
 __all__ = ["MPCPusher", "Push", "StraightLinePusher", "pose_cost_mm"]
 
 APPROACH_M = 0.004
+_TRUST_RATE = 0.3
 SPEED_M_S = 0.03
 
 
@@ -83,10 +84,17 @@ class MPCPusher:
     """
 
     def __init__(self, meta, card_name: str, twist_fn_for, *, lengths_m=(0.004, 0.012, 0.03),
-                 angles_rad=(-0.5, 0.0, 0.5), places=(0.25, 0.5, 0.75), tolerance_mm: float = 0.8):
+                 angles_rad=(-0.5, 0.0, 0.5), places=(0.25, 0.5, 0.75), tolerance_mm: float = 0.8,
+                 min_gain_mm: float = 0.3):
         self.meta, self.card, self.twist_fn_for = meta, card_name, twist_fn_for
         self.lengths, self.angles, self.places = lengths_m, angles_rad, places
         self.tolerance_mm = tolerance_mm
+        self.min_gain_mm = min_gain_mm
+        #: the share of its predicted gains the model's pushes have made here (running): a model whose pushes
+        #: keep missing (an object whose friction or mass differs from the nominal) is trusted less, so that the
+        #: pusher holds rather than pushing the object back and forth
+        self.trust = 1.0
+        self._last = None
         self._candidates = self._grid()
         self._fallback = StraightLinePusher(meta)
 
@@ -131,10 +139,10 @@ class MPCPusher:
         body = Point(0.0, 0.0).buffer(m.disc_radius_m) if m.disc_radius_m is not None else Polygon(m.footprint_m)
         return block.distance(body) > 0.0
 
-    def _windows(self, context: np.ndarray) -> tuple[PushWindows, list]:
+    def _windows(self, context: np.ndarray, extra=()) -> tuple[PushWindows, list]:
         fps, half = self.meta.fps, self.meta.pusher_m[0] / 2
         paths = []
-        for c, d, length in self._candidates:
+        for c, d, length in [*self._candidates, *extra]:
             start = c - d * (half + APPROACH_M)
             n = max(1, math.ceil((APPROACH_M + length) * fps / SPEED_M_S))
             steps = np.minimum(np.arange(n + 1) * SPEED_M_S / fps, APPROACH_M + length)
@@ -148,21 +156,47 @@ class MPCPusher:
                         np.array([self.card] * k, object))
         return w, paths
 
+    def _straight_candidate(self, pose, target, theta: float) -> list:
+        """The straight-line heuristic's push as one more candidate, in the object's frame (none when it holds)."""
+        push = self._fallback(pose, target)
+        if push is None:
+            return []
+        start = rotate(np.asarray(push.start) - pose[:2], -theta)[0]
+        span = rotate(np.asarray(push.end) - np.asarray(push.start), -theta)[0]
+        total = float(np.linalg.norm(span))
+        if total <= APPROACH_M:
+            return []
+        d = span / total
+        return [(start + d * (self.meta.pusher_m[0] / 2 + APPROACH_M), d, total - APPROACH_M)]
+
+    def _learn(self, now_mm: float) -> None:
+        """How much of its last push's predicted gain the object really made: the trust in the model here."""
+        if self._last is not None:
+            before, predicted = self._last
+            if predicted > 1e-9:
+                realised = (before - now_mm) / predicted
+                self.trust = (1 - _TRUST_RATE) * self.trust + _TRUST_RATE * float(np.clip(realised, 0.0, 1.0))
+        self._last = None
+
     def __call__(self, pose, target, observations=(), context=None):
         meta = self.meta
-        if pose_cost_mm(pose, target, meta) < self.tolerance_mm:
+        now = float(pose_cost_mm(pose, target, meta))
+        self._learn(now)
+        if now < self.tolerance_mm:
             return None
         ctx = np.zeros((CONTEXT, STEP_FEATURES)) if context is None else context
-        windows, paths = self._windows(ctx)
-        pred = rollout(windows, {self.card: meta}, self.twist_fn_for(windows))[:, -1]  # object frame at pose
         theta = np.nan_to_num(pose[2])
+        windows, paths = self._windows(ctx, self._straight_candidate(pose, target, theta))
+        pred = rollout(windows, {self.card: meta}, self.twist_fn_for(windows))[:, -1]  # object frame at pose
         final = np.column_stack([rotate(pred[:, :2], theta) + pose[:2], theta + pred[:, 2]])
         cost = pose_cost_mm(final, target, meta)
         best = int(np.argmin(cost))
-        if cost[best] >= pose_cost_mm(pose, target, meta) - 0.05:
+        gain = now - float(cost[best])
+        if gain * self.trust < self.min_gain_mm:
             # no push the model trusts brings it nearer: far off, push straight at the target; near, hold
             far = np.linalg.norm(pose[:2] - target[:2]) > 0.0015
             return self._fallback(pose, target) if far else None
+        self._last = (now, gain)
         path = paths[best]
         start = rotate(path[0, :2], theta)[0] + pose[:2]
         end = rotate(path[-1, :2], theta)[0] + pose[:2]
