@@ -364,7 +364,8 @@ def _cmd_record(args) -> int:
     if not token:
         raise GripflowError(f"--token-env {args.token_env}: that environment variable is not set or empty; "
                             f"export {args.token_env}=YOUR_KEY first (the key is never taken on the command line)")
-    policy = make_policy(args.policy)
+    policy = make_policy(args.policy, calibration=args.calibration, model=args.model, target=args.target,
+                         moves=args.moves)
     with RobotClient(args.url, args.robot, token, transport=args.transport, retries=args.retries) as client:
         served = client.served_card()
         if args.card:

@@ -336,14 +336,16 @@ def build_parser() -> argparse.ArgumentParser:
                                      "key is read from the environment variable --token-env names and never "
                                      "written anywhere. Policies: random-waypoints (the GraphDLO protocol of "
                                      "rope cards; needs --with-truth), calibration-grid (the red-cube grid, for "
-                                     "`gripflow calibrate`), replay:EPISODE.mcap (a recorded episode's poses).")
+                                     "`gripflow calibrate`), replay:EPISODE.mcap (a recorded episode's poses), push-mpc (the "
+                                     "competition's pushing task, scored by the server's evaluation), "
+                                     "rope-shape-mpc (GraphDLO's planner towards --target).")
     rec.add_argument("--url", required=True, metavar="URL",
                      help="the server, e.g. https://cloudgripper.eecs.kth.se:8443 or http://127.0.0.1:8000")
     rec.add_argument("--robot", default="robot1", metavar="NAME", help="the robot, robot1 ... robot32 (default robot1)")
     rec.add_argument("--token-env", default="CLOUDGRIPPER_TOKEN", metavar="VAR",
                      help="environment variable holding the API key (default CLOUDGRIPPER_TOKEN)")
     rec.add_argument("--policy", required=True, metavar="POLICY",
-                     help="random-waypoints, calibration-grid or replay:EPISODE.mcap")
+                     help="random-waypoints, calibration-grid, replay:EPISODE.mcap, push-mpc or rope-shape-mpc")
     rec.add_argument("--episodes", type=_whole(1, 1_000_000), required=True, metavar="N",
                      help="episodes the collection should hold")
     rec.add_argument("--out", required=True, metavar="DIR", help="collection directory")
@@ -354,6 +356,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the policy's seed (default: gripflow serve's seed, else 0)")
     rec.add_argument("--with-truth", action="store_true",
                      help="also record the simulator's truth (/sim/ topics) from gripflow serve's side route")
+    rec.add_argument("--calibration", metavar="CALIB_FILE",
+                     help="push-mpc: the cell's calibration (from `gripflow calibrate`), for the pose fit")
+    rec.add_argument("--model", metavar="RUN",
+                     help="push-mpc: 'analytic' (default) or a `gripflow train push` run; rope-shape-mpc: a "
+                          "`gripflow train graphdlo` run")
+    rec.add_argument("--target", metavar="NODES.npy", help="rope-shape-mpc: the target shape's nodes, (N, 2) metres")
+    rec.add_argument("--moves", type=_whole(1, 1000), default=6, metavar="N",
+                     help="rope-shape-mpc: grasp-and-drags per episode (default 6)")
     rec.add_argument("--transport", choices=("auto", "ws", "rest"), default="auto",
                      help="auto (default): the WebSocket when offered, REST otherwise")
     rec.add_argument("--retries", type=_whole(0, 100), default=3, metavar="K",

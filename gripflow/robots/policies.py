@@ -15,6 +15,15 @@ Policies by name (:func:`make_policy`):
     The red-cube grid of the calibration card, one frame per point, for ``gripflow calibrate``.
 ``replay:EPISODE.mcap``
     A recorded episode's poses and commands, frame by frame.
+``push-mpc``
+    The competition's first task: start the server's evaluation, push the object to its target
+    with the push issue's model-predictive pusher (``model``: ``analytic`` or a ``gripflow train
+    push`` run), seeing it through the push labeller's pose fit (``calibration``), until the run's
+    120 s are over; a frame per gantry move and one per camera frame while it waits.
+``rope-shape-mpc``
+    The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's cross-entropy
+    planner (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
+    ``.npy`` of the nodes, (N, 2) or (N, 3) metres); it observes the nodes through ``--with-truth``.
 """
 
 from __future__ import annotations
@@ -33,7 +42,7 @@ from gripflow.errors import CollectError
 
 __all__ = ["POLICIES", "Observation", "Policy", "Step", "make_policy"]
 
-POLICIES = ("random-waypoints", "calibration-grid", "replay:EPISODE.mcap")
+POLICIES = ("random-waypoints", "calibration-grid", "replay:EPISODE.mcap", "push-mpc", "rope-shape-mpc")
 
 
 @dataclass(frozen=True)
@@ -43,6 +52,8 @@ class Observation:
     state: GripperState
     truth: Mapping[str, np.ndarray] | None = None
     violation: str = ""
+    jpeg: bytes | None = None  # the base image of the last frame (None before the first)
+    t_s: float | None = None  # its time on the server
 
 
 @dataclass(frozen=True)
@@ -70,7 +81,8 @@ class Policy:
                                "(gripflow serve only)")
 
     def steps(self, card, seed: int, index: int, start: GripperState,
-              observe: Callable[[], Observation]) -> Iterator[Step]:
+              observe: Callable[[], Observation], client=None) -> Iterator[Step]:
+        """The episode's steps from ``start``; ``client`` is the robot's, for a policy that asks more of it."""
         raise NotImplementedError
 
 
@@ -79,7 +91,7 @@ class RandomWaypoints(Policy):
     needs_truth = True
     kinds = ("rope",)
 
-    def steps(self, card, seed, index, start, observe):
+    def steps(self, card, seed, index, start, observe, client=None):
         planner = episode_planner(card, seed, index)
         pose = start
         wp = 0
@@ -104,7 +116,7 @@ class CalibrationGrid(Policy):
     name = "calibration-grid"
     kinds = ("calibration",)
 
-    def steps(self, card, seed, index, start, observe):
+    def steps(self, card, seed, index, start, observe, client=None):
         opening = min(1.0, card.calibration.cube_size_m / card.gripper.max_opening_m)
         xy, _ = grid_points(card)
         for k, (x, y) in enumerate(xy):
@@ -127,19 +139,117 @@ class Replay(Policy):
             raise CollectError(f"{self.path}: replay needs an episode whose every frame has /gripper/state")
         self.kinds = (self.kind,)
 
-    def steps(self, card, seed, index, start, observe):
+    def steps(self, card, seed, index, start, observe, client=None):
         for k, (g, c) in enumerate(self.frames):
             yield Step(g, c or GripperCommand(g.x_m, g.y_m, g.z_m, g.theta_rad, g.opening, k, "replay"))
 
 
-def make_policy(name: str) -> Policy:
-    """The policy called ``name`` (see the module's list).
+class PushMPC(Policy):
+    """Push the object to the evaluation's target with the model-predictive pusher, for the run's 120 s."""
+
+    name = "push-mpc"
+    kinds = ("push",)
+
+    def __init__(self, calibration: str | None, model: str | None = None):
+        from gripflow.labelers.calibration.lookup import load_calibration
+
+        if not calibration:
+            raise CollectError("--policy push-mpc sees the object through the push labeller's pose fit: pass "
+                               "--calibration FILE (from `gripflow calibrate` on a red-cube run of this cell)")
+        self.calibration = load_calibration(calibration)
+        self.model = model or "analytic"
+
+    def _pusher(self, card):
+        from gripflow.loaders.push.windows import PushMeta
+        from gripflow.models.push.evaluate import analytic_twist_fn, load_push_run, net_twist_fn
+        from gripflow.models.push.mpc import MPCPusher
+
+        meta = PushMeta.from_card(card)
+        if self.model == "analytic":
+            return MPCPusher(meta, card.name, lambda w: analytic_twist_fn(w, {card.name: meta}))
+        net = load_push_run(self.model)[2]
+        return MPCPusher(meta, card.name, lambda w: net_twist_fn(net, w, {card.name: meta}))
+
+    def steps(self, card, seed, index, start, observe, client=None):
+        import cv2
+
+        from gripflow.datasets.push.score import HORIZON_S
+        from gripflow.robots.push import detector, push_poses, target_pose_from_eval
+
+        client.eval_start()
+        target = target_pose_from_eval(client.eval_target(), card)
+        pusher, detect = self._pusher(card), detector(card, self.calibration)
+        pose, wp, seen, t0 = start, 0, [], None
+        while True:
+            obs = observe()
+            if obs.jpeg is not None:
+                t0 = obs.t_s if t0 is None else t0
+                if obs.t_s - t0 >= HORIZON_S:
+                    return
+                found = detect(cv2.imdecode(np.frombuffer(obs.jpeg, np.uint8), cv2.IMREAD_COLOR))
+                seen.append((obs.t_s, found))
+                push = pusher(found, target, seen) if found is not None else None
+                if push is not None:
+                    for target_pose, mode in push_poses(card, push):
+                        yield Step(target_pose, GripperCommand(target_pose.x_m, target_pose.y_m, target_pose.z_m,
+                                                               target_pose.theta_rad, 0.0, wp, mode))
+                        pose = target_pose
+                    wp += 1
+                    continue
+            yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "hold"))
+
+
+class RopeShapeMPC(Policy):
+    """GraphDLO's model-predictive grasp-and-drags towards a target shape."""
+
+    name = "rope-shape-mpc"
+    kinds = ("rope",)
+    needs_truth = True
+
+    def __init__(self, model: str | None, target: str | None, moves: int = 6):
+        if not model or not target:
+            raise CollectError("--policy rope-shape-mpc needs --model RUN (a `gripflow train graphdlo` run) and "
+                               "--target NODES.npy (the target shape's nodes, (N, 2) or (N, 3) metres)")
+        try:
+            shape = np.load(target, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise CollectError(f"{target}: cannot read the target shape ({exc})") from None
+        if shape.ndim != 2 or shape.shape[1] not in (2, 3) or not np.isfinite(shape).all():
+            raise CollectError(f"{target}: a target shape is (N, 2) or (N, 3) finite metres, got {shape.shape}")
+        self.model, self.target, self.moves = model, shape.astype(np.float64), int(moves)
+
+    def check(self, card, with_truth):
+        super().check(card, with_truth)
+        if len(self.target) != card.rope.gt_nodes:
+            raise CollectError(f"the target shape has {len(self.target)} nodes, card {card.name!r}'s rope "
+                               f"{card.rope.gt_nodes}")
+
+    def steps(self, card, seed, index, start, observe, client=None):
+        from gripflow.robots.rope_control import GraphDLOPlanner, move_poses
+
+        planner = GraphDLOPlanner(self.model, card, seed=seed + index)
+        pose = start
+        for wp in range(self.moves):
+            nodes = observe().truth["rope/nodes_m"]
+            move = planner.plan(nodes, self.target, pose)
+            for p, mode in move_poses(card, pose, nodes, move):
+                yield Step(p, GripperCommand(p.x_m, p.y_m, p.z_m, p.theta_rad, p.opening, wp, mode))
+                pose = p
+
+
+def make_policy(name: str, *, calibration: str | None = None, model: str | None = None, target: str | None = None,
+                moves: int = 6) -> Policy:
+    """The policy called ``name`` (see the module's list), with the options the MPC policies take.
 
     Raises
     ------
     CollectError
-        For an unknown name, naming the known ones.
+        For an unknown name, naming the known ones, or a policy's missing option.
     """
+    if name == "push-mpc":
+        return PushMPC(calibration, model)
+    if name == "rope-shape-mpc":
+        return RopeShapeMPC(model, target, moves)
     if name.startswith("replay:"):
         path = name[len("replay:"):]
         if not path:
@@ -147,6 +257,5 @@ def make_policy(name: str) -> Policy:
         return Replay(path)
     known = {"random-waypoints": RandomWaypoints, "calibration-grid": CalibrationGrid}
     if name not in known:
-        raise CollectError(f"unknown --policy {name!r}; choose one of {', '.join(POLICIES)} (rope-shape-mpc and "
-                           "push-mpc are not built yet)")
+        raise CollectError(f"unknown --policy {name!r}; choose one of {', '.join(POLICIES)}")
     return known[name]()

@@ -25,7 +25,7 @@ from gripflow.datasets.cloudgripper import Normaliser
 from gripflow.datasets.push.card import footprint_m
 from gripflow.errors import ApiFormatError
 
-__all__ = ["PushEvaluation", "detector", "push_to_target", "target_pose_from_eval"]
+__all__ = ["PushEvaluation", "detector", "push_poses", "push_to_target", "target_pose_from_eval"]
 
 _LOWERED_M = 0.001  # the fingers' height while they push (as the simulated push-to-target runs)
 _MAX_PUSHES = 400
@@ -118,9 +118,6 @@ def push_to_target(client, card, pusher, detect, *, observe_s: float = 0.5) -> P
     target = target_pose_from_eval(client.eval_target(), card)
     pushes = detections = missed = 0
     observations = []
-    g0, _ = client.state()
-    here = norm.state_from_json(g0)
-    rotation = math.degrees(here.theta_rad)
     while True:
         status = client.eval_status()
         if status.get("status") == "completed":
@@ -136,14 +133,26 @@ def push_to_target(client, card, pusher, detect, *, observe_s: float = 0.5) -> P
         if push is None:
             _watch(client, t, observe_s)
             continue
-        start, end = np.asarray(push.start, np.float64), np.asarray(push.end, np.float64)
-        d = end - start
-        rotation = math.degrees(math.atan2(d[1], d[0]) % math.pi)
-        (sx, sy), (ex, ey) = norm.to_norm(*start), norm.to_norm(*end)
-        low = _LOWERED_M / norm.lift_m
-        for x, y, z in ((sx, sy, 1.0), (sx, sy, low), (ex, ey, low), (ex, ey, 1.0)):
-            client.move(min(max(x, 0.0), 1.0), min(max(y, 0.0), 1.0), z, rotation, 0.0)
+        for g, _mode in push_poses(card, push):
+            x, y = norm.to_norm(g.x_m, g.y_m)
+            client.move(min(max(x, 0.0), 1.0), min(max(y, 0.0), 1.0), g.z_m / norm.lift_m, math.degrees(g.theta_rad),
+                        0.0)
         pushes += 1
+
+
+def push_poses(card, push) -> list:
+    """A push as gantry moves: (pose, mode) above its start, lowered there, at its end, lifted."""
+    from gripflow.datasets.cloudgripper import lift_m
+    from gripflow.datasets.frames import GripperState
+
+    start, end = np.asarray(push.start, np.float64), np.asarray(push.end, np.float64)
+    d = end - start
+    theta = math.atan2(d[1], d[0]) % math.pi
+    up = lift_m(card)
+    return [(GripperState(float(start[0]), float(start[1]), up, theta, 0.0), "approach"),
+            (GripperState(float(start[0]), float(start[1]), _LOWERED_M, theta, 0.0), "lower"),
+            (GripperState(float(end[0]), float(end[1]), _LOWERED_M, theta, 0.0), "push"),
+            (GripperState(float(end[0]), float(end[1]), up, theta, 0.0), "lift")]
 
 
 def _watch(client, t0: float, observe_s: float) -> None:

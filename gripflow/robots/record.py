@@ -108,14 +108,14 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
                 t = client.truth()
                 obs = replace(obs, truth=t["arrays"], violation=t["violation"])
             current = {"obs": obs}
-            for step in policy.steps(card, seed, index, obs.state, lambda: current["obs"]):
+            for step in policy.steps(card, seed, index, obs.state, lambda: current["obs"], client):
                 g = step.target
                 x, y = norm.to_norm(g.x_m, g.y_m)
                 client.move(x, y, g.z_m / norm.lift_m, _degrees(g.theta_rad), g.opening)
                 jpeg, t_img = client.image("base")
                 others = {"top": Image("jpeg", client.image("top")[0])} if cameras else {}
                 state, _ = client.state()
-                obs = Observation(norm.state_from_json(state))
+                obs = Observation(norm.state_from_json(state), jpeg=jpeg, t_s=t_img)
                 if with_truth:
                     t = client.truth()
                     obs = replace(obs, truth=t["arrays"], violation=t["violation"])

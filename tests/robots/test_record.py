@@ -197,3 +197,45 @@ def test_policies_refuse_what_they_cannot_drive(small_rope_card, small_calibrati
         make_policy("dance")
     with pytest.raises(CollectError, match="needs a file"):
         make_policy("replay:")
+
+
+def test_push_mpc_records_the_evaluation_run(tmp_path, label_raw):
+    card = load_card("push-cube", overrides={"fps": 2})  # a frame per 0.5 s while it waits: 240 at most
+    host = CellHost(card, 40)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy("push-mpc", calibration=str(label_raw / "calib.json"))
+        summary = record(client, card, policy, tmp_path / "p", episodes=1, seed=40, workcell="push")
+        status = client.eval_status()
+    host.close()
+    _, s, frames = _frames(tmp_path / "p/episodes/episode_000000.mcap")
+    assert s.status == "ok" and summary.frames == len(frames)
+    modes = {f.command.mode for f in frames}
+    assert {"approach", "lower", "push", "lift", "hold"} <= modes
+    assert status["status"] == "completed" and status["final_score"] > 60
+    assert 119e9 <= frames[-1].t_ns <= 121e9  # the run's 120 s, on the server's clock
+
+
+def test_rope_shape_mpc_records_its_moves_and_refuses_a_bad_target(tmp_path, small_rope_card):
+    import numpy as np
+
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+
+    save_checkpoint(GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True)), tmp_path / "run")
+    host = CellHost(small_rope_card, 0)
+    target = host.cell.truth()["rope/nodes_m"][:, :2] + 0.01
+    np.save(tmp_path / "target.npy", target)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy("rope-shape-mpc", model=str(tmp_path / "run"), target=str(tmp_path / "target.npy"),
+                             moves=2)
+        summary = record(client, small_rope_card, policy, tmp_path / "r", episodes=1, with_truth=True,
+                         workcell="rope")
+    host.close()
+    assert summary.frames == 2 * 5 * small_rope_card.episode.poses_per_transition
+    np.save(tmp_path / "bad.npy", np.zeros((3, 2)))
+    with pytest.raises(CollectError, match="3 nodes"):
+        make_policy("rope-shape-mpc", model=str(tmp_path / "run"), target=str(tmp_path / "bad.npy")) \
+            .check(small_rope_card, with_truth=True)
+    with pytest.raises(CollectError, match="--model RUN"):
+        make_policy("rope-shape-mpc")
+    with pytest.raises(CollectError, match="--calibration FILE"):
+        make_policy("push-mpc")
