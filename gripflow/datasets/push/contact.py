@@ -16,13 +16,14 @@ import numpy as np
 
 from gripflow.datasets.push.mechanics import rotate
 
-__all__ = ["TOUCH_M", "contact_features", "find_contact", "pusher_polygon_m"]
+__all__ = ["CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "contact_features", "find_contact",
+           "pusher_polygon_m"]
 
 TOUCH_M = 0.0006  # the outlines this close (the pose's error is a fifth of it) are touching
-_CORNER_M = 0.001  # a contact this close to an object corner is the corner's
+CORNER_M = 0.001  # a contact this close to an object corner is the corner's
 FLAT_RAD = math.radians(3.0)
 NO_CORNER_M = 0.015  # a disc's contact features: no corner nearer than this
-_PRESSED_M = 0.006  # a block face this far inside an object's face still lies on it  # a block face this near parallel to an object face lies flat on it
+PRESSED_M = 0.006  # a block face this far inside an object's face still lies on it  # a block face this near parallel to an object face lies flat on it
 
 
 def pusher_polygon_m(gripper_spec, x_m: float, y_m: float, theta_rad: float) -> np.ndarray:
@@ -98,7 +99,7 @@ def _find_contact(footprint_m, pose, block_m, disc_radius_m):
         return flat
     if kind == "edge":
         a, b = obj[k], obj[(k + 1) % len(obj)]
-        near_corner = min(np.linalg.norm(p_obj - a), np.linalg.norm(p_obj - b)) < _CORNER_M
+        near_corner = min(np.linalg.norm(p_obj - a), np.linalg.norm(p_obj - b)) < CORNER_M
         if not near_corner:
             e = (b - a) / np.linalg.norm(b - a)
             return p_obj, np.array([-e[1], e[0]]), None  # counter-clockwise footprint: left is inward
@@ -124,7 +125,7 @@ def _face_contact(obj: np.ndarray, block: np.ndarray):
             if float(e @ f) > -math.cos(FLAT_RAD):  # faces that touch run opposite ways round
                 continue
             depth = float(((c + d) / 2 - a) @ inward)  # how far the block's face is inside the object's
-            if not -TOUCH_M <= depth <= _PRESSED_M:  # (a rollout's fingers may have pressed in within a frame)
+            if not -TOUCH_M <= depth <= PRESSED_M:  # (a rollout's fingers may have pressed in within a frame)
                 continue
             lo = max(0.0, min(float((c - a) @ e), float((d - a) @ e)))
             hi = min(length, max(float((c - a) @ e), float((d - a) @ e)))

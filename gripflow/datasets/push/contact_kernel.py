@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from gripflow.datasets.push.contact import _CORNER_M, _PRESSED_M, FLAT_RAD, TOUCH_M
+from gripflow.datasets.push.contact import CORNER_M, PRESSED_M, FLAT_RAD, TOUCH_M
 
 __all__ = ["find_contacts"]
 
@@ -113,7 +113,7 @@ def _one(obj, n, disc_r, pose, block_world, out):
                 continue
             dx, dy = block[r, 0], block[r, 1]
             depth = ((cx + dx) / 2 - ax) * ix + ((cy + dy) / 2 - ay) * iy
-            if not (-TOUCH_M <= depth <= _PRESSED_M):
+            if not (-TOUCH_M <= depth <= PRESSED_M):
                 continue
             pc = (cx - ax) * ex + (cy - ay) * ey
             pd = (dx - ax) * ex + (dy - ay) * ey
@@ -131,7 +131,7 @@ def _one(obj, n, disc_r, pose, block_world, out):
         ax, ay, bx, by = obj[kk, 0], obj[kk, 1], obj[j, 0], obj[j, 1]
         da = math.sqrt((pox - ax) ** 2 + (poy - ay) ** 2)
         db = math.sqrt((pox - bx) ** 2 + (poy - by) ** 2)
-        if min(da, db) >= _CORNER_M:
+        if min(da, db) >= CORNER_M:
             ex, ey = bx - ax, by - ay
             el = math.sqrt(ex * ex + ey * ey)
             out[0], out[1], out[2], out[3], out[4] = 1.0, pox, poy, -ey / el, ex / el
