@@ -364,9 +364,12 @@ def _cmd_record(args) -> int:
     if not token:
         raise GripflowError(f"--token-env {args.token_env}: that environment variable is not set or empty; "
                             f"export {args.token_env}=YOUR_KEY first (the key is never taken on the command line)")
+    if not args.url.startswith(("http://", "https://")):
+        raise GripflowError(f"--url {args.url}: give the server as http://HOST:PORT or https://HOST:PORT")
     policy = make_policy(args.policy, calibration=args.calibration, model=args.model, target=args.target,
                          moves=args.moves)
     with RobotClient(args.url, args.robot, token, transport=args.transport, retries=args.retries) as client:
+        client.state()  # the key and the robot, checked on the platform's own route first
         served = client.served_card()
         if args.card:
             card = load_card(args.card)
@@ -377,6 +380,16 @@ def _cmd_record(args) -> int:
                                 "(a shipped card such as rope-standard, or your own .toml describing the cell)")
         if args.with_truth and served is None:
             raise GripflowError(f"{args.url}: --with-truth needs gripflow serve (a real robot has no truth)")
+        if served is not None:
+            from gripflow.datasets.card import card_digest
+
+            theirs = card_from_dict(served["card"], source=args.url)
+            if card_digest(theirs) != card_digest(card):
+                raise GripflowError(f"--card {args.card}: {args.url} serves card {theirs.name!r} with other values; "
+                                    "leave --card out to record the served card")
+            if args.seed is not None and args.seed != int(served["seed"]):
+                raise GripflowError(f"--seed {args.seed}: {args.url} serves seed {served['seed']}; its episodes "
+                                    "are that seed's: leave --seed out")
         seed = args.seed if args.seed is not None else (int(served["seed"]) if served else 0)
         workcell = card.kind if served is not None else "real"
         summary = record(client, card, policy, args.out, episodes=args.episodes, seed=seed,

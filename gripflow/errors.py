@@ -22,8 +22,9 @@ Each message is one line that names the file or option, what is wrong and the fi
         ├── ApiFormatError      a request or response without the platform's shape
         ├── ApiAuthError        the server refused the key (401)
         ├── ApiConnectionError  the server could not be reached, or the connection dropped
-        ├── ApiServerError      the server answered with an error (5xx, or an "error" field)
-        └── ApiRequestError     (server side) a request gripflow serve answers with an HTTP error
+        ├── ApiServerError      the server kept failing (5xx, or a server error over the WebSocket)
+        └── ApiRequestError     a request refused with an HTTP error (4xx): what gripflow serve answers, and
+                                what the client reports of a refusal
 """
 
 from __future__ import annotations
@@ -118,11 +119,12 @@ class ApiConnectionError(ApiError):
 
 
 class ApiServerError(ApiError):
-    """The server answered with an error: a 5xx status, or a response carrying an ``error`` field."""
+    """The server kept failing after every retry: 5xx answers, or server errors over the WebSocket."""
 
 
 class ApiRequestError(ApiError):
-    """(gripflow serve) A request answered with ``{"error": message}`` and the HTTP ``status``."""
+    """A request refused with ``{"error": message}`` and the HTTP ``status`` (4xx): raised by ``gripflow serve``
+    to answer it, and by the client when a server answers so."""
 
     def __init__(self, status: int, message: str):
         super().__init__(message)

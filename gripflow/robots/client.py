@@ -10,17 +10,22 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import time
 from dataclasses import dataclass
 
 from gripflow.datasets.cloudgripper import (EVAL_PREFIX, SIDE_PREFIX, decode_image_payload, robot_base_url,
                                             unpack_binary)
-from gripflow.errors import ApiAuthError, ApiConnectionError, ApiFormatError, ApiServerError
+from gripflow.errors import ApiAuthError, ApiConnectionError, ApiFormatError, ApiRequestError, ApiServerError
 
 __all__ = ["TRANSPORTS", "RobotClient"]
 
 TRANSPORTS = ("auto", "ws", "rest")
+# the websockets library logs every handshake header (the apiKey among them) at DEBUG: its logger here never does
+_QUIET = logging.getLogger("gripflow.robots.websocket")
+_QUIET.setLevel(logging.WARNING)
+_QUIET.propagate = False
 # relative moves: sent twice, they move twice, so a dropped request is never re-sent
 _NOT_IDEMPOTENT = {"moveUp", "moveDown", "moveLeft", "moveRight"}
 
@@ -90,7 +95,7 @@ class RobotClient:
             stack = contextlib.ExitStack()
             self._ws = stack.enter_context(connect(ws_url, additional_headers=self._headers,
                                                    open_timeout=self.timeout_s, max_size=64 * 2 ** 20,
-                                                   compression=None))
+                                                   compression=None, logger=_QUIET))
             self._ws_stack = stack
             self.transport = "ws"
         except InvalidStatus as exc:
@@ -129,14 +134,14 @@ class RobotClient:
         """GET ``url``; retried on connection errors and 5xx; returns the JSON object."""
         import httpx
 
-        last = ""
+        last, server_failed = "", False
         for attempt in range(self.retries + 1):
             if attempt:
                 self._wait(attempt - 1)
             try:
                 r = self._http.get(url)
             except httpx.TransportError as exc:
-                last = f"{type(exc).__name__}: {exc}"
+                last, server_failed = f"{type(exc).__name__}: {exc}", False
                 continue
             if r.status_code == 401:
                 raise ApiAuthError(f"{self.url}: the server refused the API key (401) on {what}")
@@ -145,37 +150,42 @@ class RobotClient:
             except ValueError:
                 body = None
             if r.status_code >= 500:
-                last = f"HTTP {r.status_code}: {_error_of(body) or r.text[:200]}"
+                last, server_failed = f"HTTP {r.status_code}: {_error_of(body) or r.text[:200]}", True
                 continue
             if r.status_code != 200:
-                raise ApiServerError(f"{self.url}: {what} answered HTTP {r.status_code}: {_error_of(body) or r.text[:200]}")
+                raise ApiRequestError(r.status_code, f"{self.url}: {what} answered HTTP {r.status_code}: "
+                                                     f"{_error_of(body) or r.text[:200]}")
             if not isinstance(body, dict):
                 raise ApiFormatError(f"{self.url}: {what} answered something that is not a JSON object")
             return body
-        raise ApiConnectionError(f"{self.url}: {what} failed after {self.retries + 1} attempts ({last})")
+        if server_failed:
+            raise ApiServerError(f"{self.url}: {what} failed after {self.retries + 1} attempts ({last})")
+        raise ApiConnectionError(f"{self.url}: cannot reach the server: {what} failed after {self.retries + 1} "
+                                 f"attempts ({last})")
 
     def _ws_call(self, message: dict):
         """Send one WebSocket request; the JSON answer, or ``(metadata, bytes)`` for a binary one."""
         from websockets.exceptions import ConnectionClosed
 
         action = message["action"]
-        last = ""
+        last, server_failed = "", False
         for attempt in range(self.retries + 1):
             if attempt:
                 if action in _NOT_IDEMPOTENT:
                     break
                 self._wait(attempt - 1)
-                self._drop_ws()
                 try:
+                    self._drop_ws()
                     self._open_ws(required=True)
                 except ApiConnectionError as exc:
-                    last = str(exc)
+                    last, server_failed = str(exc), False
                     continue
             try:
                 self._ws.send(json.dumps(message))
                 raw = self._ws.recv(timeout=self.timeout_s)
             except (ConnectionClosed, OSError, TimeoutError) as exc:
-                last = f"{type(exc).__name__}: {exc}"
+                last, server_failed = f"{type(exc).__name__}: {exc}", False
+                self._drop_ws()  # a late answer must never be read as the next request's
                 continue
             if isinstance(raw, bytes):
                 return unpack_binary(raw)
@@ -185,11 +195,12 @@ class RobotClient:
                 raise ApiFormatError(f"{self.url}: {action} answered text that is not JSON") from None
             if isinstance(body, dict) and body.get("error"):
                 if str(body["error"]).startswith("server error"):
-                    last = str(body["error"])
+                    last, server_failed = str(body["error"]), True
                     continue
-                raise ApiServerError(f"{self.url}: {action}: {body['error']}")
+                raise ApiRequestError(400, f"{self.url}: {action}: {body['error']}")
             return body
-        raise ApiConnectionError(f"{self.url}: {action} failed after {attempt + 1} attempts ({last})")
+        error = ApiServerError if server_failed else ApiConnectionError
+        raise error(f"{self.url}: {action} failed after {attempt + 1} attempts ({last})")
 
     # -- the platform's requests ------------------------------------------------------------------
     def state(self) -> tuple[dict, float]:
@@ -224,18 +235,21 @@ class RobotClient:
         last = self._last
         changed = (lambda a, b: last is None or not math.isclose(a, b, rel_tol=0, abs_tol=1e-12))
         calls = []
+        # plain decimals (never 1e-05) and whole degrees: what the platform's routes parse
+        fx, fy, fz, fg = (f"{float(v):.9f}" for v in (x, y, z, grip))
+        fr = str(int(round(float(rotation_deg))))
         if last is None or grip > last.grip and changed(grip, last.grip):
-            calls.append(f"grip/{grip!r}")
+            calls.append(f"grip/{fg}")
         if last is None or z > last.z and changed(z, last.z):
-            calls.append(f"up_down/{z!r}")
+            calls.append(f"up_down/{fz}")
         if last is None or changed(x, last.x) or changed(y, last.y):
-            calls.append(f"gcode/{x!r}/{y!r}")
+            calls.append(f"gcode/{fx}/{fy}")
         if last is None or changed(rotation_deg, last.rotation):
-            calls.append(f"rotate/{rotation_deg!r}")
+            calls.append(f"rotate/{fr}")
         if last is not None and z < last.z and changed(z, last.z):
-            calls.append(f"up_down/{z!r}")
+            calls.append(f"up_down/{fz}")
         if last is not None and grip < last.grip and changed(grip, last.grip):
-            calls.append(f"grip/{grip!r}")
+            calls.append(f"grip/{fg}")
         t = math.nan
         for call in calls:
             t = _time(self._get(f"{self.base}/{call}", call.split("/")[0]), "time", call.split("/")[0])
@@ -266,9 +280,7 @@ class RobotClient:
             r = self._http.get(f"{self.side_base}/card")
         except httpx.TransportError as exc:
             raise ApiConnectionError(f"{self.url}: cannot reach the server ({type(exc).__name__}: {exc})") from None
-        if r.status_code == 401:
-            raise ApiAuthError(f"{self.url}: the server refused the API key (401)")
-        if r.status_code != 200:
+        if r.status_code != 200:  # a gateway may refuse routes it does not know (401, 403, 404): not gripflow's
             return None
         try:
             body = r.json()

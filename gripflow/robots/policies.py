@@ -158,6 +158,14 @@ class PushMPC(Policy):
                                "--calibration FILE (from `gripflow calibrate` on a red-cube run of this cell)")
         self.calibration = load_calibration(calibration)
         self.model = model or "analytic"
+        self._net = None
+
+    def check(self, card, with_truth):
+        super().check(card, with_truth)
+        if self.model != "analytic" and self._net is None:
+            from gripflow.models.push.evaluate import load_push_run
+
+            self._net = load_push_run(self.model)[2]  # a bad run is refused before the evaluation starts
 
     def _pusher(self, card):
         from gripflow.loaders.push.windows import PushMeta
@@ -167,7 +175,7 @@ class PushMPC(Policy):
         meta = PushMeta.from_card(card)
         if self.model == "analytic":
             return MPCPusher(meta, card.name, lambda w: analytic_twist_fn(w, {card.name: meta}))
-        net = load_push_run(self.model)[2]
+        net = self._net if self._net is not None else load_push_run(self.model)[2]
         return MPCPusher(meta, card.name, lambda w: net_twist_fn(net, w, {card.name: meta}))
 
     def steps(self, card, seed, index, start, observe, client=None):
@@ -212,22 +220,32 @@ class RopeShapeMPC(Policy):
                                "--target NODES.npy (the target shape's nodes, (N, 2) or (N, 3) metres)")
         try:
             shape = np.load(target, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise CollectError(f"{target}: cannot read the target shape ({exc})") from None
-        if shape.ndim != 2 or shape.shape[1] not in (2, 3) or not np.isfinite(shape).all():
-            raise CollectError(f"{target}: a target shape is (N, 2) or (N, 3) finite metres, got {shape.shape}")
+        except Exception as exc:  # missing, empty, an .npz, a pickle: all the same to the user
+            raise CollectError(f"{target}: cannot read the target shape as an .npy array ({type(exc).__name__}: "
+                               f"{exc})") from None
+        if (not isinstance(shape, np.ndarray) or shape.dtype.kind not in "iuf" or shape.ndim != 2
+                or shape.shape[1] not in (2, 3) or not np.isfinite(shape).all()):
+            raise CollectError(f"{target}: a target shape is an (N, 2) or (N, 3) array of finite metres, got "
+                               f"{getattr(shape, 'shape', '?')} {getattr(shape, 'dtype', '')}")
         self.model, self.target, self.moves = model, shape.astype(np.float64), int(moves)
+        self.planner = None
 
     def check(self, card, with_truth):
+        from gripflow.robots.rope_control import GraphDLOPlanner
+
         super().check(card, with_truth)
         if len(self.target) != card.rope.gt_nodes:
             raise CollectError(f"the target shape has {len(self.target)} nodes, card {card.name!r}'s rope "
                                f"{card.rope.gt_nodes}")
+        self.planner = GraphDLOPlanner(self.model, card)  # a bad run is refused before any episode starts
 
     def steps(self, card, seed, index, start, observe, client=None):
-        from gripflow.robots.rope_control import GraphDLOPlanner, move_poses
+        from gripflow.robots.rope_control import move_poses
 
-        planner = GraphDLOPlanner(self.model, card, seed=seed + index)
+        if self.planner is None:
+            self.check(card, True)
+        planner = self.planner
+        planner.rng = np.random.default_rng([seed, index])
         pose = start
         for wp in range(self.moves):
             nodes = observe().truth["rope/nodes_m"]

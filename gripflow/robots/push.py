@@ -71,14 +71,29 @@ def target_pose_from_eval(target: dict, card) -> np.ndarray:
         raise ApiFormatError(f"eval/target: a polygon needs 3 finite points, got {len(pts)}")
     world = _plate_points(CameraModel.from_spec(card.camera), pts)
     fp = footprint_m(card.push_object)
-    if card.push_object.shape == "disc" or len(world) != len(fp):
+    if card.push_object.shape == "disc":
         return np.array([*world.mean(axis=0), 0.0])
-    # the rigid motion taking the footprint onto the seen corners (least squares, Kabsch in 2-D)
-    a, b = fp - fp.mean(axis=0), world - world.mean(axis=0)
-    theta = math.atan2(float((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()), float((a * b).sum()))
-    c, s = math.cos(theta), math.sin(theta)
-    origin = world.mean(axis=0) - fp.mean(axis=0) @ np.array([[c, s], [-s, c]])
-    return np.array([origin[0], origin[1], theta])
+    if len(world) != len(fp):
+        raise ApiFormatError(f"eval/target: a polygon of {len(world)} corners, card {card.name!r}'s footprint has "
+                             f"{len(fp)}: is the server running another object?")
+    # the rigid motion taking the footprint onto the seen corners (least squares, Kabsch in 2-D), whichever
+    # corner the polygon starts at and whichever way round it runs
+    best = (math.inf, None)
+    for ring in (world, world[::-1]):
+        for shift in range(len(ring)):
+            b_pts = np.roll(ring, -shift, axis=0)
+            a, b = fp - fp.mean(axis=0), b_pts - b_pts.mean(axis=0)
+            theta = math.atan2(float((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()), float((a * b).sum()))
+            c, s = math.cos(theta), math.sin(theta)
+            rot = np.array([[c, s], [-s, c]])
+            residual = float(np.linalg.norm(a @ rot - b, axis=1).max())
+            if residual < best[0] - 1e-9:  # a symmetric footprint's ties keep the polygon's own first corner
+                origin = b_pts.mean(axis=0) - fp.mean(axis=0) @ rot
+                best = (residual, np.array([origin[0], origin[1], theta]))
+    if best[0] > 0.003:
+        raise ApiFormatError(f"eval/target: the polygon is not card {card.name!r}'s footprint (corners up to "
+                             f"{best[0] * 1000:.1f} mm off on the plate)")
+    return best[1]
 
 
 def detector(card, calibration) -> Callable[[np.ndarray], np.ndarray | None]:
@@ -98,7 +113,8 @@ def detector(card, calibration) -> Callable[[np.ndarray], np.ndarray | None]:
     return detect
 
 
-def push_to_target(client, card, pusher, detect, *, observe_s: float = 0.5) -> PushEvaluation:
+def push_to_target(client, card, pusher, detect, *, observe_s: float = 0.5,
+                   max_wall_s: float = 1800.0) -> PushEvaluation:
     """Run one evaluation on ``client``'s robot: push its object to the evaluation's target.
 
     Parameters
@@ -112,17 +128,25 @@ def push_to_target(client, card, pusher, detect, *, observe_s: float = 0.5) -> P
         ``detect(image_bgr) -> pose or None`` (:func:`detector`).
     observe_s : float
         How long to watch before looking again when the pusher holds still.
+    max_wall_s : float
+        Give up (:class:`~gripflow.errors.ApiFormatError`) when the evaluation has not completed by then.
     """
     norm = Normaliser.from_card(card)
     client.eval_start()
     target = target_pose_from_eval(client.eval_target(), card)
     pushes = detections = missed = 0
     observations = []
+    deadline = time.monotonic() + max_wall_s
     while True:
         status = client.eval_status()
         if status.get("status") == "completed":
-            return PushEvaluation(float(status["final_score"]), list(status.get("iou_history", [])), pushes,
-                                  detections, missed)
+            score = status.get("final_score")
+            if isinstance(score, bool) or not isinstance(score, (int, float)):
+                raise ApiFormatError(f"eval/status: completed without a numeric final_score ({score!r})")
+            return PushEvaluation(float(score), list(status.get("iou_history", [])), pushes, detections, missed)
+        if time.monotonic() > deadline:
+            raise ApiFormatError(f"eval/status: still {status.get('status')!r} after {max_wall_s:.0f} s of wall "
+                                 "time; the evaluation never completed")
         jpeg, t = client.image("base")
         image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
         pose = detect(image) if image is not None else None

@@ -9,7 +9,8 @@ The collection directory is ``collect``'s (``manifest.json``, ``episodes/*.mcap`
 a re-run resumes, keeping finished episodes and recording again the ones a lost
 connection or a server error ended as ``interrupted``. An interrupted episode is
 still a finished, readable file; its summary says why it ended. The run stops at the
-first interrupted episode and says how to resume.
+first interrupted episode and says how to resume; a request the server refuses (4xx) or
+an answer it cannot read ends the episode as ``failed`` with the server's message.
 """
 
 from __future__ import annotations
@@ -31,12 +32,14 @@ from gripflow.datasets.layout import EPISODES_DIR, LOCK_NAME, MAX_EPISODES, epis
 from gripflow.datasets.lock import OutputLock
 from gripflow.datasets.manifest import EpisodeEntry, write_manifest
 from gripflow.datasets.outputs import writable_dir
-from gripflow.errors import ApiAuthError, ApiError, CollectError, CollectInterrupted
+from gripflow.errors import (ApiConnectionError, ApiFormatError, ApiRequestError, ApiServerError, CollectError,
+                             CollectInterrupted)
 from gripflow.robots.policies import Observation, Policy
 
 __all__ = ["EpisodeRecord", "RecordSummary", "record"]
 
 INTERRUPTED = "interrupted"
+FAILED = "failed"
 
 
 @dataclass(frozen=True)
@@ -129,10 +132,10 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
                 if obs.violation:
                     status, reason, bad = "unphysical", obs.violation, writer.frames_written - 1
                     break
-        except ApiAuthError:
-            raise
-        except ApiError as exc:
+        except (ApiConnectionError, ApiServerError) as exc:  # the robot went away or kept failing: try again later
             status, reason = INTERRUPTED, str(exc)
+        except (ApiRequestError, ApiFormatError) as exc:  # refused or not understood: the same again would fail
+            status, reason = FAILED, str(exc)
         n = writer.frames_written
         robot_s = (last_ns / 1e9 + 1.0 / card.fps) if n else 0.0
         writer.summary = EpisodeSummary(frames=n, status=status, reason=reason, bad_frame=bad, robot_time_s=robot_s)
@@ -182,7 +185,8 @@ def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, 
     out = writable_dir(out_dir)
     with OutputLock(out / LOCK_NAME, f"{out} (a collection)"):
         manifest = prepare_collection(out, card, seed, overwrite)
-        entries = {i: e for i, e in finished_episodes(out, manifest, episodes).items() if e.status != INTERRUPTED}
+        entries = {i: e for i, e in finished_episodes(out, manifest, episodes).items()
+                   if e.status not in (INTERRUPTED, FAILED)}
         write_manifest(out, replace(manifest, episodes=tuple(entries.values())))
         pending = [i for i in range(episodes) if i not in entries]
         if progress is not None:
@@ -201,12 +205,14 @@ def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, 
                 unphysical += rec.status == "unphysical"
                 if progress is not None:
                     progress(rec, done, len(pending))
-                if rec.status == INTERRUPTED:
+                if rec.status in (INTERRUPTED, FAILED):
                     interrupted += 1
-                    kept = sum(e.status != INTERRUPTED for e in entries.values())
-                    raise CollectError(f"episode {index} was interrupted ({rec.reason}); its {rec.frames} frames "
-                                       f"are kept in {path}; {kept} of {episodes} episodes are finished in {out}: "
-                                       "run the same command again to resume")
+                    kept = sum(e.status not in (INTERRUPTED, FAILED) for e in entries.values())
+                    then = ("run the same command again to resume" if rec.status == INTERRUPTED else
+                            "the server refused a request: fix what it names, then run the same command again")
+                    raise CollectError(f"episode {index} {'was interrupted' if rec.status == INTERRUPTED else 'failed'}"
+                                       f" ({rec.reason}); its {rec.frames} frames are kept in {path}; {kept} of "
+                                       f"{episodes} episodes are finished in {out}: {then}")
         except KeyboardInterrupt:
             for partial in (out / EPISODES_DIR).glob(f"episode_*{PARTIAL_SUFFIX}"):
                 partial.unlink(missing_ok=True)

@@ -89,3 +89,21 @@ def test_help_explains(command, capsys):
         main([command, "--help"])
     text = capsys.readouterr().out
     assert "CloudGripper" in text and ("--token-file" in text or "--token-env" in text)
+
+
+def test_record_refuses_a_url_without_a_scheme_and_a_card_other_than_the_served_one(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CLOUDGRIPPER_TOKEN", KEY)
+    assert main(["record", "--url", "127.0.0.1:8000", "--policy", "calibration-grid", "--episodes", "1",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "http://HOST:PORT" in capsys.readouterr().err
+    proc, url, _ = _serve("calibration", "--set", "calibration.grid_nx=6", "--set", "calibration.grid_ny=4")
+    try:
+        assert main(["record", "--url", url, "--policy", "calibration-grid", "--episodes", "1", "--card",
+                     "calibration", "--out", str(tmp_path / "o")]) == 2
+        assert "serves card 'calibration' with other values" in capsys.readouterr().err
+        assert main(["record", "--url", url, "--policy", "calibration-grid", "--episodes", "1", "--seed", "3",
+                     "--out", str(tmp_path / "o")]) == 2
+        assert "serves seed 0" in capsys.readouterr().err
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=20)

@@ -9,9 +9,11 @@ import pytest
 
 from gripflow.collectors.api.server import CellHost, ServerThread
 from gripflow.datasets import load_card
+from gripflow.datasets.push.card import footprint_m
 from gripflow.datasets.push.score import iou_integral
 from gripflow.errors import ApiFormatError
 from gripflow.labelers.calibration.lookup import load_calibration
+from gripflow.labelers.push.pose import symmetry_order
 from gripflow.loaders.push.windows import PushMeta
 from gripflow.models.push.mpc import StraightLinePusher
 from gripflow.robots.client import RobotClient
@@ -32,10 +34,23 @@ def test_the_target_comes_back_from_its_polygon_in_the_undistorted_image(name):
             assert np.allclose(pose[:2], want[:2], atol=1e-9)
             if card.push_object.shape != "disc":
                 assert abs((pose[2] - want[2] + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+            # the same polygon starting at another corner, the other way round, is the same target
+            geometry = host.eval_target()
+            geometry["geometry"]["points"] = geometry["geometry"]["points"][2:] + geometry["geometry"]["points"][:2]
+            geometry["geometry"]["points"].reverse()
+            again = target_pose_from_eval(geometry, card)
+            assert np.allclose(again[:2], want[:2], atol=1e-9)
+            if card.push_object.shape != "disc":
+                period = 2 * math.pi / symmetry_order(footprint_m(card.push_object))
+                assert abs((again[2] - want[2] + period / 2) % period - period / 2) < 1e-9
     finally:
         host.close()
     with pytest.raises(ApiFormatError, match="geometry.points"):
         target_pose_from_eval({"geometry": {}}, card)
+    if card.push_object.shape != "disc":
+        with pytest.raises(ApiFormatError, match="not card"):
+            target_pose_from_eval({"geometry": {"points": [{"x": 10.0 * i, "y": (i % 2) * 50.0} for i in
+                                                           range(len(footprint_m(card.push_object)))]}}, card)
 
 
 def test_the_straight_line_pusher_scores_through_the_evaluation_routes(label_raw):

@@ -239,3 +239,36 @@ def test_rope_shape_mpc_records_its_moves_and_refuses_a_bad_target(tmp_path, sma
         make_policy("rope-shape-mpc")
     with pytest.raises(CollectError, match="--calibration FILE"):
         make_policy("push-mpc")
+
+
+def test_a_refused_request_fails_the_episode_with_the_servers_message(tmp_path, small_calibration_card):
+    from gripflow.errors import ApiRequestError
+
+    class Refusing(CellHost):
+        def image(self, camera):
+            self.count = getattr(self, "count", 0) + 1
+            if self.count > 3:
+                raise ApiRequestError(409, "the evaluation is resetting")
+            return super().image(camera)
+
+    host = Refusing(small_calibration_card, 0)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY, retries=3, backoff_s=0.01) as client:
+        with pytest.raises(CollectError, match="failed.*resetting.*fix what it names"):
+            record(client, small_calibration_card, make_policy("calibration-grid"), tmp_path / "c", episodes=1)
+    host.close()
+    _, summary, frames = _frames(tmp_path / "c/episodes/episode_000000.mcap")
+    assert summary.status == "failed" and "resetting" in summary.reason and len(frames) == 3
+
+
+def test_the_key_stays_out_of_debug_logs(small_calibration_card, caplog):
+    import logging
+
+    host = CellHost(small_calibration_card, 0)
+    with caplog.at_level(logging.DEBUG):
+        with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+            client.state()
+            client.image("base")
+            client.move(0.5, 0.5, 0.0, 0.0, 0.4)
+            repr(client)
+    host.close()
+    assert caplog.records and KEY not in caplog.text

@@ -33,6 +33,7 @@ import numpy as np
 from fastapi import APIRouter, Depends, FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gripflow.collectors.api.cells import LiveCell, LivePush, make_live_cell
@@ -92,10 +93,10 @@ class CellHost:
         index = self.index + 1 if index is None else int(index)
         if not 0 <= index < 1_000_000:
             raise RequestError(400, f"episode: expected a whole number from 0 to 999999, got {index}")
-        old, self.cell = self.cell, None
+        new = self._make(self.card, self.seed, index)  # built first: a cell that fails to build leaves the old one
+        old, self.cell = self.cell, new
         if old is not None:
             old.close()
-        self.cell = self._make(self.card, self.seed, index)
         self.index = index
         self.epoch = time.time()
         self.evaluation = None
@@ -223,11 +224,11 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
         return value is not None and hmac.compare_digest(value.encode(), key)
 
     def check(request: Request) -> None:
+        if not authorised(request.headers.get("apikey")):  # first: without the key, nothing is told
+            raise RequestError(401, "missing or wrong apiKey header")
         robot = request.path_params.get("robot")
         if robot is not None and robot != host.robot:
             raise RequestError(404, f"no robot {robot!r} here; this server is {host.robot!r}")
-        if not authorised(request.headers.get("apikey")):
-            raise RequestError(401, "missing or wrong apiKey header")
 
     app = FastAPI(title=f"gripflow: {host.card.name} as a CloudGripper", docs_url=None, redoc_url=None,
                   openapi_url=None)
@@ -265,10 +266,13 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
     def get_state():
         return run(lambda: {"state": host.state(), "timestamp": host.now()})
 
-    for route, (dx, dy) in {"moveUp": (0, 1), "moveDown": (0, -1), "moveLeft": (-1, 0), "moveRight": (1, 0)}.items():
-        def _step(dx=dx, dy=dy):
+    def stepper(dx: int, dy: int):
+        def step():  # no parameters: nothing in the query can reach the cell
             return run(lambda: (host.step_xy(dx * STEP_M, dy * STEP_M), {"time": host.now()})[1])
-        robot.add_api_route(f"/{route}", _step, methods=["GET"])
+        return step
+
+    for route, (dx, dy) in {"moveUp": (0, 1), "moveDown": (0, -1), "moveLeft": (-1, 0), "moveRight": (1, 0)}.items():
+        robot.add_api_route(f"/{route}", stepper(dx, dy), methods=["GET"])
 
     @robot.get("/gcode/{x}/{y}")
     def gcode(x: str, y: str):
@@ -294,11 +298,14 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
     def calibrate():
         return run(lambda: {"status": "Calibrate", "time": host.now()})
 
+    def imager(camera: str):
+        def image():
+            return run(lambda: encode_image_payload(*host.image(camera)))
+        return image
+
     for route, camera in {"getImageBase": "base", "getImageBaseUndistorted": "undistorted",
                           "getImageTop": "top"}.items():
-        def _image(camera=camera):
-            return run(lambda: encode_image_payload(*host.image(camera)))
-        robot.add_api_route(f"/{route}", _image, methods=["GET"])
+        robot.add_api_route(f"/{route}", imager(camera), methods=["GET"])
 
     @robot.get("/getAllStates")
     def get_all_states():
@@ -348,16 +355,25 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
 
     async def websocket_route(ws: WebSocket):
         name = ws.path_params.get("robot")
-        if (name is not None and name != host.robot) or not authorised(ws.headers.get("apikey")):
-            why = f"no robot {name!r} here" if name not in (None, host.robot) else "missing or wrong apiKey header"
-            await ws.send_denial_response(JSONResponse({"error": why}, status_code=404 if "robot" in why else 401))
+        if not authorised(ws.headers.get("apikey")):
+            await ws.send_denial_response(JSONResponse({"error": "missing or wrong apiKey header"}, status_code=401))
+            return
+        if name is not None and name != host.robot:
+            await ws.send_denial_response(JSONResponse({"error": f"no robot {name!r} here; this server is "
+                                                                 f"{host.robot!r}"}, status_code=404))
             return
         await ws.accept()
         try:
             while True:
-                raw = await ws.receive_text()
-                reply = _ws_answer(host, raw)
-                lag = host.lag_s()
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    return
+                raw = message.get("text")
+                if raw is None:  # the platform's requests are JSON text; a binary one is answered, not fatal
+                    await ws.send_text(json.dumps({"error": "Invalid JSON: send requests as text frames"}))
+                    continue
+                # the simulation runs in a worker thread, under the cell's lock, never on the event loop
+                reply, lag = await run_in_threadpool(_ws_answer, host, raw)
                 if lag:
                     await asyncio.sleep(lag)
                 if isinstance(reply, bytes):
@@ -374,22 +390,26 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
 
 
 def _ws_answer(host: CellHost, raw: str):
-    """The answer to one WebSocket request: a JSON object, or a binary frame for images."""
+    """(answer, lag_s) to one WebSocket request: a JSON object or a binary frame for images, and how long the
+    answer waits in realtime (taken under the lock)."""
     try:
         msg = json.loads(raw)
-    except ValueError:
-        return {"error": "Invalid JSON"}
+    except (ValueError, RecursionError):
+        return {"error": "Invalid JSON"}, 0.0
     if not isinstance(msg, dict) or msg.get("action") is None:
-        return {"error": 'Missing "action" field'}
+        return {"error": 'Missing "action" field'}, 0.0
     action = msg["action"]
-    try:
-        with host.lock:
+    if not isinstance(action, str):
+        return {"error": f"Unknown action: {action!r}"}, 0.0
+    with host.lock:
+        try:
             host.catch_up()
-            return _ws_action(host, action, msg)
-    except RequestError as exc:
-        return {"action": action, "error": str(exc)}
-    except Exception as exc:  # the socket stays open: one bad request is answered, not fatal
-        return {"action": action, "error": f"server error: {type(exc).__name__}: {exc}"}
+            out = _ws_action(host, action, msg)
+        except RequestError as exc:
+            out = {"action": action, "error": str(exc)}
+        except Exception as exc:  # the socket stays open: one bad request is answered, not fatal
+            out = {"action": action, "error": f"server error: {type(exc).__name__}: {exc}"}
+        return out, host.lag_s()
 
 
 def _ws_action(host: CellHost, action, msg: dict):
@@ -458,6 +478,10 @@ def run_server(host: CellHost, token: str, *, bind: str = "127.0.0.1", port: int
     server.run()
 
 
+def _url(address: str, port: int) -> str:
+    return f"http://[{address}]:{port}" if ":" in address else f"http://{address}:{port}"
+
+
 def _announce(server, on_ready) -> None:
     def wait():
         while not server.started:
@@ -465,7 +489,7 @@ def _announce(server, on_ready) -> None:
                 return
             time.sleep(0.02)
         sock = server.servers[0].sockets[0].getsockname()
-        on_ready(f"http://{sock[0]}:{sock[1]}")
+        on_ready(_url(sock[0], sock[1]))
 
     threading.Thread(target=wait, daemon=True).start()
 
@@ -493,7 +517,7 @@ class ServerThread:
                 raise RuntimeError("the API server did not start")
             time.sleep(0.01)
         sock = self.server.servers[0].sockets[0].getsockname()
-        self.url = f"http://{sock[0]}:{sock[1]}"
+        self.url = _url(sock[0], sock[1])
         return self.url
 
     def stop(self) -> None:

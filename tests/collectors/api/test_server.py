@@ -201,3 +201,28 @@ def test_realtime_answers_when_the_simulated_motion_would_have_ended():
     host.close()
     assert 0.8 < took < 3.0
     assert state_t == pytest.approx(time.time(), abs=1.0)  # the clock ran on while nobody asked
+
+
+def test_query_strings_never_reach_the_cell_and_the_key_is_checked_before_the_robot(push_server):
+    url, _ = push_server
+    with _client(url) as c:
+        before = c.get(f"{API}/getState").json()["state"]["x_norm"]
+        assert c.get(f"{API}/moveRight?dx=3").status_code == 200
+        after = c.get(f"{API}/getState").json()["state"]["x_norm"]
+        assert after - before == pytest.approx(0.01 / 0.22, abs=1e-6) or after == pytest.approx(before)  # a wall
+        assert c.get(f"{API}/getImageBase?camera=top").status_code == 200  # ignored: the base camera answers
+    r = httpx.get(url + f"/robot9{API}/getState")
+    assert r.status_code == 401  # without the key nothing is told, not even which robots exist
+
+
+def test_the_websocket_answers_binary_and_strange_requests_and_stays_open(push_server):
+    url, _ = push_server
+    with connect(url.replace("http", "ws") + f"{API}/ws", additional_headers={"apiKey": KEY}) as ws:
+        ws.send(b"\x00\x01binary")
+        assert "text frames" in json.loads(ws.recv())["error"]
+        ws.send(json.dumps({"action": ["getState"]}))
+        assert "Unknown action" in json.loads(ws.recv())["error"]
+        ws.send("[" * 100000 + "]" * 100000)
+        assert json.loads(ws.recv())["error"] == "Invalid JSON"
+        ws.send(json.dumps({"action": "getState"}))
+        assert "state" in json.loads(ws.recv())
