@@ -37,7 +37,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _summary import write_summary  # noqa: E402
 
-from gripflow.collectors.api.server import CellHost, ServerThread  # noqa: E402
+from gripflow.collectors.api.host import CellHost  # noqa: E402
+from gripflow.collectors.api.server import ServerThread  # noqa: E402
 from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import load_card  # noqa: E402
 from gripflow.datasets.layout import find_episodes  # noqa: E402

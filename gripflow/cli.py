@@ -18,7 +18,8 @@ EXIT_USER = 2
 EXIT_INTERRUPTED = 130
 
 def _progress_bar(label: str, quiet: bool):
-    """A progress callback for :func:`gripflow.collectors.run.collect` showing episodes, frames and pace."""
+    """A progress callback for :func:`gripflow.collectors.run.collect` (and ``record``) showing episodes, frames
+    and pace."""
     state = {"bar": None, "frames": 0, "robot_s": 0.0, "t0": time.perf_counter()}
 
     def update(result, done, total):
@@ -329,7 +330,8 @@ def _server_key(args) -> str:
 
 def _cmd_serve(args) -> int:
     from gripflow.collectors.api.cells import make_live_cell
-    from gripflow.collectors.api.server import CellHost, run_server
+    from gripflow.collectors.api.host import CellHost
+    from gripflow.collectors.api.server import run_server
     from gripflow.datasets.card import load_card
 
     card = load_card(args.card, overrides=args.overrides)
@@ -355,10 +357,9 @@ def _cmd_serve(args) -> int:
 def _cmd_record(args) -> int:
     import os
 
-    from gripflow.datasets.card import card_from_dict, load_card
     from gripflow.robots.client import RobotClient
     from gripflow.robots.policies import make_policy
-    from gripflow.robots.record import record
+    from gripflow.robots.record import record, recording_setup
 
     token = os.environ.get(args.token_env, "").strip()
     if not token:
@@ -369,56 +370,14 @@ def _cmd_record(args) -> int:
     policy = make_policy(args.policy, calibration=args.calibration, model=args.model, target=args.target,
                          moves=args.moves)
     with RobotClient(args.url, args.robot, token, transport=args.transport, retries=args.retries) as client:
-        client.state()  # the key and the robot, checked on the platform's own route first
-        served = client.served_card()
-        if args.card:
-            card = load_card(args.card)
-        elif served is not None:
-            card = card_from_dict(served["card"], source=f"{args.url} (gripflow serve)")
-        else:
-            raise GripflowError(f"{args.url}: not a gripflow server, so the cell's card is unknown: pass --card "
-                                "(a shipped card such as rope-standard, or your own .toml describing the cell)")
-        if args.with_truth and served is None:
-            raise GripflowError(f"{args.url}: --with-truth needs gripflow serve (a real robot has no truth)")
-        if served is not None:
-            from gripflow.datasets.card import card_digest
-
-            theirs = card_from_dict(served["card"], source=args.url)
-            if card_digest(theirs) != card_digest(card):
-                raise GripflowError(f"--card {args.card}: {args.url} serves card {theirs.name!r} with other values; "
-                                    "leave --card out to record the served card")
-            if args.seed is not None and args.seed != int(served["seed"]):
-                raise GripflowError(f"--seed {args.seed}: {args.url} serves seed {served['seed']}; its episodes "
-                                    "are that seed's: leave --seed out")
-        seed = args.seed if args.seed is not None else (int(served["seed"]) if served else 0)
-        workcell = card.kind if served is not None else "real"
+        card, seed, workcell = recording_setup(client, args.card, args.seed, with_truth=args.with_truth)
         summary = record(client, card, policy, args.out, episodes=args.episodes, seed=seed,
                          with_truth=args.with_truth, workcell=workcell, overwrite=args.overwrite,
-                         progress=_record_bar(card.name, args.quiet))
+                         progress=_progress_bar(card.name, args.quiet))
     print(f"{summary.out_dir}: {summary.episodes} episodes ({summary.recorded} recorded now, {summary.skipped} "
           f"kept), {summary.frames} frames in {summary.wall_s:.1f} s ({summary.frames_per_s:.0f} frames/s over "
           f"{summary.transport}), {summary.unphysical} marked unphysical")
     return 0
-
-
-def _record_bar(label: str, quiet: bool):
-    state = {"bar": None, "frames": 0}
-
-    def update(rec, done, total):
-        if quiet:
-            return
-        from tqdm import tqdm
-
-        if state["bar"] is None:
-            state["bar"] = tqdm(total=total, desc=label, unit="ep", file=sys.stderr, dynamic_ncols=True)
-            return
-        state["frames"] += rec.frames
-        state["bar"].set_postfix(frames=state["frames"], last=rec.status)
-        state["bar"].update(1)
-        if done == total or rec.status == "interrupted":
-            state["bar"].close()
-
-    return update
 
 
 def _cmd_demo(args) -> int:

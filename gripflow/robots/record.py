@@ -15,6 +15,7 @@ an answer it cannot read ends the episode as ``failed`` with the server's messag
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -36,7 +37,7 @@ from gripflow.errors import (ApiConnectionError, ApiFormatError, ApiRequestError
                              CollectInterrupted)
 from gripflow.robots.policies import Observation, Policy
 
-__all__ = ["EpisodeRecord", "RecordSummary", "record"]
+__all__ = ["EpisodeRecord", "RecordSummary", "record", "recording_setup"]
 
 INTERRUPTED = "interrupted"
 FAILED = "failed"
@@ -114,7 +115,7 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
             for step in policy.steps(card, seed, index, obs.state, lambda: current["obs"], client):
                 g = step.target
                 x, y = norm.to_norm(g.x_m, g.y_m)
-                client.move(x, y, g.z_m / norm.lift_m, _degrees(g.theta_rad), g.opening)
+                client.move(x, y, g.z_m / norm.lift_m, math.degrees(g.theta_rad), g.opening)
                 jpeg, t_img = client.image("base")
                 others = {"top": Image("jpeg", client.image("top")[0])} if cameras else {}
                 state, _ = client.state()
@@ -142,10 +143,38 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
     return EpisodeRecord(index, str(path), n, status, reason, robot_s, time.perf_counter() - t_start)
 
 
-def _degrees(theta_rad: float) -> float:
-    import math
+def recording_setup(client, card_name: str | None, seed: int | None, *, with_truth: bool) -> tuple:
+    """``(card, seed, workcell)`` of a recording: the served card and seed from ``gripflow serve``, or the
+    ``card_name`` describing a real cell (its header's workcell then ``"real"``).
 
-    return math.degrees(theta_rad)
+    The key and the robot are checked first, on the platform's own ``getState``.
+
+    Raises
+    ------
+    CollectError
+        A real cell without a card, ``--with-truth`` without gripflow serve, or a card or seed other than the
+        served ones (the episodes would not be what the header says).
+    """
+    from gripflow.datasets.card import card_digest, card_from_dict, load_card
+
+    client.state()
+    served = client.served_card()
+    url = client.url
+    if served is None:
+        if not card_name:
+            raise CollectError(f"{url}: not a gripflow server, so the cell's card is unknown: pass --card (a "
+                               "shipped card such as rope-standard, or your own .toml describing the cell)")
+        if with_truth:
+            raise CollectError(f"{url}: --with-truth needs gripflow serve (a real robot has no truth)")
+        return load_card(card_name), 0 if seed is None else seed, "real"
+    theirs = card_from_dict(served["card"], source=f"{url} (gripflow serve)")
+    if card_name and card_digest(load_card(card_name)) != card_digest(theirs):
+        raise CollectError(f"--card {card_name}: {url} serves card {theirs.name!r} with other values; leave "
+                           "--card out to record the served card")
+    if seed is not None and seed != int(served["seed"]):
+        raise CollectError(f"--seed {seed}: {url} serves seed {served['seed']}; its episodes are that seed's: "
+                           "leave --seed out")
+    return theirs, int(served["seed"]), theirs.kind
 
 
 def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, seed: int = 0,

@@ -26,6 +26,7 @@ import numpy as np
 from gripflow.collectors import motion
 from gripflow.datasets.cloudgripper import Normaliser
 from gripflow.datasets.frames import GripperState
+from gripflow.errors import CheckpointError
 
 __all__ = ["FarthestNodePlanner", "GraphDLOPlanner", "RopeMove", "RopeRun", "control_rope", "move_poses",
            "node_error_mm"]
@@ -127,8 +128,6 @@ class GraphDLOPlanner:
         self.card = card
         self.horizon = self.model.config.horizon
         if self.horizon != card.episode.poses_per_transition:
-            from gripflow.errors import CheckpointError
-
             raise CheckpointError(f"{run_dir}: GraphDLO predicts {self.horizon} frames, a drag is "
                                   f"{card.episode.poses_per_transition}; train it with --horizon "
                                   f"{card.episode.poses_per_transition}")

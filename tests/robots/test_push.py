@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.collectors.api.host import CellHost
+from gripflow.collectors.api.server import ServerThread
 from gripflow.datasets import load_card
 from gripflow.datasets.push.card import footprint_m
 from gripflow.datasets.push.score import iou_integral

@@ -8,7 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.collectors.api.host import CellHost
+from gripflow.collectors.api.server import ServerThread
 from gripflow.collectors.run import collect
 from gripflow.datasets import load_card
 from gripflow.datasets.episode_reader import open_episode
@@ -169,20 +170,26 @@ def test_a_lost_connection_interrupts_the_episode_keeps_its_frames_and_resume_re
     assert summary.status == "ok" and len(frames) == len(col)
 
 
-def test_a_server_error_interrupts_the_episode_with_the_servers_reason(tmp_path, small_calibration_card):
+def _record_until_the_camera_fails(tmp_path, card, good_images: int, error: Exception, match: str):
+    """Record the calibration grid from a server whose base camera raises ``error`` after ``good_images``."""
     class Failing(CellHost):
         def image(self, camera):
             self.count = getattr(self, "count", 0) + 1
-            if self.count > 5:
-                raise RuntimeError("camera unplugged")
+            if self.count > good_images:
+                raise error
             return super().image(camera)
 
-    host = Failing(small_calibration_card, 0)
+    host = Failing(card, 0)
     with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY, retries=1, backoff_s=0.01) as client:
-        with pytest.raises(CollectError, match="interrupted"):
-            record(client, small_calibration_card, make_policy("calibration-grid"), tmp_path / "c", episodes=1)
+        with pytest.raises(CollectError, match=match):
+            record(client, card, make_policy("calibration-grid"), tmp_path / "c", episodes=1)
     host.close()
-    _, summary, frames = _frames(tmp_path / "c/episodes/episode_000000.mcap")
+    return _frames(tmp_path / "c/episodes/episode_000000.mcap")[1:]
+
+
+def test_a_server_error_interrupts_the_episode_with_the_servers_reason(tmp_path, small_calibration_card):
+    summary, frames = _record_until_the_camera_fails(tmp_path, small_calibration_card, 5,
+                                                     RuntimeError("camera unplugged"), "interrupted")
     assert summary.status == "interrupted" and "camera unplugged" in summary.reason and len(frames) == 5
 
 
@@ -244,19 +251,9 @@ def test_rope_shape_mpc_records_its_moves_and_refuses_a_bad_target(tmp_path, sma
 def test_a_refused_request_fails_the_episode_with_the_servers_message(tmp_path, small_calibration_card):
     from gripflow.errors import ApiRequestError
 
-    class Refusing(CellHost):
-        def image(self, camera):
-            self.count = getattr(self, "count", 0) + 1
-            if self.count > 3:
-                raise ApiRequestError(409, "the evaluation is resetting")
-            return super().image(camera)
-
-    host = Refusing(small_calibration_card, 0)
-    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY, retries=3, backoff_s=0.01) as client:
-        with pytest.raises(CollectError, match="failed.*resetting.*fix what it names"):
-            record(client, small_calibration_card, make_policy("calibration-grid"), tmp_path / "c", episodes=1)
-    host.close()
-    _, summary, frames = _frames(tmp_path / "c/episodes/episode_000000.mcap")
+    summary, frames = _record_until_the_camera_fails(tmp_path, small_calibration_card, 3,
+                                                     ApiRequestError(409, "the evaluation is resetting"),
+                                                     "failed.*resetting.*fix what it names")
     assert summary.status == "failed" and "resetting" in summary.reason and len(frames) == 3
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from gripflow.collectors.api.cells import LiveRope
-from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.collectors.api.host import CellHost
+from gripflow.collectors.api.server import ServerThread
 from gripflow.errors import CheckpointError
 from gripflow.robots.client import RobotClient
 from gripflow.robots.rope_control import (FarthestNodePlanner, GraphDLOPlanner, RopeMove, control_rope, move_poses,

@@ -23,7 +23,7 @@ from gripflow.collectors import motion
 from gripflow.collectors.calibration.workcell import CalibrationWorkcell, cube_polygon_px, grid_points
 from gripflow.collectors.gripper import draw_fingers
 from gripflow.collectors.imaging import polygon_centroid
-from gripflow.collectors.push.workcell import object_polygon_m
+from gripflow.collectors.push.workcell import object_polygon_m, object_truth
 from gripflow.collectors.push.target import LOWER_S, TRAVEL_M_S, TargetCell, sample_start_target
 from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.collectors.workcell import episode_rng
@@ -57,10 +57,15 @@ class LiveCell(ABC):
 
     def __init__(self, card, seed: int, index: int):
         self.card, self.seed, self.index = card, int(seed), int(index)
-        self.t_s = 0.0
+        self._clock_s = 0.0
         self.frame_s = 1.0 / card.fps
         self.bounds = motion.workspace_bounds(card)
         self.lift_m = lift_m(card)
+
+    @property
+    def t_s(self) -> float:
+        """The cell's clock, seconds since the episode began."""
+        return self._clock_s
 
     def clamp(self, target: GripperState) -> GripperState:
         """The target inside the commandable workspace, the lift and the claw's range."""
@@ -75,7 +80,7 @@ class LiveCell(ABC):
 
     def wait(self, duration_s: float) -> None:
         """Let ``duration_s`` pass with the gripper still."""
-        self.t_s += max(0.0, float(duration_s))
+        self._clock_s += max(0.0, float(duration_s))
 
     @abstractmethod
     def image(self, camera: str = "base") -> np.ndarray:
@@ -167,7 +172,7 @@ class LiveRope(LiveCell):
         self.waypoint += 1
         for pose in motion.interpolate(start, target, n):
             w._advance(pose, collide)
-            self.t_s += self.frame_s
+            self._clock_s += self.frame_s
         self._frame_cache = None
         if not self._grasping() and target.z_m <= 0.001 and target.opening <= closed + 0.05:
             self._pending = target
@@ -260,11 +265,7 @@ class LivePush(LiveCell):
 
     @property
     def t_s(self) -> float:
-        return self.cell.t_s
-
-    @t_s.setter
-    def t_s(self, value: float) -> None:
-        pass  # the target cell keeps the clock
+        return self.cell.t_s  # the target cell keeps the clock
 
     def wait(self, duration_s: float) -> None:
         if duration_s > 0:
@@ -287,15 +288,9 @@ class LivePush(LiveCell):
         """The push workcell's ``/sim/`` truth (but the per-push parameters), and the episode's target pose."""
         c = self.cell
         pose = c.pose()
-        contact = c.sim.contact()
-        nan2 = np.full(2, np.nan)
-        return {"object/pose_m": pose, "object/footprint_px": self.camera.project(object_polygon_m(c.footprint, pose)),
-                "object/contact_m": contact.point_m if contact else nan2,
-                "object/contact_normal": contact.normal if contact else nan2,
-                "object/contact_force_n": np.float64(contact.force_n if contact else 0.0),
-                "object/sticking": np.int64(contact.sticking if contact else -1),
-                "object/mu_ground": np.float64(c.mu_ground), "object/mu_pusher": np.float64(c.mu_pusher),
-                "object/com_m": c.com, "object/target_m": self.target_pose}
+        footprint_px = self.camera.project(object_polygon_m(c.footprint, pose))
+        return {**object_truth(pose, footprint_px, c.sim.contact(), c.mu_ground, c.mu_pusher, c.com),
+                "object/target_m": self.target_pose}
 
     def close(self) -> None:
         self.cell.close()
@@ -337,7 +332,7 @@ class LiveCalibration(LiveCell):
         d = math.hypot(target.x_m - self.pose.x_m, target.y_m - self.pose.y_m)
         self.cube_xy = np.array([target.x_m, target.y_m]) + (self.w.rng.normal(0.0, noise, 2) if noise > 0 else 0.0)
         self.pose = target
-        self.t_s += max(self.frame_s, d / TRAVEL_M_S)
+        self._clock_s += max(self.frame_s, d / TRAVEL_M_S)
 
     def image(self, camera: str = "base") -> np.ndarray:
         r, p = self.w.renderer, self.pose

@@ -18,7 +18,7 @@ from gripflow.datasets.frames import GripperCommand, GripperState
 from gripflow.datasets.geometry import inside_polygon
 from gripflow.datasets.push.card import footprint_m
 
-__all__ = ["PushPlan", "PushWorkcell", "check_object", "object_polygon_m"]
+__all__ = ["PushPlan", "PushWorkcell", "check_object", "object_polygon_m", "object_truth"]
 
 _TRIES = 200
 _SHORT_APPROACH_M = 0.005  # where the full approach does not fit, pushes start this close
@@ -80,6 +80,20 @@ class PushPlan:
     speed_m_s: float
     frames: int
     params: np.ndarray
+
+
+def object_truth(pose: np.ndarray, footprint_px: np.ndarray, contact, mu_ground: float, mu_pusher: float,
+                 com_m: np.ndarray) -> dict:
+    """The object's ``/sim/`` truth: pose, footprint in the image, the fingers' contact (NaN and -1 for none),
+    this episode's friction and centre of mass."""
+    nan2 = np.full(2, np.nan)
+    return {"object/pose_m": pose, "object/footprint_px": footprint_px,
+            "object/contact_m": contact.point_m if contact else nan2,
+            "object/contact_normal": contact.normal if contact else nan2,
+            "object/contact_force_n": np.float64(contact.force_n if contact else 0.0),
+            "object/sticking": np.int64(contact.sticking if contact else -1),
+            "object/mu_ground": np.float64(mu_ground), "object/mu_pusher": np.float64(mu_pusher),
+            "object/com_m": com_m}
 
 
 class PushWorkcell(Workcell):
@@ -269,15 +283,8 @@ class PushWorkcell(Workcell):
         draw_fingers_px(r, canvas, fingers_px.reshape(2, 4, 2), pose.z_m)
         r.fill_polygons_px(canvas, [outline_px], r.look.colours_bgr["object"])
         img = r.finish_canvas(self._index)
-        contact = self.sim.contact()
-        nan2 = np.full(2, np.nan)
-        sim = {"object/pose_m": obj_pose, "object/footprint_px": footprint_px,
-               "object/contact_m": contact.point_m if contact else nan2,
-               "object/contact_normal": contact.normal if contact else nan2,
-               "object/contact_force_n": np.float64(contact.force_n if contact else 0.0),
-               "object/sticking": np.int64(contact.sticking if contact else -1),
-               "object/mu_ground": np.float64(self.mu_ground), "object/mu_pusher": np.float64(self.mu_pusher),
-               "object/com_m": self.com, "push/params": self.params}
+        sim = {**object_truth(obj_pose, footprint_px, self.sim.contact(), self.mu_ground, self.mu_pusher, self.com),
+               "push/params": self.params}
         return SimFrame(img, pose, command, sim, {"object/footprint_px": footprint_px}, self._violation)
 
     def close(self) -> None:

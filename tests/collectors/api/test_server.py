@@ -13,7 +13,8 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from gripflow.collectors.api.server import CellHost, ServerThread
+from gripflow.collectors.api.host import CellHost
+from gripflow.collectors.api.server import ServerThread
 from gripflow.datasets import load_card
 from gripflow.datasets.cloudgripper import STATE_KEYS, unpack_binary
 from gripflow.datasets.push.score import iou_integral
