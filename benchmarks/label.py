@@ -243,8 +243,12 @@ def main(argv=None) -> int:
         "baseline_node_error_px_mean": float(np.mean(base[np.isfinite(base)])),
         "calib_rms_mm": calib_mm, "homography_rms_mm": hom_mm,
         "flag_share_by_card": {c: float(np.mean([not r["ok"] for r in rows if r["card"] == c])) for c in ROPES},
+        "unflagged_share_by_card": {c: float(np.mean([r["ok"] for r in rows if r["card"] == c])) for c in ROPES},
     }
-    print(f"{len(rows)} frames, {len(ok)} unflagged ({summary['unflagged_share']:.0%})")
+    summary["unflagged_share_min"] = min(summary["unflagged_share_by_card"].values())
+    print(f"{len(rows)} frames, {len(ok)} unflagged ({summary['unflagged_share']:.0%}); lowest card "
+          f"{summary['unflagged_share_min']:.0%} (target >= 90%): " +
+          ", ".join(f"{c} {v:.0%}" for c, v in summary["unflagged_share_by_card"].items()))
     print(f"node error px  mean {summary['node_error_px_mean']:.2f}  p95 {summary['node_error_px_p95']:.2f}  "
           f"max {summary['node_error_px_max']:.2f}   (target mean <= 1.0)")
     print(f"node error mm  mean {summary['node_error_mm_mean']:.2f}  p95 {summary['node_error_mm_p95']:.2f}  "

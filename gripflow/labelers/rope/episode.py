@@ -23,7 +23,7 @@ from gripflow.labelers.rope.world import lift_to_height, to_world
 __all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "rope/2"  # 2: nodes lifted to the rope's axis (parallax)
+LABELLER_VERSION = "rope/3"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5

@@ -36,6 +36,7 @@ class RopeParams:
     min_ropeness: float
     rope_ropeness: float | None = None  # the darkest rope's score; with it the threshold adapts to a warm background
     max_warm: float = 255.0  # R - B clips here: the red tape then scores like the rope, and its edges fall alike
+    core_ropeness: float | None = None  # above the brightest finger: a mask pixel is kept near a pixel this ropy
     n_nodes: int = 16
     min_area_px: int = 300
     open_px: int = 3
@@ -47,6 +48,8 @@ class RopeParams:
     length_m: float | None = None  # the rope's length as the calibration measures it (see from_card)
     world_length_band: tuple[float, float] = (0.95, 1.02)  # measured / expected length in the world
     max_jump_px: float = 25.0  # mean node displacement from the previous frame that is not a real motion
+    max_node_step_px: float = 25.0  # the most one node moves in a frame (the held node: about 20 px at most)
+    anchor_frames: int = 10  # how many frames back the last passing label still checks a new one
     border_px: int = 2
     refiner: object = None  # optional callable(image_bgr, mask) -> mask, e.g. a SAM 2-like segmenter
 
@@ -76,7 +79,13 @@ class RopeParams:
         height = abs(card.camera.position_m[2])
         r, _, b = rope.color_rgb
         warm = max(r - b, 0) * ap.light[1] + rope.color_jitter * 2
-        return cls(min_ropeness=(rope_min + bg_mean) / 2, rope_ropeness=rope_min, max_warm=warm, n_nodes=rope.gt_nodes, length_band_px=band,
+        # the grey fingers at their brightest, with the noise at its strongest (3 sigma on each channel)
+        finger = ropeness(card.gripper.color_rgb, ap.light[1])
+        low = (rope_min + bg_mean) / 2
+        core = (finger + rope_min) / 2 if rope_min > finger else None
+        return cls(min_ropeness=low, rope_ropeness=rope_min, max_warm=warm,
+                   core_ropeness=core if core is not None and core > low else None,
+                   n_nodes=rope.gt_nodes, length_band_px=band,
                    length_m=rope.length_m * height / (height + rope.radius_m))
 
 
@@ -122,6 +131,19 @@ class RopeLabel:
     mask_area_px: int
     path_px: np.ndarray | None = None
     width_px: float = 0.0
+    anchor_nodes_px: np.ndarray | None = None  # the latest passing label's nodes before this frame ...
+    anchor_age: int = 0  # ... and how many frames before it
+
+
+def _anchor(prev: "RopeLabel | None") -> tuple[np.ndarray | None, int]:
+    """The nodes of the latest passing label before this frame, and how many frames back it lies."""
+    if prev is None:
+        return None, 0
+    if prev.ok:
+        return prev.nodes_px, 1
+    if prev.anchor_nodes_px is None:
+        return None, 0
+    return prev.anchor_nodes_px, prev.anchor_age + 1
 
 
 def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
@@ -308,7 +330,9 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     unresolvable crossing, the tape away from both ends of the traced line (nodes NaN then:
     its order is unknown), a length outside ``params.length_band_px`` (and, with a
     calibration, a world length outside ``params.world_length_band`` of the rope's),
-    nodes that jump more than ``params.max_jump_px`` from the previous good frame.
+    nodes that jump more than ``params.max_jump_px`` from the previous good frame, a node that
+    moved more than ``params.max_node_step_px`` a frame since the last passing label (up to
+    ``params.anchor_frames`` back, across flagged frames: a crossing taken the wrong way round).
     """
     mask, areas = rope_mask(image_bgr, params)
     reasons = []
@@ -361,6 +385,16 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         jump = float(np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).mean())
         if jump > params.max_jump_px:
             reasons.append(f"nodes jumped {jump:.0f} px from the previous frame")
+    anchor, age = _anchor(prev)
+    if anchor is not None and age > params.anchor_frames:
+        anchor, age = None, 0
+    if nodes.ok and anchor is not None and not reasons:
+        # a label from scratch after flagged frames (a crossing resolved the wrong way round, an end
+        # found on another strand) moves some node farther than the rope can move in that time
+        step = float(np.linalg.norm(nodes.nodes_px - anchor, axis=1).max())
+        if step > params.max_node_step_px * age:
+            reasons.append(f"a node moved {step:.0f} px in {age} frame{'s' * (age > 1)} since the last passing "
+                           f"label, more than {params.max_node_step_px:.0f} px a frame")
     b = params.border_px
     if mask.any() and (mask[:b].any() or mask[-b:].any() or mask[:, :b].any() or mask[:, -b:].any()):
         reasons.append("rope touches the image border")
@@ -369,4 +403,5 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         reasons.append(f"length {nodes.length_px:.0f} px outside [{lo:.0f}, {hi:.0f}]")
     ok = not reasons
     return RopeLabel(nodes.nodes_px, nodes.length_px, ok, "; ".join(reasons), tip, int(mask.sum()),
-                     nodes.path_px if ok else None, nodes.width_px if ok else 0.0)
+                     nodes.path_px if ok else None, nodes.width_px if ok else 0.0,
+                     None if ok else anchor, 0 if ok else age)

@@ -13,6 +13,8 @@ from gripflow.labelers.rope.pixel_kernels import rope_pixels, rope_pixels_sample
 
 __all__ = ["rope_mask"]
 
+_REACH = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+
 
 def _rope_pixels(image_bgr: np.ndarray, params) -> np.ndarray:
     """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass).
@@ -61,7 +63,14 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
     up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
     mask = np.zeros(raw.shape, bool)
-    mask[y0:y1, x0:x1] = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
+    keep = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
+    if params.core_ropeness is not None:
+        # Hysteresis with a short reach: a pixel above the threshold but below the brightest finger's
+        # score is rope only within a pixel of one above it (the rope's soft edge); the fingers'
+        # pixels that pass the threshold on their own (a thin rope's threshold lies below them) go.
+        core = rope_pixels(np.ascontiguousarray(image_bgr[y0:y1, x0:x1]), params.max_warm, float(params.core_ropeness))
+        keep &= cv2.dilate(core, _REACH) > 0
+    mask[y0:y1, x0:x1] = keep
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
     return mask, large

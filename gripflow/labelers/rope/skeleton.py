@@ -233,7 +233,9 @@ def _port_direction(br: Branch, end: int, reach: int, centre: np.ndarray | None 
 _PAIRINGS = (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2)))
 _MAX_COMBINATIONS = 729  # 3 ** 6 crossings
 _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one crossing
-_MAX_TURN = 0.5  # 1 + cos of the outgoing directions: a strand turning more than 60 degrees in a crossing
+_MAX_TURN = 1.0  # 1 + cos of the outgoing directions: a strand turning more than 90 degrees in a crossing
+_MAX_TURN_WIDE = 0.5  # ... or more than 60 degrees in a crossing merged from junctions spread wide:
+_WIDE_CROSSING = 0.8  # reaching this many rope widths from its centre (a thick rope's closed loop)
 
 
 def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[np.ndarray], set[int], int]:
@@ -312,7 +314,8 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
             best, best_cost, best_turn = path, cost, turn
     if best is None:
         return np.empty((0, 2)), "unresolvable crossing (no pairing runs the rope end to end)"
-    if best_turn > _MAX_TURN:
+    spread = max([g.node_radius.get(n, 0.0) for n in crossings], default=0.0) / max(width_px, 1e-9)
+    if best_turn > (_MAX_TURN_WIDE if spread > _WIDE_CROSSING else _MAX_TURN):
         # the best pairing still turns a strand sharply inside the crossing: a shallow crossing or a
         # tight loop whose skeleton does not say which way the rope runs through it
         angle = np.degrees(np.arccos(np.clip(best_turn - 1.0, -1.0, 1.0)))

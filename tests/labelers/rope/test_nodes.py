@@ -225,3 +225,59 @@ def test_lifting_to_the_ropes_axis_undoes_the_parallax_of_the_plate_lookup():
     np.testing.assert_allclose(lift_to_height(plate, camera, 0.0035), axis[:, :2], atol=1e-12)
     with pytest.raises(ValueError, match="under the plate"):
         lift_to_height(plate, (0.1, 0.1, 0.3), 0.0035)
+
+
+def test_the_grey_fingers_are_not_rope_where_they_pass_a_thin_ropes_threshold():
+    """The thin rope's darkest shade lies so near the background that its threshold falls below the
+    brightest fingers' score; a finger's pixels then pass it, and touching the rope they turn its
+    mask ragged (false junctions). Only pixels within reach of one brighter than any finger stay."""
+    from dataclasses import replace
+
+    from gripflow.datasets import load_card
+
+    card = load_card("rope-thin")
+    params = RopeParams.from_card(card)
+    r, g, b = (min(255, round(c * card.appearance.light[1])) for c in card.gripper.color_rgb)
+    finger_score = max(r, g, b) + 3 * (r - b)
+    assert params.min_ropeness < finger_score < params.core_ropeness  # the case this is about
+    centre = _wave()
+    img = np.full((480, 640, 3), 45, np.uint8)
+    rb, rg, rr = (round(c * 0.9) for c in card.rope.color_rgb[::-1])
+    cv2.polylines(img, [np.round(centre * 16).astype(np.int32)], False, (rb, rg, rr), 6, cv2.LINE_AA, 4)
+    cv2.polylines(img, [np.round(centre[:3] * 16).astype(np.int32)], False, (36, 32, 205), 6, cv2.LINE_AA, 4)
+    d = centre[16] - centre[14]
+    u, v = (int(x) for x in centre[15] + np.array([-d[1], d[0]]) / np.hypot(*d) * 13)
+    cv2.rectangle(img, (u - 6, v - 6), (u + 6, v + 6), (b, g, r), -1)  # a finger beside the rope
+    mask = segment(img, params)
+    finger = np.zeros(mask.shape, bool)
+    finger[v - 6:v + 7, u - 6:u + 7] = True
+    near = np.zeros(mask.shape, np.uint8)  # within the reach (2 px) of the rope's bright core
+    cv2.polylines(near, [np.round(centre * 16).astype(np.int32)], False, 1, 6 + 2 * 3, cv2.LINE_8, 4)
+    finger &= near == 0
+    assert finger.sum() > 100 and not (mask & finger).any()
+    rope = np.zeros(mask.shape, np.uint8)
+    cv2.polylines(rope, [np.round(centre * 16).astype(np.int32)], False, 1, 4, cv2.LINE_8, 4)
+    assert mask[rope > 0].all()  # the rope's own soft edge is kept
+    assert (segment(img, replace(params, core_ropeness=None)) & finger).sum() > 50  # what it was before
+    lab = label_frame(img, replace(params, length_band_px=(0, np.inf)))
+    assert lab.ok, lab.reason
+
+
+def test_a_node_that_moved_farther_than_the_rope_can_since_the_last_passing_label_is_flagged():
+    """A label from scratch after flagged frames (a crossing taken the wrong way round) is checked
+    against the last passing label, however many flagged frames lie between (up to anchor_frames)."""
+    params = RopeParams(min_ropeness=200, n_nodes=10)
+    centre = _wave()
+    first = label_frame(_photo(centre), params)
+    assert first.ok
+    hidden = label_frame(_photo(centre, tape=False), params, prev=first)
+    assert not hidden.ok and hidden.anchor_age == 1
+    near = label_frame(_photo(centre + [30, 0]), params, prev=hidden)
+    assert near.ok, near.reason  # 30 px in 2 frames: the rope can move that far
+    far = label_frame(_photo(centre + [0, 70]), params, prev=hidden)
+    assert not far.ok and "a node moved 70 px in 2 frames since the last passing label" in far.reason
+    assert far.anchor_age == 2 and np.allclose(far.anchor_nodes_px, first.nodes_px)
+    late = hidden
+    for _ in range(params.anchor_frames):
+        late = label_frame(_photo(centre, tape=False), params, prev=late)
+    assert label_frame(_photo(centre + [0, 70]), params, prev=late).ok  # too long ago to say
