@@ -10,7 +10,7 @@ from numba import njit
 
 from gripflow.labelers.rope.kernels import _at
 
-__all__ = ["end_profile", "red_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
+__all__ = ["end_profile", "red_pixels", "rope_and_core_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
 
 
 @njit(cache=True, inline="always")
@@ -85,6 +85,34 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
             n_grid += 1
             n_pass += out[i * w + j]
     return out.reshape(h, w), n_grid, n_pass
+
+
+@njit(cache=True)
+def rope_and_core_pixels(image_bgr, max_warm, threshold, core):
+    """:func:`rope_pixels` at ``threshold`` and at ``core`` (two (H, W) uint8 0/1 masks), in one pass,
+    and how many pixels of the every-8th-px grid there are and pass ``threshold``.
+
+    ``image_bgr`` must be C-contiguous.
+    """
+    h, w = image_bgr.shape[:2]
+    flat = image_bgr.reshape(h * w, 3)
+    out = np.empty(h * w, np.uint8)
+    strong = np.empty(h * w, np.uint8)
+    mw = np.int32(int(max_warm))
+    least = np.int32(np.ceil(threshold))  # the scores are integers
+    most = np.int32(np.ceil(core))
+    for k in range(h * w):
+        b, g, r = np.int32(flat[k, 0]), np.int32(flat[k, 1]), np.int32(flat[k, 2])
+        score = max(max(b, g), r) + 3 * min(r - b, mw)
+        out[k] = score >= least
+        strong[k] = score >= most
+    n_grid = 0
+    n_pass = 0
+    for i in range(0, h, 8):
+        for j in range(0, w, 8):
+            n_grid += 1
+            n_pass += out[i * w + j]
+    return out.reshape(h, w), strong.reshape(h, w), n_grid, n_pass
 
 
 @njit(cache=True)

@@ -9,15 +9,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.labelers.rope.pixel_kernels import rope_pixels, rope_pixels_sampled, rope_scores
+from gripflow.labelers.rope.pixel_kernels import rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores
 
 __all__ = ["rope_mask"]
 
 _REACH = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
 
-def _rope_pixels(image_bgr: np.ndarray, params) -> np.ndarray:
-    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass).
+def _rope_pixels(image_bgr: np.ndarray, params) -> tuple[np.ndarray, np.ndarray | None]:
+    """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass),
+    and the same at ``params.core_ropeness`` (None without one).
 
     The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
     bright background), it moves halfway between the median (the background) and
@@ -27,21 +28,30 @@ def _rope_pixels(image_bgr: np.ndarray, params) -> np.ndarray:
     passing at a lower coverage than the rope's own edge.
     """
     image_bgr = np.ascontiguousarray(image_bgr)
-    raw, n_grid, n_pass = rope_pixels_sampled(image_bgr, params.max_warm, float(params.min_ropeness), 8)
+    core = params.core_ropeness
+    if core is None:
+        raw, n_grid, n_pass = rope_pixels_sampled(image_bgr, params.max_warm, float(params.min_ropeness), 8)
+        strong = None
+    else:
+        raw, strong, n_grid, n_pass = rope_and_core_pixels(image_bgr, params.max_warm, float(params.min_ropeness),
+                                                           float(core))
     if params.rope_ropeness is not None and n_pass >= 0.1 * n_grid:
         # The background fills most of the view (the rope a few per cent): when a tenth of it already
         # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
         sample = rope_scores(np.ascontiguousarray(image_bgr[::4, ::4]), params.max_warm)
         p50, p99 = np.percentile(sample, (50, 99.5))
-        raw = rope_pixels(image_bgr, params.max_warm, float((p50 + max(params.rope_ropeness, p99)) / 2))
-    return raw
+        threshold = float((p50 + max(params.rope_ropeness, p99)) / 2)
+        raw = rope_pixels(image_bgr, params.max_warm, threshold)
+        if strong is not None and threshold >= core:
+            strong = None  # the adapted threshold already lies above the fingers
+    return raw, strong
 
 
 def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     """The rope mask and the areas of every large candidate component (for the quality flags)."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw = _rope_pixels(image_bgr, params)
+    raw, strong = _rope_pixels(image_bgr, params)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
@@ -64,12 +74,11 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
     mask = np.zeros(raw.shape, bool)
     keep = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
-    if params.core_ropeness is not None:
+    if strong is not None:
         # Hysteresis with a short reach: a pixel above the threshold but below the brightest finger's
-        # score is rope only within a pixel of one above it (the rope's soft edge); the fingers'
-        # pixels that pass the threshold on their own (a thin rope's threshold lies below them) go.
-        core = rope_pixels(np.ascontiguousarray(image_bgr[y0:y1, x0:x1]), params.max_warm, float(params.core_ropeness))
-        keep &= cv2.dilate(core, _REACH) > 0
+        # score is rope only within 2 px of one above it (the rope's soft edge); the fingers' pixels
+        # that pass the threshold on their own (a thin rope's threshold lies below them) go.
+        keep &= cv2.dilate(strong[y0:y1, x0:x1], _REACH) > 0
     mask[y0:y1, x0:x1] = keep
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)

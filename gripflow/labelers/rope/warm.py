@@ -20,7 +20,7 @@ def warm_up() -> float:
     """Compile (or load from numba's cache) every labelling kernel; returns the seconds it took."""
     from gripflow.labelers.calibration.lookup_kernel import table_bilinear
     from gripflow.labelers.rope.kernels import circle_span_middle
-    from gripflow.labelers.rope.pixel_kernels import rope_pixels, rope_scores
+    from gripflow.labelers.rope.pixel_kernels import rope_and_core_pixels, rope_pixels, rope_scores
     from gripflow.labelers.rope.nodes import RopeParams, label_frame
 
     t0 = time.perf_counter()
@@ -36,6 +36,7 @@ def warm_up() -> float:
     table_bilinear(np.zeros((2, 2, 2)), 0.0, 0.0, 1.0, np.zeros((1, 2)))
     rope_scores(img[::4, ::4].copy(), 255.0)
     rope_pixels(img, 255.0, 200.0)
+    rope_and_core_pixels(img, 255.0, 150.0, 200.0)  # a thin rope's threshold, below the fingers
     circle_span_middle(np.zeros((1, 2)), 0.0, 0.0, 1.0, 0.0, 0.5)
     return time.perf_counter() - t0
 
