@@ -9,7 +9,10 @@ on the same frames and features, in its two modes (PNG frames encoded at
 ``save_episode`` with 4 writer threads, as ``lerobot-record`` does, and streaming
 encoding); the faster one is the baseline.
 
-    python benchmarks/label.py [--episodes 1] [--e2e-episodes 4] [--json PATH]
+A set of masks with defects drawn over the simulator's (gripflow.labelers.rope.defects: holes,
+specks, ragged edges, cuts, each at three strengths) gives the yield and error per defect.
+
+    python benchmarks/label.py [--episodes 1] [--e2e-episodes 4] [--defect-every 2] [--json PATH]
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from gripflow.labelers.calibration.calibrate import calibrate_directory  # noqa:
 from gripflow.runtime import frame_worker  # noqa: E402
 from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, segment  # noqa: E402
 from gripflow.labelers.rope.world import lift_to_height  # noqa: E402
+from gripflow.labelers.rope.defects import DEFECT_KINDS, draw_defect  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,6 +108,7 @@ def evaluate(root: Path, episodes: int) -> dict:
     collect(cal_card, root / "calib", episodes=1, seed=11)
     calib = calibrate_directory(root / "calib")
     rows = []
+    clean = {}  # each card's labels, frame by frame, for the defect set
     label_s = 0.0
     warm = False
     for name in ROPES:
@@ -120,6 +125,7 @@ def evaluate(root: Path, episodes: int) -> dict:
                 t0 = time.perf_counter()
                 lab = label_frame(img, params, prev=prev, calibration=calib)
                 label_s += time.perf_counter() - t0
+                clean.setdefault(name, []).append(lab)
                 prev = lab
                 gt_px, gt_m = frame.sim["rope/nodes_px"], frame.sim["rope/nodes_m"][:, :2]
                 mask = segment(img, params)
@@ -137,7 +143,47 @@ def evaluate(root: Path, episodes: int) -> dict:
                              "flipped": flip < err,
                              "tip": tip is not None, "crossing": self_crossing(gt_px),
                              "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
-    return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera)}
+    return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera),
+            "clean": clean}
+
+
+def defect_set(root: Path, calib, clean: dict, every: int) -> dict:
+    """Each defect kind at each strength drawn over the clean mask of every ``every``-th frame the
+    clean pass labelled (the simulator's rendered frame, segmented), then labelled as in an episode:
+    with the clean label of the frame before as the previous frame's.
+
+    Yield is the share of those frames that still pass (1.0: the defect costs nothing); the error is
+    the unflagged labels' mean node error against the simulator's truth.
+    """
+    from dataclasses import replace
+
+    from gripflow.datasets.geometry import resample_polyline
+
+    out = {kind: {s: {"ok": 0, "n": 0, "err": []} for s in (1, 2, 3)} for kind in DEFECT_KINDS}
+    for name in ROPES:
+        card = load_card(name)
+        params = RopeParams.from_card(card)
+        cam = CameraModel.from_spec(card.camera)
+        labels = clean[name]
+        path = sorted((root / name / "episodes").glob("*.mcap"))[0]
+        frames = [(k, f.image.decode(), f.sim["rope/nodes_px"], cam.project(f.sim["rope/centreline_m"]))
+                  for k, f in enumerate(read_episode(path)) if k < len(labels) and labels[k].ok and k % every == 0]
+        for kind in DEFECT_KINDS:
+            for strength in (1, 2, 3):
+                rng = np.random.default_rng(1000 * strength + DEFECT_KINDS.index(kind))
+                line = {}
+                q = replace(params, refiner=lambda img, mask: draw_defect(  # noqa: B023
+                    mask, kind, strength, rng, width_px=params.width_px, centreline_px=line["px"]))  # noqa: B023
+                cell = out[kind][strength]
+                for k, img, gt, centre in frames:
+                    line["px"] = resample_polyline(centre, 400)
+                    lab = label_frame(img, q, prev=labels[k - 1] if k else None, calibration=calib)
+                    cell["n"] += 1
+                    if lab.ok:
+                        cell["ok"] += 1
+                        cell["err"].append(float(np.linalg.norm(lab.nodes_px - gt, axis=1).mean()))
+    return {kind: {s: {"yield": c["ok"] / max(c["n"], 1), "error_px": float(np.mean(c["err"])) if c["err"] else float("nan"),
+                       "frames": c["n"]} for s, c in by.items()} for kind, by in out.items()}
 
 
 def end_to_end(root: Path, calib, episodes: int) -> dict:
@@ -202,11 +248,14 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=1, help="episodes per rope card")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--rows", metavar="PATH", help="also write every frame's errors and flags here (CSV)")
+    parser.add_argument("--defect-every", type=int, default=2,
+                        help="the defect set takes every N-th labelled frame of each card (0 skips it)")
     parser.add_argument("--e2e-episodes", type=int, default=4,
                         help="rope-standard episodes for the end-to-end writing runs (0 skips them)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="gripflow-label-bench-") as tmp:
         res = evaluate(Path(tmp), args.episodes)
+        defects = defect_set(Path(tmp), res["calib"], res["clean"], args.defect_every) if args.defect_every > 0 else None
         e2e = end_to_end(Path(tmp), res["calib"], args.e2e_episodes) if args.e2e_episodes > 0 else None
     rows = res["rows"]
     if args.rows:
@@ -279,6 +328,18 @@ def main(argv=None) -> int:
               f"{summary['e2e_vs_lerobot_writer']:.2f}x lerobot's writer (target >= 3)")
         print(f"end to end (H.264): {summary['e2e_frames_per_s_h264']:.0f} frames/s with 2 workers, scaling "
               f"{summary['e2e_scaling_efficiency_h264']:.2f}")
+    if defects is not None:
+        errs = [v["error_px"] for by in defects.values() for v in by.values() if np.isfinite(v["error_px"])]
+        summary.update({
+            "defect_yield_min": min(defects[k][2]["yield"] for k in DEFECT_KINDS),
+            "defect_error_px_mean": float(np.mean(errs)) if errs else float("nan"),
+            "defects": {k: {str(s): v for s, v in by.items()} for k, by in defects.items()},
+        })
+        print("defects (yield of the frames the clean pass labels / error px), strengths 1 2 3:")
+        for k, by in defects.items():
+            print(f"  {k:7s} " + "   ".join(f"{by[s]['yield']:.2f} / {by[s]['error_px']:.2f}" for s in (1, 2, 3)))
+        print(f"lowest yield at the middle strength {summary['defect_yield_min']:.2f} (target >= 0.90), "
+              f"mean error {summary['defect_error_px_mean']:.2f} px (target <= 1.5)")
     write_summary(args.json, summary)
     return 0
 

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from gripflow.labelers.rope.cleanup import draw_bridge, pair_ends
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
@@ -51,6 +52,7 @@ class RopeParams:
     max_node_step_px: float = 25.0  # the most one node moves in a frame (the held node: about 20 px at most)
     anchor_frames: int = 10  # how many frames back the last passing label still checks a new one
     border_px: int = 2
+    width_px: float | None = None  # the rope's width in the image; with it the mask is cleaned (clean_mask)
     refiner: object = None  # optional callable(image_bgr, mask) -> mask, e.g. a SAM 2-like segmenter
 
     @classmethod
@@ -83,7 +85,8 @@ class RopeParams:
         finger = ropeness(card.gripper.color_rgb, ap.light[1])
         low = (rope_min + bg_mean) / 2
         core = (finger + rope_min) / 2 if rope_min > finger else None
-        return cls(min_ropeness=low, rope_ropeness=rope_min, max_warm=warm,
+        width = 2 * rope.radius_m * float(np.median(scale))
+        return cls(min_ropeness=low, rope_ropeness=rope_min, max_warm=warm, width_px=width,
                    core_ropeness=core if core is not None and core > low else None,
                    n_nodes=rope.gt_nodes, length_band_px=band,
                    length_m=rope.length_m * height / (height + rope.radius_m))
@@ -194,7 +197,34 @@ def _length(uv: np.ndarray) -> float:
     return float(arc_lengths(np.ascontiguousarray(uv, dtype=np.float64))[-1])
 
 
-def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None) -> RopeNodes:
+def _gap_bridges(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Pairs of the skeleton's ends (row, col) to join across a gap, when it has more than two ends."""
+    deg: dict[int, int] = {}
+    for br in graph.branches:
+        deg[br.a] = deg.get(br.a, 0) + 1
+        if br.b >= 0:
+            deg[br.b] = deg.get(br.b, 0) + 1
+    ends = []
+    for br in graph.branches:
+        for side, node in ((0, br.a), (1, br.b)):
+            if node >= 0 and deg.get(node) == 1:
+                pts = br.pixels if side == 0 else br.pixels[::-1]
+                arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+                # past the last width, where a flat cut face pulls the skeleton to one of its corners
+                k0 = min(int(np.searchsorted(arc, min(width_px, arc[-1] / 3))), len(pts) - 1)
+                k1 = min(int(np.searchsorted(arc, min(3 * width_px, arc[-1]))), len(pts) - 1)
+                v = pts[k0] - pts[k1]
+                n = float(np.hypot(*v))
+                if n > 1e-9:
+                    ends.append((pts[0], v / n))
+    if len(ends) <= 2:
+        return []
+    pairs, _ = pair_ends(np.array([e for e, _ in ends]), np.array([d for _, d in ends]), [0] * len(ends), width_px)
+    return [(ends[i][0], ends[j][0]) for i, j in pairs]
+
+
+def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None,
+                  _bridge: bool = True) -> RopeNodes:
     """Ordered, evenly spaced nodes along a binary mask of one linear object.
 
     Skeletonises the mask, builds the skeleton graph, prunes spurs shorter than
@@ -253,6 +283,15 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     rc_full = np.minimum(np.argwhere(skel) * f + (f - 1) // 2, np.array(crop.shape) - 1)
     width = float(2 * np.median(dist[rc_full[:, 0], rc_full[:, 1]]))
     graph = prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f))
+    if _bridge:
+        bridges = _gap_bridges(graph, width / f)
+        if bridges:
+            # the rope is cut short (glare, a finger) where two of its ends face each other across a
+            # short gap: bridge the mask there and label it again
+            whole = mask.copy()
+            for a_rc, b_rc in bridges:
+                draw_bridge(whole, a_rc * f + [r0, c0], b_rc * f + [r0, c0], width)
+            return mask_to_nodes(whole, n_nodes, tip_px=tip_px, _bridge=False)
     start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0]) / f
     path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start)
     if reason:

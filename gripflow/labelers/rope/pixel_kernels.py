@@ -19,6 +19,19 @@ def _ropeness(b, g, r, max_warm):
     return max(b, g, r) + 3 * warm
 
 
+@njit(cache=True, inline="always")
+def _score(flat, k, mw):
+    """The rope score of pixel ``k`` of a flat BGR byte array (branch-free: the loop vectorises)."""
+    b = np.int32(flat[3 * k])
+    g = np.int32(flat[3 * k + 1])
+    r = np.int32(flat[3 * k + 2])
+    m = b if b > g else g
+    m = m if m > r else r
+    d = r - b
+    d = d if d < mw else mw
+    return m + 3 * d
+
+
 @njit(cache=True)
 def end_profile(image_bgr, max_warm, u, v, du, dv, s0, step, n):
     """A rope end's profile: the rope score of a (H, W, 3) image sampled along (du, dv) from (u, v)
@@ -71,13 +84,12 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
     ``image_bgr`` must be C-contiguous.
     """
     h, w = image_bgr.shape[:2]
-    flat = image_bgr.reshape(h * w, 3)
+    flat = image_bgr.reshape(h * w * 3)  # flat bytes: the loop vectorises
     out = np.empty(h * w, np.uint8)
     mw = np.int32(int(max_warm))
     least = np.int32(np.ceil(threshold))  # the scores are integers
     for k in range(h * w):
-        b, g, r = np.int32(flat[k, 0]), np.int32(flat[k, 1]), np.int32(flat[k, 2])
-        out[k] = max(max(b, g), r) + 3 * min(r - b, mw) >= least
+        out[k] = _score(flat, k, mw) >= least
     n_grid = 0
     n_pass = 0
     for i in range(0, h, every):
@@ -95,15 +107,14 @@ def rope_and_core_pixels(image_bgr, max_warm, threshold, core):
     ``image_bgr`` must be C-contiguous.
     """
     h, w = image_bgr.shape[:2]
-    flat = image_bgr.reshape(h * w, 3)
+    flat = image_bgr.reshape(h * w * 3)  # flat bytes: the loop vectorises
     out = np.empty(h * w, np.uint8)
     strong = np.empty(h * w, np.uint8)
     mw = np.int32(int(max_warm))
     least = np.int32(np.ceil(threshold))  # the scores are integers
     most = np.int32(np.ceil(core))
     for k in range(h * w):
-        b, g, r = np.int32(flat[k, 0]), np.int32(flat[k, 1]), np.int32(flat[k, 2])
-        score = max(max(b, g), r) + 3 * min(r - b, mw)
+        score = _score(flat, k, mw)
         out[k] = score >= least
         strong[k] = score >= most
     n_grid = 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask
 from gripflow.labelers.rope.pixel_kernels import rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores
 
 __all__ = ["rope_mask"]
@@ -65,9 +66,25 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     if not large:
         return np.zeros(raw.shape, bool), []
     best = 1 + int(np.argmax(areas))
-    x, y, w, h = (int(v) for v in stats[best, :4])
+    width = params.width_px
+    # pieces of the rope cut off by a short gap (glare, a finger) come along, to be bridged or counted
+    reach = 1 + int(np.ceil(MAX_GAP_WIDTHS * (width or 0.0) / 4))
+    bx0, by0 = stats[best, 0] - reach, stats[best, 1] - reach
+    bx1, by1 = stats[best, 0] + stats[best, 2] + reach, stats[best, 1] + stats[best, 3] + reach
+    ids = [best]
+    if width:
+        for k in range(1, n):
+            sx, sy, sw, sh = stats[k, :4]
+            if k != best and sx < bx1 and sx + sw > bx0 and sy < by1 and sy + sh > by0:
+                ids.append(k)
+    x = int(min(stats[k, 0] for k in ids))
+    y = int(min(stats[k, 1] for k in ids))
+    w = int(max(stats[k, 0] + stats[k, 2] for k in ids)) - x
+    h = int(max(stats[k, 1] + stats[k, 3] for k in ids)) - y
     ys0, ys1, xs0, xs1 = max(y - 1, 0), min(y + h + 1, small.shape[0]), max(x - 1, 0), min(x + w + 1, small.shape[1])
-    sel = cv2.dilate((labels_s[ys0:ys1, xs0:xs1] == best).astype(np.uint8), np.ones((3, 3), np.uint8))
+    region = labels_s[ys0:ys1, xs0:xs1]
+    chosen = region == best if len(ids) == 1 else np.isin(region, ids)
+    sel = cv2.dilate(chosen.astype(np.uint8), np.ones((3, 3), np.uint8))
     y0, x0 = ys0 * 4, xs0 * 4
     y1, x1 = raw.shape[0] if ys1 == small.shape[0] else ys1 * 4, raw.shape[1] if xs1 == small.shape[1] else xs1 * 4
     up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
@@ -82,4 +99,11 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     mask[y0:y1, x0:x1] = keep
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
+    others = [int(areas[k - 1]) for k in range(1, n) if k not in ids and areas[k - 1] >= params.min_area_px]
+    if width and mask.any():
+        cleaned = clean_mask(mask, width)
+        mask = cleaned.mask
+        large = [int(mask.sum())] + [a for a in cleaned.pieces_px if a >= params.min_area_px] + others
+    elif len(ids) > 1:
+        large = [int(areas[k - 1]) for k in ids if areas[k - 1] >= params.min_area_px] + others
     return mask, large

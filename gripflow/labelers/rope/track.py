@@ -22,6 +22,7 @@ MAX_SHIFT_WIDTHS = 0.75  # a point moving more than this many rope widths across
 MAX_UNCOVERED_SHARE = 0.003  # mask pixels farther than half a width (+2 px) from the path
 MAX_OUTSIDE_SHARE = 0.01  # path points off the mask
 MAX_ITERATIONS = 4  # centring passes
+MAX_GAP_WIDTHS = 1.5  # a stretch of the followed centreline off the mask up to this long is a gap in it
 
 
 def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tuple[np.ndarray | None, float, str]:
@@ -74,7 +75,15 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
     first, last = int(np.argmax(on)), len(on) - int(np.argmax(on[::-1]))
     uv = np.ascontiguousarray(uv[first:last])
     uv = resample(uv, max(3, int(round(arc_lengths(uv)[-1])) + 1))
-    outside = 1.0 - float(np.mean(bilinear(inside, uv) >= 0.5))
+    off = bilinear(inside, uv) < 0.5
+    if off.any():
+        # a short stretch off the mask between two on it is a gap the rope is cut by (glare, a finger):
+        # the previous centreline bridges it; only longer stretches count
+        edges = np.flatnonzero(np.diff(np.r_[0, off.astype(np.int8), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if b - a <= MAX_GAP_WIDTHS * width:
+                off[a:b] = False
+    outside = float(np.mean(off))
     if outside > MAX_OUTSIDE_SHARE:
         return None, width, f"{outside:.1%} of the followed centreline is off the mask"
     uv = close_ends(uv, inside, mask_u8, width)
