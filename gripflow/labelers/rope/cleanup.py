@@ -20,13 +20,19 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["CleanedMask", "clean_mask", "draw_bridge", "pair_ends"]
+__all__ = ["CleanedMask", "clean_mask", "draw_bridge", "pair_ends", "u8_view"]
 
 HOLE_AREA_WIDTHS2 = 0.35  # enclosed background up to this many squared rope widths is a hole
 PIECE_AREA_WIDTHS2 = 1.5  # a piece off the rope smaller than this is a speck
 MAX_GAP_WIDTHS = 1.5  # the longest gap bridged
 MAX_TURN_DEG = 45.0  # the two ends' directions: the rope turns at most this much across a gap
 MAX_OFFSET_DEG = 72.0  # and each end points towards the other within this (ends side by side do not)
+
+
+def u8_view(mask: np.ndarray) -> np.ndarray:
+    """A bool mask as uint8 0/1 for OpenCV, without a copy where it can (a bool is one byte)."""
+    mask = np.asarray(mask)
+    return mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -98,7 +104,7 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
 
 
 def _box(piece: np.ndarray) -> tuple[int, int, int, int]:
-    x, y, w, h = cv2.boundingRect(piece.astype(np.uint8))
+    x, y, w, h = cv2.boundingRect(u8_view(piece))
     return y, x, h, w
 
 
@@ -186,13 +192,14 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
     Returns
     -------
     CleanedMask
+        Its ``mask`` is ``mask`` itself where nothing needed repair, else a new array.
     """
     mask = np.asarray(mask, dtype=bool)
     if not mask.any() or width_px <= 0:
-        return CleanedMask(mask.copy())
+        return CleanedMask(mask)
     w = float(width_px)
     pad = int(np.ceil(MAX_GAP_WIDTHS * w)) + 2
-    x, y, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
+    x, y, bw, bh = cv2.boundingRect(u8_view(mask))
     y0, x0 = max(y - pad, 0), max(x - pad, 0)
     y1, x1 = min(y + bh + pad, mask.shape[0]), min(x + bw + pad, mask.shape[1])
     crop = np.ascontiguousarray(mask[y0:y1, x0:x1]).astype(np.uint8)
@@ -202,7 +209,7 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
     outer = [i for i in range(len(contours)) if parent[i] < 0]
     inner = [i for i in range(len(contours)) if parent[i] >= 0]
     if len(outer) == 1 and not inner:
-        return CleanedMask(mask.copy())  # one piece, no holes: nothing to repair
+        return CleanedMask(mask)  # one piece, no holes: nothing to repair (the same array back)
     area = {i: cv2.contourArea(contours[i]) + len(contours[i]) for i in outer}  # the outline's own pixels too
     main_i = max(outer, key=lambda i: area[i])
     main = crop.copy()  # the crop less every other piece (erased below)

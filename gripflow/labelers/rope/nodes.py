@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from gripflow.labelers.rope.cleanup import draw_bridge, pair_ends
+from gripflow.labelers.rope.cleanup import draw_bridge, pair_ends, u8_view
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
@@ -173,11 +173,11 @@ def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
 
 def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tuple[float, float] | None:
     """Centroid (u, v) of the red tape on the rope, or None when no tape is visible."""
-    c0, r0, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
     if w == 0:
         return None
     r0, c0, r1, c1 = max(r0 - 3, 0), max(c0 - 3, 0), r0 + h + 3, c0 + w + 3  # only look around the rope
-    near = cv2.dilate(mask[r0:r1, c0:c1].astype(np.uint8), np.ones((5, 5), np.uint8))
+    near = cv2.dilate(u8_view(mask[r0:r1, c0:c1]), np.ones((5, 5), np.uint8))
     # red in OpenCV's 8-bit HSV (hue within the tolerance of 0/180), tested only next to the rope
     tape = red_pixels(np.ascontiguousarray(image_bgr), near, r0, c0, params.tape_hue_tolerance,
                       params.tape_min_saturation, params.tape_min_value)
@@ -259,7 +259,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     bad = lambda reason, w=0.0: RopeNodes(np.full((n_nodes, 2), np.nan), 0.0, False, reason, w)  # noqa: E731
     if not mask.any():
         return bad("empty mask")
-    c0, r0, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
     pad = 2
     r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
     crop = mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad]
@@ -339,7 +339,7 @@ def _tip_distances(path: np.ndarray, tip: np.ndarray, width: float) -> tuple[flo
 
 def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px) -> RopeNodes | None:
     """This frame's nodes from the previous label's centreline (:func:`track_path`), or None."""
-    c0, r0, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
     pad = 2
     r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
     crop8 = np.ascontiguousarray(mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad], dtype=np.uint8)
