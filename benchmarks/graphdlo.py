@@ -7,10 +7,11 @@ labeller's source changes). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
 every method is scored on the same windows of the held-out episodes.
 
-    python benchmarks/graphdlo.py [--minutes 8] [--json PATH]
+    python benchmarks/graphdlo.py [--minutes 8] [--skip-no-z] [--json PATH]
 
 Summary keys: ``h10_error_ratio`` and ``h1_error_ratio`` (model / best baseline,
-mean node error), ``train_minutes``, plus the per-horizon errors.
+mean node error), ``train_minutes``, plus the per-horizon errors; the same with ``_no_z``
+for the model trained without the gripper's height (the action's z).
 """
 
 from __future__ import annotations
@@ -82,28 +83,40 @@ def main() -> None:
     parser.add_argument("--batch-size", type=int, default=256, help="windows per step (default 256)")
     parser.add_argument("--no-opening", action="store_true", help="leave the gripper's opening out of the actions "
                         "(the paper's inputs, for comparison)")
+    parser.add_argument("--skip-no-z", action="store_true", help="train only the model with the gripper's height "
+                        "(by default a second model without it is trained and reported beside it)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
     from gripflow.models.rope.evaluate import evaluate_graphdlo
-    from gripflow.models.rope.graphdlo import GraphDLOConfig
+    from gripflow.models.rope.graphdlo import GraphDLOConfig, load_checkpoint
     from gripflow.models.rope.train import TrainSettings, train_graphdlo
 
     ds, build = make_dataset(BASE)
     print(f"dataset: labelled and written in {build.get('label_s', float('nan')):.0f} s with 2 workers"
           f"{' (cached)' if build['cached'] else ''}")
-    run = BASE / "run"
-    r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head, opening=not args.no_opening),
-                       TrainSettings(minutes=args.minutes, lr=args.lr, batch_size=args.batch_size), overwrite=True)
-    ev = evaluate_graphdlo(run, ds)
-    print(f"trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) in {r.train_minutes:.2f} min; "
-          f"held-out: {len(ev.episodes)} episodes, {ev.windows} windows")
-    print(ev.table())
-    summary = {"h10_error_ratio": ev.ratio(10), "h1_error_ratio": ev.ratio(1), "train_minutes": r.train_minutes,
-               "best_baseline_h10": min(("static", "rigid_follow"), key=lambda m: ev.errors["norm"][m][9]),
-               "hidden": args.hidden, "head": args.head, "opening": not args.no_opening, "lr": args.lr, "batch_size": args.batch_size, "train_windows": r.train_windows, "val_windows": ev.windows, "epochs": r.epochs,
-               "errors": ev.errors, "dataset_label_s": build.get("label_s"), "dataset_build_cached": build["cached"]}
-    print(f"h10_error_ratio {summary['h10_error_ratio']:.3f}  h1_error_ratio {summary['h1_error_ratio']:.3f}  "
-          f"train_minutes {r.train_minutes:.2f}")
+    summary = {"hidden": args.hidden, "head": args.head, "opening": not args.no_opening, "lr": args.lr,
+               "batch_size": args.batch_size, "dataset_label_s": build.get("label_s"),
+               "dataset_build_cached": build["cached"]}
+    # the model as gripflow trains it (the action's x, y, θ, the opening and the height), then the same
+    # without the height: the comparison the height must win
+    for key, z in (("", True), ("_no_z", False)) if not args.skip_no_z else (("", True),):
+        run = BASE / ("run" + key.replace("_", "-"))
+        r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head,
+                                                   opening=not args.no_opening, z=z),
+                           TrainSettings(minutes=args.minutes, lr=args.lr, batch_size=args.batch_size), overwrite=True)
+        ev = evaluate_graphdlo(run, ds)
+        print(f"{'with' if z else 'without'} z: trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) "
+              f"in {r.train_minutes:.2f} min; held-out: {len(ev.episodes)} episodes, {ev.windows} windows")
+        print(ev.table())
+        summary.update({f"h10_error_ratio{key}": ev.ratio(10), f"h1_error_ratio{key}": ev.ratio(1),
+                        f"train_minutes{key}": r.train_minutes, f"epochs{key}": r.epochs, f"errors{key}": ev.errors,
+                        f"z{key}": load_checkpoint(run).config.z})
+        if z:
+            summary.update({"best_baseline_h10": min(("static", "rigid_follow"), key=lambda m: ev.errors["norm"][m][9]),
+                            "train_windows": r.train_windows, "val_windows": ev.windows})
+    print(f"h10_error_ratio {summary['h10_error_ratio']:.3f} (target <= 0.35)  h1_error_ratio "
+          f"{summary['h1_error_ratio']:.3f}" + (f"; without z: h10 {summary['h10_error_ratio_no_z']:.3f}"
+                                               if "h10_error_ratio_no_z" in summary else ""))
     write_summary(args.json, summary)
 
 

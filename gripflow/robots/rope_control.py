@@ -156,13 +156,16 @@ class GraphDLOPlanner:
                                  axis=2)
         opening = np.full((b, t + 1), closed)
         opening[:, -1] = closed + (1.0 - closed) / t
+        z = np.zeros((b, t + 1))  # dragging on the plate; the release lifts as it opens
+        z[:, -1] = 1.0 / t
         grasp = np.zeros((b, n))
         grasp[np.arange(b), node] = 1.0
         x = np.repeat(self._norm(nodes_m[None, :, :2]), b, axis=0)
         with torch.no_grad():
             pred = self.model(torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(grasp, dtype=torch.float32),
                               torch.as_tensor(actions, dtype=torch.float32),
-                              torch.as_tensor(opening, dtype=torch.float32)).numpy()
+                              torch.as_tensor(opening, dtype=torch.float32),
+                              torch.as_tensor(z, dtype=torch.float32) if self.model.config.z else None).numpy()
         return pred[:, -1].astype(np.float64) * self.span + self.lo
 
     def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:

@@ -334,6 +334,10 @@ def test_graphdlo_loader_reads_the_export(dataset):
     ds = GraphDLODataset(out, horizon=3, split="all")
     batch = ds.__getitems__(list(range(min(len(ds), 16))))
     assert batch["nodes"].shape[1:] == (16, 2) and batch["actions"].shape[1:] == (4, 3)
+    # the gripper's height each action leads to, the platform's z_norm: on the plate 0, lifted 1
+    assert ds.has_z and batch["z"].shape[1:] == (4,)
+    z = ds.z[np.isfinite(ds.z)]
+    assert z.min() == pytest.approx(0.0, abs=1e-6) and z.max() == pytest.approx(1.0, abs=1e-6)
     assert float(batch["nodes"].min()) > -0.05 and float(batch["nodes"].max()) < 1.05
 
 

@@ -6,7 +6,9 @@ stage that writes or reads a labelled rope dataset (the labeller, the
 GraphDLO loader, the viewer, the reports, the benchmarks) takes the names from
 here. Plate coordinates are normalised to [0, 1] over the enclosure (the
 dataset's ``meta/gripflow.json`` records the enclosure in metres); θ is
-normalised to [0, 1) over π; pixels are the base camera's.
+normalised to [0, 1) over π; z is the CloudGripper platform's ``z_norm`` (0 on the plate, 1 at
+the gripper's lift height); pixels are the base camera's. Datasets written before the action
+had z hold (3,) actions; every reader takes both.
 
 =================================  ======  =========  ==========================================
 feature                            dtype   shape      meaning (units)
@@ -16,7 +18,7 @@ feature                            dtype   shape      meaning (units)
 ``observation.rope.nodes``         float32 (2N,)      labelled nodes from the taped tip (normalised)
 ``observation.rope.nodes_px``      float32 (2N,)      the same nodes in pixels, NaN when unlabelled
 ``observation.rope.grasp_node``    int64   (1,)       the node the closed gripper holds, or -1
-``action``                         float32 (3,)       the commanded next pose x, y, θ (normalised)
+``action``                         float32 (4,)       the commanded next pose x, y, θ (normalised), z (0-1)
 ``command.waypoint``               float32 (3,)       the current waypoint x, y, θ (normalised)
 ``label.ok``                       bool    (1,)       the label passed every check
 ``label.length_px``                float32 (1,)       the labelled rope's length (pixels)
@@ -65,7 +67,7 @@ def rope_features(n_nodes: int, height_px: int, width_px: int, *, with_sim: bool
         NODES: Feature("float32", (2 * n_nodes,), xy),
         NODES_PX: Feature("float32", (2 * n_nodes,), xy),
         GRASP_NODE: Feature("int64", (1,), ("node",)),
-        ACTION: Feature("float32", (3,), ("x", "y", "theta")),
+        ACTION: Feature("float32", (4,), ("x", "y", "theta", "z")),
         WAYPOINT: Feature("float32", (3,), ("x", "y", "theta")),
         OK: Feature("bool", (1,), ("ok",)),
         LENGTH_PX: Feature("float32", (1,), ("length_px",)),

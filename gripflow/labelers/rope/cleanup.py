@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["CleanedMask", "clean_mask", "draw_bridge", "pair_ends", "u8_view"]
+__all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "draw_bridge", "pair_ends", "u8_view"]
 
 HOLE_AREA_WIDTHS2 = 0.35  # enclosed background up to this many squared rope widths is a hole
 PIECE_AREA_WIDTHS2 = 1.5  # a piece off the rope smaller than this is a speck

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.card import card_from_dict
+from gripflow.datasets.cloudgripper import lift_m
 from gripflow.datasets.episode_reader import open_episode
 from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
@@ -23,7 +24,8 @@ from gripflow.labelers.rope.world import lift_to_height, to_world
 __all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "rope/3"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor
+LABELLER_VERSION = "rope/4"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor,
+# mask repair; 4: the action's z
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5
@@ -40,17 +42,17 @@ def _grasp_node(state, nodes_m: np.ndarray, held: int) -> int:
     return i if d[i] <= GRASP_RADIUS_M else -1
 
 
-def _next_poses(states: list, waypoints: list) -> list:
-    """``action`` at frame t: the commanded next pose (x, y, theta), i.e. the gripper pose of frame t+1.
+def _next_poses(states: list, waypoints: list, heights: list) -> list:
+    """``action`` at frame t: the commanded next pose (x, y, theta, z), i.e. the gripper pose of frame t+1.
 
     The robot moves through its intermediate poses one per frame, so the next
     frame's pose is what was commanded; where it is unknown (the last frame, a
-    missing state) the current waypoint stands in.
+    missing state) the current waypoint stands in, at the current height.
     """
     out = []
     for t in range(len(states)):
-        nxt = states[t + 1][:3] if t + 1 < len(states) else [np.nan] * 3
-        out.append(list(nxt) if np.all(np.isfinite(nxt)) else list(waypoints[t]))
+        nxt = [*states[t + 1][:3], heights[t + 1]] if t + 1 < len(states) else [np.nan] * 4
+        out.append(list(nxt) if np.all(np.isfinite(nxt)) else [*waypoints[t], heights[t]])
     return out
 
 
@@ -72,7 +74,8 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,
                                 rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.WAYPOINT, rope_schema.OK,
                                 rope_schema.LENGTH_PX, rope_schema.EXTRAPOLATED)}
-        sim_nodes, sim_px, reasons = [], [], []
+        sim_nodes, sim_px, reasons, heights = [], [], [], []
+        lift = lift_m(card)
         prev: RopeLabel | None = None
         held = -1
         for frame, image, unreadable in frames_with_images(ep, images):
@@ -100,6 +103,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             g = frame.gripper
             held = _grasp_node(g, world, held)
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
+            heights.append(np.nan if g is None else g.z_m / lift)  # the platform's z_norm
             c = frame.command
             waypoint = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
             cols[rope_schema.STATE].append(state)
@@ -116,7 +120,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
                 sim_px.append(frame.sim["rope/nodes_px"].ravel())
         if not reasons:
             raise EpisodeError(path, "the episode has no frames (only metadata); nothing to label")
-        cols[rope_schema.ACTION] = _next_poses(cols[rope_schema.STATE], cols[rope_schema.WAYPOINT])
+        cols[rope_schema.ACTION] = _next_poses(cols[rope_schema.STATE], cols[rope_schema.WAYPOINT], heights)
         dtypes = {rope_schema.GRASP_NODE: np.int64, rope_schema.OK: np.bool_, rope_schema.EXTRAPOLATED: np.int64}
         arrays = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in cols.items()}
         if sim_nodes and len(sim_nodes) == len(reasons):

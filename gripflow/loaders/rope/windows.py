@@ -6,6 +6,8 @@ A sample at frame t of an episode, all float32 and normalised as stored:
 - ``grasp`` (N,): one-hot of the grasped node g^t (all zero when nothing is held)
 - ``actions`` (T+1, 3): a^{t:t+T}
 - ``opening`` (T+1,): the gripper's opening each action leads to, when the dataset's state has it
+- ``z`` (T+1,): the gripper's height each action leads to (0 on the plate, 1 lifted), when the
+  dataset's action has a fourth value (gripflow's rope datasets from labeller rope/4 on)
 - ``target`` (T, N, 2): X^{t+1:t+T+1}
 
 Windows never cross an episode's end; with ``require_ok`` a window touching a
@@ -104,7 +106,10 @@ class GraphDLODataset:
             nxt = np.append(now[1:], now[-1:])
             self.opening = np.where(np.append(ep[1:] == ep[:-1], False), nxt, now)
         self.nodes = cols[features.nodes].astype(np.float32, copy=False).reshape(len(cols["episode_index"]), -1, 2)
-        self.actions = cols[features.action][:, :3].astype(np.float32, copy=False)
+        action = cols[features.action]
+        self.actions = action[:, :3].astype(np.float32, copy=False)
+        # the height each action leads to: the action is the next frame's pose, z its fourth value
+        self.z = action[:, 3].astype(np.float32) if action.ndim == 2 and action.shape[1] >= 4 else None
         self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
         ok = cols[features.ok].ravel().astype(bool) if features.ok and require_ok else np.ones(len(self.nodes), bool)
         ok &= np.isfinite(self.nodes).all(axis=(1, 2))
@@ -156,6 +161,8 @@ class GraphDLODataset:
         actions_ok = np.isfinite(self.actions).all(axis=1)
         if self.opening is not None:
             actions_ok &= np.isfinite(self.opening)
+        if self.z is not None:
+            actions_ok &= np.isfinite(self.z)
         bad_a = np.concatenate([[0], np.cumsum(~actions_ok)])
         clean &= bad_a[t + T + 1] - bad_a[t] == 0
         chosen = np.isin(episode[t], self.episodes)
@@ -165,6 +172,11 @@ class GraphDLODataset:
     def has_opening(self) -> bool:
         """Whether samples carry ``opening`` (the dataset's state has the gripper's opening)."""
         return self.opening is not None
+
+    @property
+    def has_z(self) -> bool:
+        """Whether samples carry ``z`` (the dataset's action has the gripper's height)."""
+        return self.z is not None
 
     @property
     def n_nodes(self) -> int:
@@ -196,6 +208,8 @@ class GraphDLODataset:
                "target": torch.from_numpy(self.nodes[steps])}
         if self.opening is not None:
             out["opening"] = torch.from_numpy(self.opening[t[:, None] + np.arange(T + 1)])
+        if self.z is not None:
+            out["z"] = torch.from_numpy(self.z[t[:, None] + np.arange(T + 1)])
         return out
 
     def __getitem__(self, index) -> dict:

@@ -25,6 +25,9 @@ MODELS = (
             Option("--no-opening", "no_opening", "flag", False,
                    "leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets whose "
                    "state has no opening train this way anyway)"),
+            Option("--no-z", "no_z", "flag", False,
+                   "leave the gripper's height out of the actions (datasets whose action has no z, labelled "
+                   "before labeller rope/4, train this way anyway)"),
         ),
         train="gripflow.models.rope.train:train_from_options",
         evaluate="gripflow.models.rope.evaluate:evaluate_graphdlo",

@@ -72,6 +72,10 @@ class GraphDLOConfig:
         Each action also carries the gripper's opening it leads to (beyond the
         paper: an (x, y, θ) path alone does not say when the gripper closes on
         the rope and starts dragging it). Needs a dataset whose state has it.
+    z : bool
+        ... and the gripper's height it leads to (0 on the plate, 1 lifted: a closed gripper lifted
+        and one lowered to push are different actions). Needs a dataset whose action has it
+        (rope datasets from labeller rope/4 on). Runs saved before it load without it.
     """
 
     n_nodes: int = 16
@@ -85,6 +89,7 @@ class GraphDLOConfig:
     output_scale: float = 0.05
     head: str = "node"
     opening: bool = True
+    z: bool = True
 
     def __post_init__(self):
         problems = [f"{name} must be at least {low}, got {getattr(self, name)}"
@@ -103,7 +108,7 @@ class GraphDLOConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise CheckpointError(f"unknown config keys {unknown} (known: {sorted(known)})")
-        return cls(**{"opening": False, **d})  # runs saved before the opening input had none
+        return cls(**{"opening": False, "z": False, **d})  # runs saved before those inputs had none
 
 
 def normalized_adjacency(n_nodes: int) -> np.ndarray:
@@ -120,7 +125,8 @@ def normalized_adjacency(n_nodes: int) -> np.ndarray:
 class GraphDLO(nn.Module):
     """The GraphDLO network.
 
-    ``forward(nodes (B, N, 2), grasp (B, N), actions (B, T+1, 3)) -> (B, T, N, 2)``,
+    ``forward(nodes (B, N, 2), grasp (B, N), actions (B, T+1, 3)[, opening (B, T+1)][, z (B, T+1)])
+    -> (B, T, N, 2)``,
     all normalised to [0, 1] as the dataset stores them.
     """
 
@@ -142,8 +148,8 @@ class GraphDLO(nn.Module):
 
     @property
     def action_dims(self) -> int:
-        """Values per action step the network sees: x, y, θ (and the opening)."""
-        return 4 if self.config.opening else 3
+        """Values per action step the network sees: x, y, θ (and the opening, and the height)."""
+        return 3 + int(self.config.opening) + int(self.config.z)
 
     @staticmethod
     def reference(nodes: torch.Tensor, grasp: torch.Tensor) -> torch.Tensor:
@@ -182,7 +188,7 @@ class GraphDLO(nn.Module):
                           shape[:, None].expand(b, n, -1)], dim=-1)
 
     def forward(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor,
-                opening: torch.Tensor | None = None) -> torch.Tensor:
+                opening: torch.Tensor | None = None, z: torch.Tensor | None = None) -> torch.Tensor:
         c = self.config
         if nodes.shape[1:] != (c.n_nodes, 2) or actions.shape[1:] != (c.horizon + 1, 3):
             raise ValueError(f"model expects nodes (B, {c.n_nodes}, 2) and actions (B, {c.horizon + 1}, 3), got "
@@ -193,6 +199,12 @@ class GraphDLO(nn.Module):
                 raise ValueError(f"this model also takes the gripper's opening, (B, {c.horizon + 1}), got {got}: "
                                  "its dataset needs a state feature whose fourth value is the opening")
             actions = torch.cat([actions, opening.unsqueeze(-1).to(actions.dtype)], dim=-1)
+        if c.z:
+            if z is None or z.shape[1:] != (c.horizon + 1,):
+                got = None if z is None else tuple(z.shape)
+                raise ValueError(f"this model also takes the gripper's height, (B, {c.horizon + 1}), got {got}: "
+                                 "its dataset needs an action feature whose fourth value is z (relabel it)")
+            actions = torch.cat([actions, z.unsqueeze(-1).to(actions.dtype)], dim=-1)
         out = self.mlp(self.features(nodes, grasp, actions))
         if c.head == "node":  # (B, N, T*2) → (B, T, N, 2)
             out = out.view(-1, c.n_nodes, c.horizon, 2).transpose(1, 2)
@@ -202,7 +214,7 @@ class GraphDLO(nn.Module):
 
 def predict(model: "GraphDLO", batch: dict) -> torch.Tensor:
     """The model's (B, T, N, 2) prediction for a batch of :class:`~gripflow.loaders.GraphDLODataset` samples."""
-    return model(batch["nodes"], batch["grasp"], batch["actions"], batch.get("opening"))
+    return model(batch["nodes"], batch["grasp"], batch["actions"], batch.get("opening"), batch.get("z"))
 
 
 def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor, *, alpha: float,

@@ -95,8 +95,9 @@ def augment(batch: dict, scale_m: tuple[float, float], generator: torch.Generato
     theta = actions[..., 2] * flip.view(b, 1) + (phi / np.pi).view(b, 1)
     out = {"nodes": move(nodes), "grasp": grasp, "target": move(target),
            "actions": torch.cat([move(actions[..., :2]), theta.unsqueeze(-1)], dim=-1)}
-    if "opening" in batch:  # the opening does not turn
-        out["opening"] = batch["opening"]
+    for key in ("opening", "z"):  # neither the opening nor the height turns
+        if key in batch:
+            out[key] = batch[key]
     return out
 
 
@@ -139,8 +140,9 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
     train = GraphDLODataset(dataset, split="train", partial_targets=settings.partial_targets, **kw)
     val = GraphDLODataset(dataset, split="val", partial_targets=True, **kw)
     base = config or GraphDLOConfig(horizon=horizon)
-    # a dataset whose state has no opening trains the paper's inputs (x, y, θ) alone
-    config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes, "opening": base.opening and train.has_opening})
+    # a dataset whose state has no opening (or whose action has no height) trains without that input
+    config = GraphDLOConfig(**{**asdict(base), "n_nodes": train.n_nodes, "opening": base.opening and train.has_opening,
+                               "z": base.z and train.has_z})
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     rng = np.random.default_rng(settings.seed)
@@ -211,7 +213,8 @@ def train_from_options(dataset: str | Path, run_dir: str | Path, options: dict, 
     """
     try:
         config = GraphDLOConfig(horizon=options["horizon"], hidden=options["hidden"], k_hops=options["k_hops"],
-                                alpha=options["alpha"], opening=not options["no_opening"])
+                                alpha=options["alpha"], opening=not options["no_opening"],
+                                z=not options.get("no_z", False))
     except ValueError as exc:
         raise GripflowError(f"train graphdlo: {exc}") from None
     settings = TrainSettings(**{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed", "val_share")

@@ -40,32 +40,62 @@ def test_message_passing_spreads_k_hops():
 
 
 @pytest.mark.parametrize("head", ["node", "flat"])
-@pytest.mark.parametrize("opening", [False, True])
-def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head, opening):
-    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head, opening=opening)
+@pytest.mark.parametrize("opening,z", [(False, False), (True, False), (True, True)])
+def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head, opening, z):
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head, opening=opening, z=z)
     model = GraphDLO(c)
     nodes = torch.rand(5, N, 2)
     grip = torch.rand(5, 4) if opening else None
-    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip)
+    height = torch.rand(5, 4) if z else None
+    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, height)
     assert out.shape == (5, 3, N, 2)
     torch.testing.assert_close(out, nodes.unsqueeze(1).expand(-1, 3, -1, -1))
     with pytest.raises(ValueError, match="actions"):
-        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3), grip)
+        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3), grip, height)
     if opening:
         with pytest.raises(ValueError, match="opening"):
-            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3))
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), None, height)
+    if z:
+        with pytest.raises(ValueError, match="height"):
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip)
+
+
+def test_the_height_is_an_input_the_prediction_depends_on():
+    """A closed gripper lifted and one lowered to push are different actions to the model."""
+    torch.manual_seed(0)
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16))
+    torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
+    assert model.action_dims == 5
+    nodes, actions, grip = torch.rand(2, N, 2), torch.rand(2, 4, 3), torch.zeros(2, 4)
+    lowered = model(nodes, torch.zeros(2, N), actions, grip, torch.zeros(2, 4))
+    lifted = model(nodes, torch.zeros(2, N), actions, grip, torch.ones(2, 4))
+    assert (lowered - lifted).abs().max() > 1e-4
 
 
 def test_a_run_saved_before_the_opening_input_loads_as_the_paper_inputs():
-    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k != "opening"}
-    assert GraphDLOConfig.from_dict(old).opening is False
-    assert GraphDLOConfig().opening is True
+    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k not in ("opening", "z")}
+    assert GraphDLOConfig.from_dict(old).opening is False and GraphDLOConfig.from_dict(old).z is False
+    assert GraphDLOConfig().opening is True and GraphDLOConfig().z is True
+
+
+def test_a_run_saved_before_the_height_input_loads_and_predicts_without_it(tmp_path):
+    """A checkpoint from before z (its config.json has no "z") loads as the no-z model and runs."""
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, z=False)
+    save_checkpoint(GraphDLO(c), tmp_path / "run")
+    cfg_file = tmp_path / "run" / "config.json"
+    cfg = json.loads(cfg_file.read_text())
+    cfg["config"].pop("z")
+    cfg_file.write_text(json.dumps(cfg))
+    model = load_checkpoint(tmp_path / "run")
+    assert model.config.z is False and model.action_dims == 4
+    out = model(torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4))
+    assert out.shape == (2, 3, N, 2)
 
 
 def test_centred_model_sees_the_same_motion_anywhere():
     """Shifting the rope and the gripper's path together shifts the prediction by the same amount."""
     torch.manual_seed(0)
-    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False))
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False, z=False))
     torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
     nodes, actions = torch.rand(2, N, 2), torch.rand(2, 4, 3)
     grasp = torch.zeros(2, N)
@@ -107,12 +137,14 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
     torch.nn.init.normal_(model.mlp[-1].weight)
     save_checkpoint(model, tmp_path / "run")
     back = load_checkpoint(tmp_path / "run", expected=c)
-    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4))
+    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4), torch.rand(2, 4))
     torch.testing.assert_close(back(*x), model(*x))
     with pytest.raises(CheckpointError, match=r"hidden: checkpoint 16, expected 32"):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=32))
     with pytest.raises(CheckpointError, match=r"opening: checkpoint True, expected False"):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False))
+    with pytest.raises(CheckpointError, match=r"z: checkpoint True, expected False"):
+        load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, z=False))
     (tmp_path / "run" / "model.pt").write_bytes(b"torn")
     with pytest.raises(CheckpointError, match="model.pt: not a readable checkpoint"):
         load_checkpoint(tmp_path / "run")
