@@ -153,13 +153,15 @@ def defect_set(root: Path, calib, clean: dict, every: int) -> dict:
     with the clean label of the frame before as the previous frame's.
 
     Yield is the share of those frames that still pass (1.0: the defect costs nothing); the error is
-    the unflagged labels' mean node error against the simulator's truth.
+    the unflagged labels' mean node error against the simulator's truth. At the middle strength the
+    same frames are also labelled from scratch (no previous label to follow across a gap).
     """
     from dataclasses import replace
 
     from gripflow.datasets.geometry import resample_polyline
 
-    out = {kind: {s: {"ok": 0, "n": 0, "err": []} for s in (1, 2, 3)} for kind in DEFECT_KINDS}
+    out = {kind: {s: {"ok": 0, "n": 0, "err": [], "changed": 0, "scratch_ok": 0} for s in (1, 2, 3)}
+           for kind in DEFECT_KINDS}
     for name in ROPES:
         card = load_card(name)
         params = RopeParams.from_card(card)
@@ -172,18 +174,28 @@ def defect_set(root: Path, calib, clean: dict, every: int) -> dict:
             for strength in (1, 2, 3):
                 rng = np.random.default_rng(1000 * strength + DEFECT_KINDS.index(kind))
                 line = {}
-                q = replace(params, refiner=lambda img, mask: draw_defect(  # noqa: B023
-                    mask, kind, strength, rng, width_px=params.width_px, centreline_px=line["px"]))  # noqa: B023
+
+                def defect(img, mask, kind=kind, strength=strength, rng=rng, line=line):
+                    drawn = draw_defect(mask, kind, strength, rng, width_px=params.width_px, centreline_px=line["px"])
+                    line["changed"] = bool((drawn != mask).any())
+                    return drawn
+
+                q = replace(params, refiner=defect)
                 cell = out[kind][strength]
                 for k, img, gt, centre in frames:
                     line["px"] = resample_polyline(centre, 400)
                     lab = label_frame(img, q, prev=labels[k - 1] if k else None, calibration=calib)
                     cell["n"] += 1
+                    cell["changed"] += line["changed"]
                     if lab.ok:
                         cell["ok"] += 1
                         cell["err"].append(float(np.linalg.norm(lab.nodes_px - gt, axis=1).mean()))
+                    if strength == 2:  # the same defect where no previous label helps: from scratch
+                        cell["scratch_ok"] += label_frame(img, q, calibration=calib).ok
     return {kind: {s: {"yield": c["ok"] / max(c["n"], 1), "error_px": float(np.mean(c["err"])) if c["err"] else float("nan"),
-                       "frames": c["n"]} for s, c in by.items()} for kind, by in out.items()}
+                       "frames": c["n"], "changed_share": c["changed"] / max(c["n"], 1),
+                       **({"yield_from_scratch": c["scratch_ok"] / max(c["n"], 1)} if s == 2 else {})}
+                   for s, c in by.items()} for kind, by in out.items()}
 
 
 def end_to_end(root: Path, calib, episodes: int) -> dict:
@@ -337,7 +349,9 @@ def main(argv=None) -> int:
         })
         print("defects (yield of the frames the clean pass labels / error px), strengths 1 2 3:")
         for k, by in defects.items():
-            print(f"  {k:7s} " + "   ".join(f"{by[s]['yield']:.2f} / {by[s]['error_px']:.2f}" for s in (1, 2, 3)))
+            print(f"  {k:7s} " + "   ".join(f"{by[s]['yield']:.2f} / {by[s]['error_px']:.2f}" for s in (1, 2, 3))
+                  + f"   (middle strength from scratch {by[2]['yield_from_scratch']:.2f}; "
+                    f"the defect changed {min(by[s]['changed_share'] for s in (1, 2, 3)):.0%}+ of the masks)")
         print(f"lowest yield at the middle strength {summary['defect_yield_min']:.2f} (target >= 0.90), "
               f"mean error {summary['defect_error_px_mean']:.2f} px (target <= 1.5)")
     write_summary(args.json, summary)

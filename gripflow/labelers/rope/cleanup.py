@@ -24,6 +24,7 @@ __all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "draw_bridge", "pair_e
 
 HOLE_AREA_WIDTHS2 = 0.35  # enclosed background up to this many squared rope widths is a hole
 PIECE_AREA_WIDTHS2 = 1.5  # a piece off the rope smaller than this is a speck
+BLOB_WIDTHS = 1.1  # a piece reaching farther than this from its edge is no rope (two touching strands: ~1.0)
 MAX_GAP_WIDTHS = 1.5  # the longest gap bridged
 MAX_TURN_DEG = 45.0  # the two ends' directions: the rope turns at most this much across a gap
 MAX_OFFSET_DEG = 72.0  # and each end points towards the other within this (ends side by side do not)
@@ -47,6 +48,9 @@ class CleanedMask:
     pieces_px : tuple of int
         Areas of the rope-like pieces left over (not bridged): a second rope, or a part
         the rope's own mask lost.
+    blobs_px : tuple of int
+        Areas of the pieces dropped for being thicker than the rope (an object, a hand): the
+        caller counts the large ones.
     """
 
     mask: np.ndarray
@@ -54,6 +58,7 @@ class CleanedMask:
     specks_dropped: int = 0
     gaps_bridged: int = 0
     pieces_px: tuple[int, ...] = ()
+    blobs_px: tuple[int, ...] = ()
 
 
 def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -108,12 +113,13 @@ def _box(piece: np.ndarray) -> tuple[int, int, int, int]:
     return y, x, h, w
 
 
-def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int],
-              width_px: float) -> tuple[list[tuple[int, int]], dict[int, int]]:
+def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int], width_px: float, *,
+              slack_widths: float = 1.0) -> tuple[list[tuple[int, int]], dict[int, int]]:
     """Which rope ends to join across a gap: the closest pairs first, each end once.
 
-    Two ends pair when their gap is at most ``MAX_GAP_WIDTHS`` widths (besides the half width the
-    skeleton stops short of each end), the rope turns at most ``MAX_TURN_DEG`` from one to the other
+    Two ends pair when their gap is at most ``MAX_GAP_WIDTHS`` widths besides ``slack_widths`` (how far
+    inside the mask the two points lie together: a skeleton stops about half a width short of each
+    end, the middle of an end's last half width lies a quarter width in), the rope turns at most ``MAX_TURN_DEG`` from one to the other
     and each points towards the other within ``MAX_OFFSET_DEG``. Ends of one group (a piece) pair only
     while the group keeps at least two ends: a rope has two.
 
@@ -140,7 +146,7 @@ def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int],
         for j in range(i + 1, len(points_rc)):
             gap = points_rc[j] - points_rc[i]
             dist = float(np.hypot(*gap))
-            if dist < 1e-9 or dist - w > MAX_GAP_WIDTHS * w:
+            if dist < 1e-9 or dist - slack_widths * w > MAX_GAP_WIDTHS * w:
                 continue
             di, dj = directions[i], directions[j]
             if float(di @ -dj) >= cos_turn and float(di @ gap) / dist >= cos_off and float(dj @ -gap) / dist >= cos_off:
@@ -175,11 +181,13 @@ def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int],
 
 def draw_bridge(mask: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, width_px: float) -> None:
     """Draw a rope's width of mask (bool, in place) from ``a_rc`` to ``b_rc``."""
+    if mask.dtype != bool or not mask.flags.c_contiguous:
+        raise ValueError(f"draw_bridge draws into a C-contiguous bool mask, got {mask.dtype}")
     cv2.line(mask.view(np.uint8), (int(round(a_rc[1])), int(round(a_rc[0]))),
              (int(round(b_rc[1])), int(round(b_rc[0]))), 1, max(1, int(round(width_px))), cv2.LINE_8)
 
 
-def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
+def clean_mask(mask: np.ndarray, width_px: float, *, box: tuple[int, int, int, int] | None = None) -> CleanedMask:
     """Fill the rope mask's holes, drop its specks, bridge its short gaps.
 
     Parameters
@@ -188,6 +196,8 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
         A rope mask, possibly in pieces; the largest piece is the rope.
     width_px : float
         The rope's width.
+    box : (x, y, w, h), optional
+        The mask's bounding box, when the caller knows it (saves a scan of the whole mask).
 
     Returns
     -------
@@ -195,11 +205,11 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
         Its ``mask`` is ``mask`` itself where nothing needed repair, else a new array.
     """
     mask = np.asarray(mask, dtype=bool)
-    if not mask.any() or width_px <= 0:
+    x, y, bw, bh = box if box is not None else cv2.boundingRect(u8_view(mask))
+    if bw == 0 or not np.isfinite(width_px) or width_px <= 0:
         return CleanedMask(mask)
     w = float(width_px)
     pad = int(np.ceil(MAX_GAP_WIDTHS * w)) + 2
-    x, y, bw, bh = cv2.boundingRect(u8_view(mask))
     y0, x0 = max(y - pad, 0), max(x - pad, 0)
     y1, x1 = min(y + bh + pad, mask.shape[0]), min(x + bw + pad, mask.shape[1])
     crop = np.ascontiguousarray(mask[y0:y1, x0:x1]).astype(np.uint8)
@@ -210,14 +220,22 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
     inner = [i for i in range(len(contours)) if parent[i] >= 0]
     if len(outer) == 1 and not inner:
         return CleanedMask(mask)  # one piece, no holes: nothing to repair (the same array back)
-    area = {i: cv2.contourArea(contours[i]) + len(contours[i]) for i in outer}  # the outline's own pixels too
-    main_i = max(outer, key=lambda i: area[i])
-    main = crop.copy()  # the crop less every other piece (erased below)
-    specks, pieces = 0, []
+    children: dict[int, list[int]] = {}
+    for i in inner:
+        children.setdefault(int(parent[i]), []).append(i)
+
+    def pixels(i):  # a piece's own pixels: its outline's polygon and half the outline, less its holes'
+        own = cv2.contourArea(contours[i]) + 0.5 * len(contours[i]) + 1
+        return own - sum(max(cv2.contourArea(contours[c]) - 0.5 * len(contours[c]), 0.0) for c in children.get(i, ()))
+
+    area = {i: pixels(i) for i in outer}
+    main_i = max(outer, key=lambda i: area[i])  # the rope: the piece with the most pixels
+    main = crop.copy()  # the crop less every other piece (erased below, their holes' insides kept)
+    specks, pieces, piece_ids, blobs = 0, [], [], []
     for i in outer:
         if i == main_i:
             continue
-        cv2.drawContours(main, contours, i, 0, -1)
+        cv2.drawContours(main, contours, i, 0, -1, hierarchy=hierarchy, maxLevel=1)
         if area[i] < PIECE_AREA_WIDTHS2 * w * w:
             specks += 1
             continue
@@ -225,24 +243,28 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
         cv2.drawContours(piece, contours, i, 1, -1, hierarchy=hierarchy, maxLevel=1)
         bx, by, bww, bhh = cv2.boundingRect(contours[i])
         thick = cv2.distanceTransform(np.pad(piece[by:by + bhh, bx:bx + bww], 1), cv2.DIST_L2, 3).max()
-        if thick > 0.75 * w:  # a blob thicker than the rope is not a piece of it
-            specks += 1
+        if thick > BLOB_WIDTHS * w:  # a blob thicker than the rope (even where two strands touch) is not rope
+            blobs.append(int(area[i]))
             continue
         pieces.append(piece > 0)
+        piece_ids.append(i)
     main = main > 0
     bridged = 0
     left = []
+    joined_ids = {main_i}
     if pieces:
         # join the pieces end to end where the gap is short and both ends point along it
         parts = [main] + pieces
         ends = [(k, e, d) for k, part in enumerate(parts) for e, d in _skeleton_ends(part, w)]
+        # the ends are the middles of the pieces' last half widths: a quarter width in from each end
         pairs, root = pair_ends(np.array([e for _, e, _ in ends]).reshape(-1, 2),
                                 np.array([d for _, _, d in ends]).reshape(-1, 2),
-                                [k for k, _, _ in ends], w)
+                                [k for k, _, _ in ends], w, slack_widths=0.5)
         joined = main.copy()
         for k, part in enumerate(parts[1:], start=1):
             if root.get(k, k) == root.get(0, 0):
                 joined |= part
+                joined_ids.add(piece_ids[k - 1])
             else:
                 left.append(int(part.sum()))
         for i, j in pairs:  # those of the pieces now joined to the rope
@@ -251,15 +273,15 @@ def clean_mask(mask: np.ndarray, width_px: float) -> CleanedMask:
                 draw_bridge(joined, ei, ej, w)
                 bridged += 1
         main = joined
-    # holes: background the main rope encloses, small against its width (a loop of the rope encloses more)
+    # holes: background the rope encloses, small against its width (a loop of the rope encloses more)
     holes = 0
     fill = main.view(np.uint8)
     for i in inner:
         # the hole's contour runs through the rope's pixels around it: half of its length is outside it
         hole_px = cv2.contourArea(contours[i]) - 0.5 * len(contours[i])
-        if parent[i] == main_i and hole_px <= HOLE_AREA_WIDTHS2 * w * w:
+        if int(parent[i]) in joined_ids and hole_px <= HOLE_AREA_WIDTHS2 * w * w:
             cv2.drawContours(fill, contours, i, 1, -1)
             holes += 1
     out = np.zeros(mask.shape, bool)
     out[y0:y1, x0:x1] = main
-    return CleanedMask(out, holes, specks, bridged, tuple(left))
+    return CleanedMask(out, holes, specks, bridged, tuple(left), tuple(blobs))

@@ -18,7 +18,7 @@ from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
 from gripflow.labelers.labeller import frames_with_images
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
-from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, label_frame
+from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of, label_frame
 from gripflow.labelers.rope.world import lift_to_height, to_world
 
 __all__ = ["LABELLER_VERSION", "label_episode"]
@@ -86,8 +86,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
                 except ValueError as exc:
                     unreadable = f"unreadable image ({exc})"
             if label is None:
-                label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, unreadable, None, 0)
-            prev = label
+                anchor, age = anchor_of(prev)  # the last passing label still checks the frames after this one
+                label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, unreadable, None, 0,
+                                  anchor_nodes_px=anchor, anchor_age=age)
             extrapolated = 0
             if np.isfinite(label.nodes_px).all():
                 # the rope can lie closer to a wall than the cube could go: reach two grid cells past the grid
@@ -99,11 +100,15 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
                 world = np.full((n, 2), np.nan)
             outside = int((~np.isfinite(world).all(axis=1)).sum())
             if label.ok and outside:
-                label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region")
+                anchor, age = anchor_of(prev)
+                label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region",
+                                path_px=None, width_px=0.0, anchor_nodes_px=anchor, anchor_age=age)
+            prev = label  # flagged here too: the next frame does not follow it
             g = frame.gripper
             held = _grasp_node(g, world, held)
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
-            heights.append(np.nan if g is None else g.z_m / lift)  # the platform's z_norm
+            # the platform's z_norm; without a state, the command's height stands in
+            heights.append(g.z_m / lift if g is not None else (frame.command.z_m / lift if frame.command else np.nan))
             c = frame.command
             waypoint = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
             cols[rope_schema.STATE].append(state)

@@ -18,12 +18,12 @@ from gripflow.labelers.rope.cleanup import draw_bridge, pair_ends, u8_view
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
-from gripflow.labelers.rope.segmentation import rope_mask
+from gripflow.labelers.rope.segmentation import rope_mask, rope_mask_box
 from gripflow.labelers.rope.skeleton import build_graph, prune_spurs, trace_path
 from gripflow.labelers.rope.track import track_path
 from gripflow.labelers.rope.world import respace_in_world
 
-__all__ = ["RopeLabel", "RopeNodes", "RopeParams", "find_tip", "label_frame", "mask_to_nodes", "segment"]
+__all__ = ["RopeLabel", "RopeNodes", "RopeParams", "anchor_of", "find_tip", "label_frame", "mask_to_nodes", "segment"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class RopeParams:
         height = abs(card.camera.position_m[2])
         r, _, b = rope.color_rgb
         warm = max(r - b, 0) * ap.light[1] + rope.color_jitter * 2
-        # the grey fingers at their brightest, with the noise at its strongest (3 sigma on each channel)
+        # the grey fingers at their brightest (the core threshold lies halfway up to the darkest rope)
         finger = ropeness(card.gripper.color_rgb, ap.light[1])
         low = (rope_min + bg_mean) / 2
         core = (finger + rope_min) / 2 if rope_min > finger else None
@@ -138,7 +138,7 @@ class RopeLabel:
     anchor_age: int = 0  # ... and how many frames before it
 
 
-def _anchor(prev: "RopeLabel | None") -> tuple[np.ndarray | None, int]:
+def anchor_of(prev: "RopeLabel | None") -> tuple[np.ndarray | None, int]:
     """The nodes of the latest passing label before this frame, and how many frames back it lies."""
     if prev is None:
         return None, 0
@@ -171,9 +171,13 @@ def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     return rope_mask(image_bgr, params)[0]
 
 
-def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams) -> tuple[float, float] | None:
-    """Centroid (u, v) of the red tape on the rope, or None when no tape is visible."""
-    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
+def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams, *,
+             box: tuple[int, int, int, int] | None = None) -> tuple[float, float] | None:
+    """Centroid (u, v) of the red tape on the rope, or None when no tape is visible.
+
+    ``box``, the mask's bounding box ``(x, y, w, h)`` when the caller knows it, saves a scan.
+    """
+    c0, r0, w, h = box if box is not None else cv2.boundingRect(u8_view(mask))
     if w == 0:
         return None
     r0, c0, r1, c1 = max(r0 - 3, 0), max(c0 - 3, 0), r0 + h + 3, c0 + w + 3  # only look around the rope
@@ -216,15 +220,28 @@ def _gap_bridges(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
                 v = pts[k0] - pts[k1]
                 n = float(np.hypot(*v))
                 if n > 1e-9:
-                    ends.append((pts[0], v / n))
+                    ends.append((pts[0], v / n, node))
     if len(ends) <= 2:
         return []
-    pairs, _ = pair_ends(np.array([e for e, _ in ends]), np.array([d for _, d in ends]), [0] * len(ends), width_px)
+    # each end's piece of the skeleton: a piece keeps its two ends (a ring's own ends never close it)
+    parent = list(range(len(graph.node_rc)))
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for br in graph.branches:
+        if br.b >= 0:
+            parent[find(br.a)] = find(br.b)
+    pairs, _ = pair_ends(np.array([e for e, _, _ in ends]), np.array([d for _, d, _ in ends]),
+                         [find(node) for _, _, node in ends], width_px)
     return [(ends[i][0], ends[j][0]) for i, j in pairs]
 
 
 def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None,
-                  _bridge: bool = True) -> RopeNodes:
+                  box: tuple[int, int, int, int] | None = None, _bridge: bool = True) -> RopeNodes:
     """Ordered, evenly spaced nodes along a binary mask of one linear object.
 
     Skeletonises the mask, builds the skeleton graph, prunes spurs shorter than
@@ -257,9 +274,9 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     if mask.ndim != 2:
         raise ValueError(f"mask must be (H, W), got shape {mask.shape}")
     bad = lambda reason, w=0.0: RopeNodes(np.full((n_nodes, 2), np.nan), 0.0, False, reason, w)  # noqa: E731
-    if not mask.any():
+    c0, r0, w, h = box if box is not None else cv2.boundingRect(u8_view(mask))
+    if w == 0:
         return bad("empty mask")
-    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
     pad = 2
     r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
     crop = mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad]
@@ -290,8 +307,10 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
             # short gap: bridge the mask there and label it again
             whole = mask.copy()
             for a_rc, b_rc in bridges:
-                draw_bridge(whole, a_rc * f + [r0, c0], b_rc * f + [r0, c0], width)
-            return mask_to_nodes(whole, n_nodes, tip_px=tip_px, _bridge=False)
+                draw_bridge(whole, a_rc * f + 0.5 * (f - 1) + [r0, c0], b_rc * f + 0.5 * (f - 1) + [r0, c0], width)
+            bridged = mask_to_nodes(whole, n_nodes, tip_px=tip_px, _bridge=False)
+            if bridged.ok:
+                return bridged
     start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0]) / f
     path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start)
     if reason:
@@ -337,9 +356,9 @@ def _tip_distances(path: np.ndarray, tip: np.ndarray, width: float) -> tuple[flo
     return float(head), float(tail)
 
 
-def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px) -> RopeNodes | None:
+def _follow(mask: np.ndarray, prev: RopeLabel, n_nodes: int, tip_px, box) -> RopeNodes | None:
     """This frame's nodes from the previous label's centreline (:func:`track_path`), or None."""
-    c0, r0, w, h = cv2.boundingRect(u8_view(mask))
+    c0, r0, w, h = box
     pad = 2
     r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
     crop8 = np.ascontiguousarray(mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad], dtype=np.uint8)
@@ -373,18 +392,19 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     moved more than ``params.max_node_step_px`` a frame since the last passing label (up to
     ``params.anchor_frames`` back, across flagged frames: a crossing taken the wrong way round).
     """
-    mask, areas = rope_mask(image_bgr, params)
+    mask, areas, box = rope_mask_box(image_bgr, params)
+    has_mask = box[2] > 0
     reasons = []
     world_length_m = None
     large = [a for a in areas if a >= 0.2 * max(areas, default=0)]
     if len(large) > 1:
         reasons.append(f"{len(large)} large components")
-    tip = find_tip(image_bgr, mask, params) if mask.any() else None
+    tip = find_tip(image_bgr, mask, params, box=box) if has_mask else None
     nodes = None
-    if prev is not None and prev.ok and prev.path_px is not None and mask.any():
-        nodes = _follow(mask, prev, params.n_nodes, tip)
+    if prev is not None and prev.ok and prev.path_px is not None and has_mask:
+        nodes = _follow(mask, prev, params.n_nodes, tip, box)
     if nodes is None:
-        nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip)
+        nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip, box=box)
     if nodes.ok:
         path = refine_ends(nodes.path_px, image_bgr, params.max_warm, nodes.width_px)
         nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px, path)
@@ -424,7 +444,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         jump = float(np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).mean())
         if jump > params.max_jump_px:
             reasons.append(f"nodes jumped {jump:.0f} px from the previous frame")
-    anchor, age = _anchor(prev)
+    anchor, age = anchor_of(prev)
     if anchor is not None and age > params.anchor_frames:
         anchor, age = None, 0
     if nodes.ok and anchor is not None and not reasons:
@@ -435,12 +455,14 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             reasons.append(f"a node moved {step:.0f} px in {age} frame{'s' * (age > 1)} since the last passing "
                            f"label, more than {params.max_node_step_px:.0f} px a frame")
     b = params.border_px
-    if mask.any() and (mask[:b].any() or mask[-b:].any() or mask[:, :b].any() or mask[:, -b:].any()):
+    x, y, w, h = box
+    if has_mask and (x < b or y < b or x + w > mask.shape[1] - b or y + h > mask.shape[0] - b):
         reasons.append("rope touches the image border")
     lo, hi = params.length_band_px
     if nodes.ok and not lo <= nodes.length_px <= hi:
         reasons.append(f"length {nodes.length_px:.0f} px outside [{lo:.0f}, {hi:.0f}]")
     ok = not reasons
-    return RopeLabel(nodes.nodes_px, nodes.length_px, ok, "; ".join(reasons), tip, int(mask.sum()),
+    return RopeLabel(nodes.nodes_px, nodes.length_px, ok, "; ".join(reasons), tip,
+                     int(np.count_nonzero(mask[y:y + h, x:x + w])),
                      nodes.path_px if ok else None, nodes.width_px if ok else 0.0,
                      None if ok else anchor, 0 if ok else age)

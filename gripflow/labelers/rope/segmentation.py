@@ -9,10 +9,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask
+from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask, u8_view
 from gripflow.labelers.rope.pixel_kernels import rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores
 
-__all__ = ["rope_mask"]
+__all__ = ["rope_mask", "rope_mask_box"]
 
 _REACH = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
@@ -50,6 +50,13 @@ def _rope_pixels(image_bgr: np.ndarray, params) -> tuple[np.ndarray, np.ndarray 
 
 def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     """The rope mask and the areas of every large candidate component (for the quality flags)."""
+    mask, large, _ = rope_mask_box(image_bgr, params)
+    return mask, large
+
+
+def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int], tuple[int, int, int, int]]:
+    """:func:`rope_mask` and the mask's bounding box ``(x, y, w, h)`` (w = 0: empty), found in its region
+    only: the labeller's later steps crop by it instead of scanning the whole image again."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
     raw, strong = _rope_pixels(image_bgr, params)
@@ -64,9 +71,10 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:
-        return np.zeros(raw.shape, bool), []
+        return np.zeros(raw.shape, bool), [], (0, 0, 0, 0)
     best = 1 + int(np.argmax(areas))
-    width = params.width_px
+    width = params.width_px if params.width_px is not None and np.isfinite(params.width_px) and params.width_px > 0 \
+        else None
     # pieces of the rope cut off by a short gap (glare, a finger) come along, to be bridged or counted
     reach = 1 + int(np.ceil(MAX_GAP_WIDTHS * (width or 0.0) / 4))
     bx0, by0 = stats[best, 0] - reach, stats[best, 1] - reach
@@ -100,10 +108,21 @@ def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)
     others = [int(areas[k - 1]) for k in range(1, n) if k not in ids and areas[k - 1] >= params.min_area_px]
-    if width and mask.any():
-        cleaned = clean_mask(mask, width)
-        mask = cleaned.mask
-        large = [int(mask.sum())] + [a for a in cleaned.pieces_px if a >= params.min_area_px] + others
+    if params.refiner is not None:
+        box = cv2.boundingRect(u8_view(mask))  # a refiner may have drawn anywhere
+    else:
+        bx, by, bw, bh = cv2.boundingRect(u8_view(mask[y0:y1, x0:x1]))
+        box = (bx + x0, by + y0, bw, bh) if bw else (0, 0, 0, 0)
+    if width and box[2]:
+        cleaned = clean_mask(mask, width, box=box)
+        if cleaned.mask is not mask:  # repaired: only smaller or within the box (bridges join its pixels)
+            mask = cleaned.mask
+            bx, by, bw, bh = box
+            cx, cy, cw, ch = cv2.boundingRect(u8_view(mask[by:by + bh, bx:bx + bw]))
+            box = (cx + bx, cy + by, cw, ch) if cw else (0, 0, 0, 0)
+        x, y, w, h = box
+        large = [int(np.count_nonzero(mask[y:y + h, x:x + w]))] + \
+            [a for a in cleaned.pieces_px + cleaned.blobs_px if a >= params.min_area_px] + others
     elif len(ids) > 1:
         large = [int(areas[k - 1]) for k in ids if areas[k - 1] >= params.min_area_px] + others
-    return mask, large
+    return mask, large, box

@@ -80,9 +80,11 @@ def track_path(mask_u8: np.ndarray, prev_uv: np.ndarray, width_px: float) -> tup
         # a short stretch off the mask between two on it is a gap the rope is cut by (glare, a finger):
         # the previous centreline bridges it; only longer stretches count
         edges = np.flatnonzero(np.diff(np.r_[0, off.astype(np.int8), 0]))
+        forgiven = 0
         for a, b in zip(edges[::2], edges[1::2]):
-            if b - a <= MAX_GAP_WIDTHS * width:
-                off[a:b] = False
+            if b - a <= MAX_GAP_WIDTHS * width and forgiven + (b - a) <= 2 * MAX_GAP_WIDTHS * width:
+                off[a:b] = False  # at most two gaps' worth in all
+                forgiven += b - a
     outside = float(np.mean(off))
     if outside > MAX_OUTSIDE_SHARE:
         return None, width, f"{outside:.1%} of the followed centreline is off the mask"

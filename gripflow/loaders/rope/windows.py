@@ -108,8 +108,13 @@ class GraphDLODataset:
         self.nodes = cols[features.nodes].astype(np.float32, copy=False).reshape(len(cols["episode_index"]), -1, 2)
         action = cols[features.action]
         self.actions = action[:, :3].astype(np.float32, copy=False)
-        # the height each action leads to: the action is the next frame's pose, z its fourth value
-        self.z = action[:, 3].astype(np.float32) if action.ndim == 2 and action.shape[1] >= 4 else None
+        # the height each action leads to: the action is the next frame's pose, z its fourth value (named
+        # "z" where the dataset names its values: another dataset's fourth value is not taken for it)
+        names = info["features"][features.action].get("names")
+        names = names.get("axes", names.get("motors")) if isinstance(names, dict) else names
+        fourth_is_z = not names or len(names) < 4 or names[3] == "z"
+        self.z = action[:, 3].astype(np.float32) if action.ndim == 2 and action.shape[1] >= 4 and fourth_is_z \
+            else None
         self.grasp_index = cols[features.grasp_node].ravel().astype(np.int64) if features.grasp_node else None
         ok = cols[features.ok].ravel().astype(bool) if features.ok and require_ok else np.ones(len(self.nodes), bool)
         ok &= np.isfinite(self.nodes).all(axis=(1, 2))

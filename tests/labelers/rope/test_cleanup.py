@@ -71,7 +71,7 @@ def test_specks_go_and_a_second_rope_is_counted():
     far = np.column_stack([np.linspace(150, 450, 20), np.full(20, 420.0)])
     specked |= capsule_mask(far, WIDTH / 2)  # a rope-like piece nowhere near an end
     cleaned = clean_mask(specked, WIDTH)
-    assert cleaned.specks_dropped == 2 and cleaned.gaps_bridged == 0
+    assert cleaned.specks_dropped == 1 and len(cleaned.blobs_px) == 1 and cleaned.gaps_bridged == 0
     assert len(cleaned.pieces_px) == 1 and cleaned.pieces_px[0] > 1000
     assert (cleaned.mask == mask).all()
 
@@ -87,6 +87,31 @@ def test_a_gap_is_bridged_only_where_both_ends_line_up():
     # the same gap, but the far piece turned away at a right angle: not the same rope
     turned = capsule_mask(np.array([[straight[15, 0] + 8, 250.0], [straight[15, 0] + 8, 420.0]]), WIDTH / 2)
     assert clean_mask(left | turned, WIDTH).gaps_bridged == 0
+
+
+def test_a_ring_is_not_the_rope_and_what_it_encloses_stays():
+    """The piece with the most pixels is the rope, not the one whose outline encloses the most."""
+    centre, mask = _rope()
+    t = np.linspace(0, 2 * np.pi, 80)
+    ring = capsule_mask(np.column_stack([320 + 230 * np.cos(t), 240 + 200 * np.sin(t)]), 1.5)
+    cleaned = clean_mask(mask | ring, WIDTH)
+    assert (cleaned.mask == mask).all()
+
+
+def test_a_ring_with_its_ends_facing_is_not_closed_by_another_pieces_ends():
+    """Four ends in the skeleton, two of them a nearly closed ring's: those two stay ends."""
+    t = np.linspace(0.12, 2 * np.pi - 0.12, 90)  # its ends face each other across a fifth of a width
+    ring = capsule_mask(np.column_stack([250 + 150 * np.cos(t), 240 + 150 * np.sin(t)]), WIDTH / 2)
+    other = capsule_mask(np.column_stack([np.linspace(450, 620, 10), np.full(10, 240.0)]), WIDTH / 2)
+    from skimage.morphology import skeletonize
+
+    from gripflow.labelers.rope.nodes import _gap_bridges
+    from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
+
+    graph = prune_spurs(build_graph(skeletonize(ring | other)), min_length_px=1.2 * WIDTH)
+    assert _gap_bridges(graph, WIDTH) == []
+    res = mask_to_nodes(ring | other, 16)
+    assert not res.ok and "rope ends" in res.reason
 
 
 def test_ends_of_one_piece_pair_only_while_it_keeps_two():
