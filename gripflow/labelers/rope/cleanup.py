@@ -27,7 +27,8 @@ PIECE_AREA_WIDTHS2 = 1.5  # a piece off the rope smaller than this is a speck
 BLOB_WIDTHS = 1.1  # a piece reaching farther than this from its edge is no rope (two touching strands: ~1.0)
 MAX_GAP_WIDTHS = 1.5  # the longest gap bridged
 MAX_TURN_DEG = 45.0  # the two ends' directions: the rope turns at most this much across a gap
-MAX_OFFSET_DEG = 72.0  # and each end points towards the other within this (ends side by side do not)
+MAX_OFFSET_WIDTHS = 1.25  # and each end lies ahead of the other, at most this far off its line (a face's
+# middle is found to about half a width on a thick rope)
 
 
 def u8_view(mask: np.ndarray) -> np.ndarray:
@@ -65,7 +66,7 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
     """A piece's ends: where its skeleton stops (row, col), and the unit direction it runs out in there.
 
     The skeleton's spurs (shorter than 1.2 widths: a cut face's corners) are pruned first, as the
-    labeller prunes them; the direction is the branch's between one and three widths from the end.
+    labeller prunes them; the direction is the branch's between half a width and two widths from the end.
     """
     from skimage.morphology import skeletonize
 
@@ -90,9 +91,10 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
                 continue
             pts = br.pixels if end == 0 else br.pixels[::-1]
             arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-            # past the last width, where a flat cut face pulls the skeleton to one of its corners
-            k0 = min(int(np.searchsorted(arc, min(width_px, arc[-1] / 3))), len(pts) - 1)
-            k1 = min(int(np.searchsorted(arc, min(3 * width_px, arc[-1]))), len(pts) - 1)
+            # from half a width to two widths in: past where a flat cut face pulls the skeleton to one
+            # of its corners, short of where the rope bends away
+            k0 = min(int(np.searchsorted(arc, min(0.5 * width_px, arc[-1] / 3))), len(pts) - 1)
+            k1 = min(int(np.searchsorted(arc, min(2 * width_px, arc[-1]))), len(pts) - 1)
             v = pts[k0] - pts[k1]
             n = float(np.hypot(*v))
             if n <= 1e-9:
@@ -120,7 +122,8 @@ def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int], 
     Two ends pair when their gap is at most ``MAX_GAP_WIDTHS`` widths besides ``slack_widths`` (how far
     inside the mask the two points lie together: a skeleton stops about half a width short of each
     end, the middle of an end's last half width lies a quarter width in), the rope turns at most ``MAX_TURN_DEG`` from one to the other
-    and each points towards the other within ``MAX_OFFSET_DEG``. Ends of one group (a piece) pair only
+    and each lies ahead of the other, at most ``MAX_OFFSET_WIDTHS`` off the line the other points
+    along (ends side by side, pointing the same way, never pair). Ends of one group (a piece) pair only
     while the group keeps at least two ends: a rope has two.
 
     Parameters
@@ -140,7 +143,7 @@ def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int], 
         Each group's group after the joins (joined groups share one).
     """
     w = float(width_px)
-    cos_turn, cos_off = np.cos(np.radians(MAX_TURN_DEG)), np.cos(np.radians(MAX_OFFSET_DEG))
+    cos_turn = np.cos(np.radians(MAX_TURN_DEG))
     candidates = []
     for i in range(len(points_rc)):
         for j in range(i + 1, len(points_rc)):
@@ -149,7 +152,11 @@ def pair_ends(points_rc: np.ndarray, directions: np.ndarray, groups: list[int], 
             if dist < 1e-9 or dist - slack_widths * w > MAX_GAP_WIDTHS * w:
                 continue
             di, dj = directions[i], directions[j]
-            if float(di @ -dj) >= cos_turn and float(di @ gap) / dist >= cos_off and float(dj @ -gap) / dist >= cos_off:
+            ahead_i, ahead_j = float(di @ gap), float(dj @ -gap)
+            off_i = abs(float(di[0] * gap[1] - di[1] * gap[0]))
+            off_j = abs(float(dj[0] * gap[1] - dj[1] * gap[0]))
+            if (float(di @ -dj) >= cos_turn and min(ahead_i, ahead_j) > 0
+                    and max(off_i, off_j) <= MAX_OFFSET_WIDTHS * w):
                 candidates.append((dist, i, j))
     parent = {g: g for g in groups}
     count: dict[int, int] = {}

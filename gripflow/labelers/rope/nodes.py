@@ -214,9 +214,9 @@ def _gap_bridges(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
             if node >= 0 and deg.get(node) == 1:
                 pts = br.pixels if side == 0 else br.pixels[::-1]
                 arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-                # past the last width, where a flat cut face pulls the skeleton to one of its corners
-                k0 = min(int(np.searchsorted(arc, min(width_px, arc[-1] / 3))), len(pts) - 1)
-                k1 = min(int(np.searchsorted(arc, min(3 * width_px, arc[-1]))), len(pts) - 1)
+                # from half a width to two widths in (as clean_mask's ends)
+                k0 = min(int(np.searchsorted(arc, min(0.5 * width_px, arc[-1] / 3))), len(pts) - 1)
+                k1 = min(int(np.searchsorted(arc, min(2 * width_px, arc[-1]))), len(pts) - 1)
                 v = pts[k0] - pts[k1]
                 n = float(np.hypot(*v))
                 if n > 1e-9:
