@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "draw_bridge", "pair_ends", "u8_view"]
+__all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "draw_bridge", "graph_ends", "pair_ends",
+           "skeleton_gap_bridges", "u8_view"]
 
 HOLE_AREA_WIDTHS2 = 0.35  # enclosed background up to this many squared rope widths is a hole
 PIECE_AREA_WIDTHS2 = 1.5  # a piece off the rope smaller than this is a speck
@@ -66,7 +67,7 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
     """A piece's ends: where its skeleton stops (row, col), and the unit direction it runs out in there.
 
     The skeleton's spurs (shorter than 1.2 widths: a cut face's corners) are pruned first, as the
-    labeller prunes them; the direction is the branch's between half a width and two widths from the end.
+    labeller prunes them; the direction is :func:`graph_ends`'.
     """
     from skimage.morphology import skeletonize
 
@@ -79,35 +80,69 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
     if sk.sum() < 3:
         return []
     g = prune_spurs(build_graph(sk), min_length_px=max(3.0, 1.2 * width_px))
+    out = []
+    for e, v, _ in graph_ends(g, width_px):
+        # the skeleton stops at a corner of a flat (cut) face: the end's centre is the middle of
+        # the piece's last half width along the rope
+        local = rc[np.hypot(*(rc - e).T) <= 2 * width_px]
+        along = (local - e) @ v
+        face = local[along >= along.max() - 0.5 * width_px]
+        out.append((face.mean(axis=0) + [y - 1, x - 1], v))
+    return out
+
+
+def graph_ends(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """A skeleton graph's ends: each end node's (row, col), the unit direction the rope runs out in
+    there, and the node.
+
+    The direction is the end branch's from half a width to two widths in: past where a flat cut
+    face pulls the skeleton to one of its corners, short of where the rope bends away.
+    """
     degree: dict[int, int] = {}
-    for br in g.branches:
+    for br in graph.branches:
         degree[br.a] = degree.get(br.a, 0) + 1
         if br.b >= 0:
             degree[br.b] = degree.get(br.b, 0) + 1
     out = []
-    for br in g.branches:
+    for br in graph.branches:
         for end, node in ((0, br.a), (1, br.b)):
             if node < 0 or degree.get(node) != 1:
                 continue
             pts = br.pixels if end == 0 else br.pixels[::-1]
             arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-            # from half a width to two widths in: past where a flat cut face pulls the skeleton to one
-            # of its corners, short of where the rope bends away
             k0 = min(int(np.searchsorted(arc, min(0.5 * width_px, arc[-1] / 3))), len(pts) - 1)
             k1 = min(int(np.searchsorted(arc, min(2 * width_px, arc[-1]))), len(pts) - 1)
             v = pts[k0] - pts[k1]
             n = float(np.hypot(*v))
-            if n <= 1e-9:
-                continue
-            v = v / n
-            # the skeleton stops at a corner of a flat (cut) face: the end's centre is the middle of
-            # the piece's last half width along the rope
-            e = pts[0]
-            local = rc[np.hypot(*(rc - e).T) <= 2 * width_px]
-            along = (local - e) @ v
-            face = local[along >= along.max() - 0.5 * width_px]
-            out.append((face.mean(axis=0) + [y - 1, x - 1], v))
+            if n > 1e-9:
+                out.append((pts[0], v / n, node))
     return out
+
+
+def skeleton_gap_bridges(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Pairs of a skeleton's ends (row, col) to join across a gap, when it has more than two ends.
+
+    A gap inside a loop leaves the rope in one piece, so :func:`clean_mask` cannot see it; the
+    skeleton's ends pair as the pieces' do (:func:`pair_ends`), each connected part of the
+    skeleton keeping its own two ends (a ring's own ends never close it).
+    """
+    ends = graph_ends(graph, width_px)
+    if len(ends) <= 2:
+        return []
+    parent = list(range(len(graph.node_rc)))
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for br in graph.branches:
+        if br.b >= 0:
+            parent[find(br.a)] = find(br.b)
+    pairs, _ = pair_ends(np.array([e for e, _, _ in ends]), np.array([d for _, d, _ in ends]),
+                         [find(node) for _, _, node in ends], width_px)
+    return [(ends[i][0], ends[j][0]) for i, j in pairs]
 
 
 def _box(piece: np.ndarray) -> tuple[int, int, int, int]:

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from gripflow.labelers.rope.cleanup import draw_bridge, pair_ends, u8_view
+from gripflow.labelers.rope.cleanup import draw_bridge, skeleton_gap_bridges, u8_view
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
@@ -201,52 +201,15 @@ def _length(uv: np.ndarray) -> float:
     return float(arc_lengths(np.ascontiguousarray(uv, dtype=np.float64))[-1])
 
 
-def _gap_bridges(graph, width_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Pairs of the skeleton's ends (row, col) to join across a gap, when it has more than two ends."""
-    deg: dict[int, int] = {}
-    for br in graph.branches:
-        deg[br.a] = deg.get(br.a, 0) + 1
-        if br.b >= 0:
-            deg[br.b] = deg.get(br.b, 0) + 1
-    ends = []
-    for br in graph.branches:
-        for side, node in ((0, br.a), (1, br.b)):
-            if node >= 0 and deg.get(node) == 1:
-                pts = br.pixels if side == 0 else br.pixels[::-1]
-                arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-                # from half a width to two widths in (as clean_mask's ends)
-                k0 = min(int(np.searchsorted(arc, min(0.5 * width_px, arc[-1] / 3))), len(pts) - 1)
-                k1 = min(int(np.searchsorted(arc, min(2 * width_px, arc[-1]))), len(pts) - 1)
-                v = pts[k0] - pts[k1]
-                n = float(np.hypot(*v))
-                if n > 1e-9:
-                    ends.append((pts[0], v / n, node))
-    if len(ends) <= 2:
-        return []
-    # each end's piece of the skeleton: a piece keeps its two ends (a ring's own ends never close it)
-    parent = list(range(len(graph.node_rc)))
-
-    def find(k):
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    for br in graph.branches:
-        if br.b >= 0:
-            parent[find(br.a)] = find(br.b)
-    pairs, _ = pair_ends(np.array([e for e, _, _ in ends]), np.array([d for _, d, _ in ends]),
-                         [find(node) for _, _, node in ends], width_px)
-    return [(ends[i][0], ends[j][0]) for i, j in pairs]
-
-
 def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None,
                   box: tuple[int, int, int, int] | None = None, _bridge: bool = True) -> RopeNodes:
     """Ordered, evenly spaced nodes along a binary mask of one linear object.
 
     Skeletonises the mask, builds the skeleton graph, prunes spurs shorter than
-    1.2 rope widths, passes self-crossings straight through (least bending),
-    centres the path on the mask's cross-sections (sub-pixel), carries the ends
+    1.2 rope widths, joins ends that face each other across a short gap when the
+    skeleton has more than two (:func:`~gripflow.labelers.rope.cleanup.skeleton_gap_bridges`;
+    the mask is bridged there and labelled again, the unbridged answer kept if that
+    fails), passes self-crossings straight through (least bending), centres the path on the mask's cross-sections (sub-pixel), carries the ends
     that skeletonisation shortens out to the mask's edge and onto their round
     caps, and places ``n_nodes`` nodes evenly by arc length. Works on any such
     mask, whatever made it.
@@ -258,6 +221,8 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         At least 2.
     tip_px : (u, v), optional
         The tip; node 0 is then the end nearest to it.
+    box : (x, y, w, h), optional
+        The mask's bounding box, when the caller knows it (saves a scan of the whole mask).
 
     Returns
     -------
@@ -301,7 +266,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     width = float(2 * np.median(dist[rc_full[:, 0], rc_full[:, 1]]))
     graph = prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f))
     if _bridge:
-        bridges = _gap_bridges(graph, width / f)
+        bridges = skeleton_gap_bridges(graph, width / f)
         if bridges:
             # the rope is cut short (glare, a finger) where two of its ends face each other across a
             # short gap: bridge the mask there and label it again

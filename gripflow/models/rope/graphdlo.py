@@ -111,6 +111,11 @@ class GraphDLOConfig:
         return cls(**{"opening": False, "z": False, **d})  # runs saved before those inputs had none
 
 
+# the per-step inputs beyond (x, y, θ), in forward's order: config field, what it is, where a dataset has it
+_STEP_INPUTS = (("opening", "opening", "a state feature whose fourth value is the opening"),
+                ("z", "height", "an action feature whose fourth value is z (relabel it)"))
+
+
 def normalized_adjacency(n_nodes: int) -> np.ndarray:
     """Ã = D^{-1/2} A D^{-1/2} of the open chain 0-1-…-(N-1), (N, N) float32; rows of degree 0 stay 0."""
     a = np.zeros((n_nodes, n_nodes), np.float64)
@@ -193,18 +198,14 @@ class GraphDLO(nn.Module):
         if nodes.shape[1:] != (c.n_nodes, 2) or actions.shape[1:] != (c.horizon + 1, 3):
             raise ValueError(f"model expects nodes (B, {c.n_nodes}, 2) and actions (B, {c.horizon + 1}, 3), got "
                              f"{tuple(nodes.shape)} and {tuple(actions.shape)}")
-        if c.opening:
-            if opening is None or opening.shape[1:] != (c.horizon + 1,):
-                got = None if opening is None else tuple(opening.shape)
-                raise ValueError(f"this model also takes the gripper's opening, (B, {c.horizon + 1}), got {got}: "
-                                 "its dataset needs a state feature whose fourth value is the opening")
-            actions = torch.cat([actions, opening.unsqueeze(-1).to(actions.dtype)], dim=-1)
-        if c.z:
-            if z is None or z.shape[1:] != (c.horizon + 1,):
-                got = None if z is None else tuple(z.shape)
-                raise ValueError(f"this model also takes the gripper's height, (B, {c.horizon + 1}), got {got}: "
-                                 "its dataset needs an action feature whose fourth value is z (relabel it)")
-            actions = torch.cat([actions, z.unsqueeze(-1).to(actions.dtype)], dim=-1)
+        for (field, name, source), value in zip(_STEP_INPUTS, (opening, z)):
+            if not getattr(c, field):
+                continue
+            if value is None or value.shape[1:] != (c.horizon + 1,):
+                got = None if value is None else tuple(value.shape)
+                raise ValueError(f"this model also takes the gripper's {name}, (B, {c.horizon + 1}), got {got}: "
+                                 f"its dataset needs {source}")
+            actions = torch.cat([actions, value.unsqueeze(-1).to(actions.dtype)], dim=-1)
         out = self.mlp(self.features(nodes, grasp, actions))
         if c.head == "node":  # (B, N, T*2) → (B, T, N, 2)
             out = out.view(-1, c.n_nodes, c.horizon, 2).transpose(1, 2)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gripflow.datasets.geometry import resample_polyline
-from gripflow.labelers.rope.cleanup import clean_mask, pair_ends
+from gripflow.labelers.rope.cleanup import clean_mask, pair_ends, skeleton_gap_bridges
 from gripflow.labelers.rope.defects import DEFECT_KINDS, draw_defect
 from gripflow.labelers.rope.nodes import mask_to_nodes
 from gripflow.labelers.rope.track import track_path
@@ -105,11 +105,10 @@ def test_a_ring_with_its_ends_facing_is_not_closed_by_another_pieces_ends():
     other = capsule_mask(np.column_stack([np.linspace(450, 620, 10), np.full(10, 240.0)]), WIDTH / 2)
     from skimage.morphology import skeletonize
 
-    from gripflow.labelers.rope.nodes import _gap_bridges
     from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
 
     graph = prune_spurs(build_graph(skeletonize(ring | other)), min_length_px=1.2 * WIDTH)
-    assert _gap_bridges(graph, WIDTH) == []
+    assert skeleton_gap_bridges(graph, WIDTH) == []
     res = mask_to_nodes(ring | other, 16)
     assert not res.ok and "rope ends" in res.reason
 
