@@ -224,7 +224,8 @@ def _cmd_eval(args) -> int:
     if args.json:  # an earlier table is replaced, anything else refused
         check_not_input(args.json, [args.run, args.dataset], option="--json")
         check_file_output(args.json, "eval table", overwrite=True, option="--json")
-    r = evaluate_model(args.model, args.run, args.dataset, split=args.split)
+    rollout = {k: v for k, v in (("episodes", args.episodes), ("seed", args.seed)) if v is not None}
+    r = evaluate_model(args.model, args.run, args.dataset, split=args.split, **rollout)
     for line in r.describe():
         print(line)
     if args.json:

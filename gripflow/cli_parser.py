@@ -222,7 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("model", choices=tuple(specs), metavar="MODEL", help=", ".join(specs))
     ev.add_argument("run", metavar="RUN", help="a run directory from `gripflow train`")
     ev.add_argument("dataset", metavar="DATASET", help="a LeRobot v3.0 dataset of the model's task")
-    ev.add_argument("--split", choices=("auto", "val", "all"), default="auto", help="windows to evaluate on")
+    ev.add_argument("--split", choices=("auto", "val", "all"), default="auto",
+                    help="windows to evaluate on; for models run in an environment (bc): 'all' uses every object, "
+                         "otherwise the held-out objects")
+    ev.add_argument("--episodes", type=_whole(1, 100_000), metavar="N",
+                    help="models run in an environment (bc): seeded episodes per policy (default 200, the seed's)")
+    ev.add_argument("--seed", type=_seed, metavar="S",
+                    help="models run in an environment (bc): the episodes' seed (default: a fixed one)")
     ev.add_argument("--json", metavar="PATH", help="also write the table as JSON (replaces only an earlier one)")
 
     v = sub.add_parser("view", help="look at an episode, a dataset or a model's predictions in Rerun",

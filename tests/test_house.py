@@ -88,7 +88,7 @@ ALLOWED = {
     "datasets": {"errors"},
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
-    "envs": {"collectors", "datasets", "errors", "runtime"},
+    "envs": {"collectors", "datasets", "errors", "loaders", "models", "runtime"},
     "robots": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},
@@ -204,7 +204,7 @@ def test_every_registered_task_has_its_folders():
             assert importlib.import_module(f"gripflow.labelers.{kind}").LABELLER is None
 
 
-def test_each_task_folder_imports_only_its_own_task():
+def test_each_task_folder_imports_only_its_own_task_and_those_it_builds_on():
     from gripflow.datasets.tasks import TASKS
 
     wrong = []
@@ -213,7 +213,8 @@ def test_each_task_folder_imports_only_its_own_task():
         if len(parts) < 3 or parts[2] not in TASKS:
             continue
         _, imports = _code_strings_and_imports(name)
-        for other in set(TASKS) - {parts[2], "calibration"}:  # every task may map through the calibration
+        # every task may map through the calibration, and a task uses the tasks it declares it builds on
+        for other in set(TASKS) - {parts[2], "calibration", *TASKS[parts[2]].builds_on}:
             wrong += [f"{name} imports {m}" for m in imports if len(m.split(".")) > 2 and m.split(".")[2] == other]
     assert not wrong, "\n".join(wrong)
 

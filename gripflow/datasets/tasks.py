@@ -26,6 +26,7 @@ from importlib import import_module
 
 from gripflow.datasets.grasp import schema as grasp_schema
 from gripflow.datasets.push import schema as push_schema
+from gripflow.datasets.rl import schema as rl_schema
 from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import GripflowError
 
@@ -54,6 +55,9 @@ class Task:
     marker : str or None
         A feature only this task's datasets have: how a LeRobot dataset that does not say its
         task (another tool's, or an older gripflow's) is recognised.
+    builds_on : tuple of str
+        The tasks whose folders this one's may use (the RL task's scenes, sampler and planner are the
+        grasp task's); every other task's stay out of its folders (``tests/test_house.py``).
     trials : tuple of (str, str) or ()
         How its datasets' actions are executed physically (``gripflow trial``): (``"module:function"``,
         one line for ``--help``); the function is ``f(dataset, out, *, trials, seed, sigma_m, workers,
@@ -72,6 +76,7 @@ class Task:
     marker: str | None = None
     exports: tuple[tuple[str, str, str], ...] = ()
     trials: tuple[str, str] | tuple[()] = ()
+    builds_on: tuple[str, ...] = ()
 
     def checks(self, card) -> list[str]:
         """The task's cross-checks of ``card`` (its sections present)."""
@@ -95,6 +100,10 @@ TASKS: dict[str, Task] = {t.kind: t for t in (
                    "Dex-Net 2.0's tensors (tensors/<field>_%05d.npz, config.json) that GQ-CNN code trains on"),),
          trials=("gripflow.collectors.grasp.trials:run_trials",
                  "grasp datasets: each grasp approached, closed, lifted 12.5 cm and shaken on its replayed scene")),
+    Task("rl", "the grasping environment (gripflow/GraspCloudGripper-v0) driven by a policy, a frame a step, "
+               "with LeRobot's next.reward, next.done and next.success",
+         ("grasp_objects", "grasps", "rl"), "gripflow.datasets.rl.card:check_rl_card", marker=rl_schema.REWARD,
+         builds_on=("grasp",)),
 )}
 
 

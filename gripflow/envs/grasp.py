@@ -8,10 +8,22 @@ train or test objects), with the CloudGripper's parallel jaws 10 cm above the pl
 the box is clipped and counted in ``info["clipped_actions"]``; a non-finite one is refused
 (``ValueError``). The jaws stay inside the enclosure; pushed down, they stop on the plate (a collision).
 
-**Observations** (a dict): ``depth`` (H, W, 1) float32 metres from the overhead camera (the
-card's depth camera, scaled to ``image_px``), ``rgb`` (H, W, 3) uint8 from the same camera when
-``rgb=True``, and ``state`` (7,) float32: the jaws' centre x, y, z (m), sin φ, cos φ, their
-opening (m) and whether they are closed (0/1). :class:`FrameStack` stacks them over time.
+**Observations** (a dict; ``obs_mode`` picks its keys):
+
+- ``depth`` (H, W, 1) float32 metres from the overhead camera: the card's depth camera at its
+  height, its focal length set so that the enclosure (plus 1 cm each side) fills the image's
+  ``image_px`` columns (3.75 mm a pixel at 64 px), so that a 2-4 cm object spans 5-10 pixels;
+- ``rgb`` (H, W, 3) uint8 from the same camera when ``rgb=True``;
+- ``state`` (7,) float32: the jaws' centre x, y, z (m), sin φ, cos φ, their opening (m) and whether
+  they are closed (0/1);
+- ``objects`` (K, 8) float32, K the card's most objects per scene: each object as the overhead camera
+  sees it (:func:`object_features`): present (0/1), x, y (m, its seen pixels' centre), top z (m),
+  sin 2ψ, cos 2ψ (ψ: the footprint's long axis, ambiguous by a half turn), its footprint's width and
+  length (m, from the pixels' second moments); zeros for an object that is absent or hidden.
+
+``obs_mode="image"`` (default) gives depth, rgb and state; ``"state"`` gives state and objects (the
+low-dimensional observation TQC trains on); ``"all"`` gives every key (what ``gripflow collect``
+records). :class:`FrameStack` stacks them over time.
 
 **Reward**, as the seed gives it: each stage once per episode, reaching +1 (the jaws' centre within
 ``reach_m`` of an object, horizontally, and within 5 cm above its top), touching +7 (a jaw touches
@@ -39,14 +51,76 @@ from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card import load_card
 
-__all__ = ["REWARDS", "FrameStack", "GraspEnv"]
+__all__ = ["OBJECT_FEATURES", "OBS_MODES", "REWARDS", "FrameStack", "GraspEnv", "object_features", "zoomed_camera"]
 
 #: the seed's shaped reward: each stage once per episode, a collision, a step
 REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0, "step": -0.005}
 LIFT_M = 0.125
 GRIP_FORCE_N = 10.0
+#: how fast each jaw moves when the claw closes or opens (m/s): a servo's pace, so that a closing jaw
+#: meets a light object without the impact that would fling it
+JAW_SPEED_M_S = 0.15
 SUBSTEPS = 10  # physics steps per action (4 ms each: 25 actions a second)
 SOLVER_ITERATIONS = 15
+#: while the claw is closed the squeeze's contacts need more (with 15, a held object creeps down the jaws)
+SOLVER_ITERATIONS_CLOSED = 50
+OBS_MODES = ("image", "state", "all")
+#: the columns of the ``objects`` observation
+OBJECT_FEATURES = ("present", "x_m", "y_m", "top_z_m", "sin_2psi", "cos_2psi", "width_m", "length_m")
+VIEW_MARGIN_M = 0.01
+
+
+def zoomed_camera(depth: CameraModel, workspace, image_px: int) -> CameraModel:
+    """``depth`` (a looking-down camera) with ``image_px`` columns whose view spans the enclosure plus
+    :data:`VIEW_MARGIN_M` each side, centred over it, rows in the enclosure's aspect (square pixels)."""
+    (x0, x1), (y0, y1) = workspace.enclosure_x_m, workspace.enclosure_y_m
+    span_x, span_y = x1 - x0 + 2 * VIEW_MARGIN_M, y1 - y0 + 2 * VIEW_MARGIN_M
+    height_px = max(8, int(round(image_px * span_y / span_x)))
+    height_m = depth.position_m[2]
+    f = image_px * height_m / span_x
+    return replace(depth, width_px=int(image_px), height_px=height_px, fx_px=f, fy_px=f, cx_px=(image_px - 1) / 2,
+                   cy_px=(height_px - 1) / 2, position_m=((x0 + x1) / 2, (y0 + y1) / 2, height_m),
+                   distortion=(0.0, 0.0, 0.0, 0.0, 0.0))
+
+
+def object_features(depth_m: np.ndarray, seg: np.ndarray, bodies, camera: CameraModel) -> np.ndarray:
+    """(len(bodies), 8) each body as a looking-down camera sees it (:data:`OBJECT_FEATURES`).
+
+    Parameters
+    ----------
+    depth_m : (H, W) float array
+        Depth along the optical axis (m), NaN where nothing is seen.
+    seg : (H, W) int array
+        The body seen at each pixel (-1: none).
+    bodies : sequence of int
+        The bodies to describe, in order.
+    camera : CameraModel
+        The camera that saw them.
+    """
+    out = np.zeros((len(bodies), len(OBJECT_FEATURES)), np.float32)
+    v, u = np.nonzero(np.isin(seg, bodies) & np.isfinite(depth_m))
+    if len(u) == 0:
+        return out
+    pts = camera.unproject(np.stack([u, v], axis=1).astype(np.float64), depth_m[v, u])
+    ids = seg[v, u]
+    for k, b in enumerate(bodies):
+        sel = ids == b
+        n = int(sel.sum())
+        if n < 2:
+            continue
+        q = pts[sel]
+        c = q[:, :2].mean(axis=0)
+        d = q[:, :2] - c
+        cov = d.T @ d / n
+        # each pixel is a square, not a point: its own spread (side² / 12), so that a 2-pixel object is 2 pixels wide
+        side_m = (camera.position_m[2] - q[:, 2].max()) / camera.fx_px
+        cov = cov + np.eye(2) * side_m ** 2 / 12.0
+        evals, evecs = np.linalg.eigh(cov)
+        major = evecs[:, 1]
+        psi = math.atan2(major[1], major[0])
+        out[k] = (1.0, c[0], c[1], q[:, 2].max(), math.sin(2 * psi), math.cos(2 * psi),
+                  math.sqrt(12.0 * max(evals[0], 0.0)), math.sqrt(12.0 * max(evals[1], 0.0)))
+    return out
 
 
 class GraspEnv(gym.Env):
@@ -56,28 +130,33 @@ class GraspEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, card="grasp-random-objects", *, split: str | None = "train", image_px: int = 64,
-                 rgb: bool = True, max_steps: int = 100, max_step_m: float = 0.01, max_turn_rad: float = 0.2,
-                 reach_m: float = 0.02, render_mode: str | None = None):
+                 rgb: bool = True, obs_mode: str = "image", max_steps: int = 100, max_step_m: float = 0.01,
+                 max_turn_rad: float = 0.2, reach_m: float = 0.02, render_mode: str | None = None):
         base = load_card(card) if isinstance(card, str) else card
-        if base.kind != "grasp":
-            raise ValueError(f"{base.name}: a {base.kind} card; GraspCloudGripper needs a grasp card")
+        if base.kind not in ("grasp", "rl") or base.grasp_objects is None or base.grasps is None:
+            raise ValueError(f"{base.name}: a {base.kind} card; GraspCloudGripper needs a grasp or rl card")
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {', '.join(OBS_MODES)}, got {obs_mode!r}")
         if split is not None:
             base = replace(base, grasp_objects=replace(base.grasp_objects, split=split))
         self.card = base
         self.max_steps, self.max_step_m, self.max_turn_rad, self.reach_m = max_steps, max_step_m, max_turn_rad, reach_m
-        self.render_mode = render_mode
-        depth = CameraModel.from_spec(base.depth_camera)
-        k = image_px / depth.width_px
-        self.camera = replace(depth, width_px=image_px, height_px=int(round(depth.height_px * k)),
-                              fx_px=depth.fx_px * k, fy_px=depth.fy_px * k, cx_px=(image_px - 1) / 2,
-                              cy_px=(round(depth.height_px * k) - 1) / 2)
+        self.render_mode, self.obs_mode = render_mode, obs_mode
+        #: the card's own depth camera (full resolution), which the scripted planner plans on
+        self.planning_camera = CameraModel.from_spec(base.depth_camera)
+        self.camera = zoomed_camera(self.planning_camera, base.workspace, image_px)
         self._plate_depth = self.camera.plane_depth_m(0.0).astype(np.float32)  # the camera never moves
         h, w = self.camera.height_px, self.camera.width_px
-        self.with_rgb = rgb
-        obs = {"depth": spaces.Box(0.0, 5.0, (h, w, 1), np.float32),
-               "state": spaces.Box(-np.inf, np.inf, (7,), np.float32)}
-        if rgb:
-            obs["rgb"] = spaces.Box(0, 255, (h, w, 3), np.uint8)
+        self.with_rgb = rgb and obs_mode != "state"
+        self.max_objects = base.grasp_objects.per_scene[1]
+        obs = {}
+        if obs_mode != "state":
+            obs["depth"] = spaces.Box(0.0, 5.0, (h, w, 1), np.float32)
+            if self.with_rgb:
+                obs["rgb"] = spaces.Box(0, 255, (h, w, 3), np.uint8)
+        obs["state"] = spaces.Box(-np.inf, np.inf, (7,), np.float32)
+        if obs_mode != "image":
+            obs["objects"] = spaces.Box(-np.inf, np.inf, (self.max_objects, len(OBJECT_FEATURES)), np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
         self.scene: GraspScene | None = None
@@ -108,6 +187,8 @@ class GraspEnv(gym.Env):
         self.jaws = Jaws(cid, self.card.grasps, friction=1.0, yaw=0.0, collide=True)
         self._half_open = self.card.grasps.max_width_m / 2 + self.card.grasps.finger_thickness_m / 2
         self.jaws.put(self._finger_centre(), self.yaw, self._half_open)
+        self._half = self._half_open
+        self._dt = p.getPhysicsEngineParameters(physicsClientId=cid)["fixedTimeStep"]
         self.steps, self.collisions, self.clipped = 0, 0, 0
         self.stages = dict.fromkeys(("reach", "touch", "grasp", "lift"), False)
         self._touching_solid = False
@@ -127,10 +208,16 @@ class GraspEnv(gym.Env):
         cid = self.scene.cid
         self.centre = np.clip(self.centre + a[:3] * self.max_step_m, *self.bounds)
         self.yaw = (self.yaw + a[3] * self.max_turn_rad + math.pi) % (2 * math.pi) - math.pi
-        self.closed = bool(a[4] > 0)
-        half = self.card.grasps.finger_thickness_m / 2 - 0.002 if self.closed else self._half_open
+        closed = bool(a[4] > 0)
+        if closed != self.closed:
+            p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS_CLOSED if closed else SOLVER_ITERATIONS,
+                                        physicsClientId=cid)
+        self.closed = closed
+        target = self.card.grasps.finger_thickness_m / 2 - 0.002 if self.closed else self._half_open
+        reach = JAW_SPEED_M_S * self._dt
         for _ in range(SUBSTEPS):
-            self.jaws.drive(self._finger_centre(), self.yaw, half, GRIP_FORCE_N if self.closed else 200.0)
+            self._half += float(np.clip(target - self._half, -reach, reach))
+            self.jaws.drive(self._finger_centre(), self.yaw, self._half, GRIP_FORCE_N if self.closed else 200.0)
             p.stepSimulation(physicsClientId=cid)
         self.steps += 1
         terms = {k: 0.0 for k in REWARDS}
@@ -174,11 +261,25 @@ class GraspEnv(gym.Env):
 
     def _observe(self) -> dict:
         depth, seg = render_depth_m(self.scene.cid, self.camera)
-        depth = np.where(np.isfinite(depth), depth, self._plate_depth).astype(np.float32)
-        obs = {"depth": np.nan_to_num(depth, nan=0.0)[..., None], "state": self._state()}
-        if self.with_rgb:
-            obs["rgb"] = self._rgb(seg)
+        obs = {}
+        if self.obs_mode != "state":
+            filled = np.where(np.isfinite(depth), depth, self._plate_depth).astype(np.float32)
+            obs["depth"] = np.nan_to_num(filled, nan=0.0)[..., None]
+            if self.with_rgb:
+                obs["rgb"] = self._rgb(seg)
+        obs["state"] = self._state()
+        if self.obs_mode != "image":
+            feats = np.zeros((self.max_objects, len(OBJECT_FEATURES)), np.float32)
+            bodies = self.scene.bodies[:self.max_objects]
+            feats[:len(bodies)] = object_features(depth, seg, bodies, self.camera)
+            obs["objects"] = feats
         return obs
+
+    def planning_depth_m(self) -> np.ndarray:
+        """(H, W) float64 depth (m) of the scene now from the card's full-resolution depth camera, the plate where
+        nothing else is seen (what a planner on the cell's depth camera sees; not part of the observation)."""
+        depth, _ = render_depth_m(self.scene.cid, self.planning_camera)
+        return np.where(np.isfinite(depth), depth, self.planning_camera.plane_depth_m(0.0))
 
     def _rgb(self, seg: np.ndarray) -> np.ndarray:
         """Colour by what each pixel sees: the plate grey, objects the card's colour, the jaws dark."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from gripflow.datasets.lerobot_reader import read_dataset_kind
-from gripflow.errors import CheckpointError, DatasetError
+from gripflow.errors import CheckpointError, DatasetError, GripflowError
 from gripflow.models.spec import ModelSpec, find_model
 
 __all__ = ["evaluate_model", "read_run_model", "train_model"]
@@ -63,11 +63,15 @@ def read_run_model(run_dir: str | Path) -> str:
     return model
 
 
-def evaluate_model(name: str, run_dir: str | Path, dataset: str | Path, *, split: str = "auto"):
-    """Evaluate the run of model ``name`` on ``dataset`` beside the model's baselines."""
+def evaluate_model(name: str, run_dir: str | Path, dataset: str | Path, *, split: str = "auto", **rollout):
+    """Evaluate the run of model ``name`` on ``dataset`` beside the model's baselines; ``rollout`` (``episodes``,
+    ``seed``) is for models evaluated by running them in an environment."""
+    if rollout and not find_model(name).rollouts:
+        raise GripflowError(f"--{' --'.join(rollout)}: {name} is evaluated on its dataset's windows, not by running "
+                            "it in an environment; leave it out")
     held = read_run_model(run_dir)
     if held != name:
         raise CheckpointError(f"{run_dir}: holds a run of model {held!r}, not {name}; evaluate it as "
                               f"`gripflow eval {held} {run_dir} DATASET`")
     spec = _checked(name, dataset)
-    return spec.entry("evaluate")(run_dir, dataset, split=split)
+    return spec.entry("evaluate")(run_dir, dataset, split=split, **rollout)

@@ -55,6 +55,8 @@ class ModelSpec:
     #: the command line's training defaults where this model's recipe differs (``minutes``, ``batch_size``,
     #: ``lr``, ``epochs``, ``val_share``), as (dest, value) pairs
     train_defaults: tuple[tuple[str, object], ...] = ()
+    #: evaluated by running it in an environment (``gripflow eval --episodes N --seed S``), not on windows
+    rollouts: bool = False
 
     def entry(self, which: str):
         """The ``train`` or ``evaluate`` function (imports the model's code, torch with it)."""

@@ -1,0 +1,26 @@
+"""The RL task's models: behaviour cloning of the recorded policy (:mod:`.bc`), evaluated by running it in the
+grasping environment beside the scripted planner and random actions (:mod:`gripflow.envs.evaluate`).
+Importing this package imports no torch; the entry points do."""
+
+from gripflow.models.spec import ModelSpec, Option
+
+MODELS = (
+    ModelSpec(
+        name="bc", kind="rl",
+        summary="behaviour cloning: the jaws' and the objects' state to the recorded action (an MLP)",
+        description="Train behaviour cloning on DATASET's recorded steps (an rl dataset: `gripflow collect` on an "
+                    "rl card with the scripted policy, then `gripflow label`): an MLP from the low-dimensional "
+                    "observation (the jaws' 7 numbers, 8 per object) to the 5 actions, mean squared error, Adam, "
+                    "episodes held out whole, the successful episodes only unless --all-episodes. RUN gets model.pt "
+                    "and config.json; `gripflow eval bc RUN DATASET` runs it on held-out objects.",
+        baselines=("scripted", "random"),
+        options=(
+            Option("--all-episodes", "all_episodes", "flag", False,
+                   "train on every episode, not only those that lifted an object"),
+        ),
+        train="gripflow.models.rl.bc:train_from_options",
+        evaluate="gripflow.envs.evaluate:evaluate_bc",
+        train_defaults=(("minutes", 5.0), ("batch_size", 256), ("lr", 1e-3), ("epochs", 200)),
+        rollouts=True,
+    ),
+)

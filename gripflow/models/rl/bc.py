@@ -1,0 +1,192 @@
+"""``gripflow train bc``: behaviour cloning of a recorded policy, an MLP from the low-dimensional observation to
+the action, and the policy that runs a trained one.
+
+The network: the observation vector (:func:`~gripflow.loaders.rl.steps.obs_vector`: the jaws' 7 numbers
+and 8 per object), standardised by the training steps' mean and spread, through two hidden layers
+of ``hidden`` units (ReLU) to the 5 actions, squashed to [-1, 1] by tanh; mean squared error
+against the recorded actions, Adam. The run directory gets ``model.pt`` (the state dict) and
+``config.json`` (the observation's layout, the normalisation, the split, the history).
+
+:func:`load_policy` turns a run back into a policy for :class:`~gripflow.envs.grasp.GraspEnv`; it refuses
+an environment whose observation differs from the one the run was trained on, naming the difference.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from gripflow.datasets.outputs import check_run_dir
+from gripflow.errors import CheckpointError, GripflowError
+from gripflow.loaders.rl.steps import StepDataset, obs_vector
+
+__all__ = ["MODEL", "BCPolicy", "BCSettings", "BCTrainResult", "load_policy", "train_bc_run", "train_from_options"]
+
+MODEL = "bc"
+STATE_DIM = 7
+OBJECT_DIM = 8
+
+
+@dataclass(frozen=True)
+class BCSettings:
+    """Behaviour cloning's settings: budget, optimiser, network."""
+
+    minutes: float = 5.0
+    epochs: int = 200
+    batch_size: int = 256
+    lr: float = 1e-3
+    seed: int = 0
+    hidden: int = 256
+    successful_only: bool = True
+
+
+class BCNet(nn.Module):
+    """Observation vector → action in [-1, 1]^5, its input standardisation kept as buffers."""
+
+    def __init__(self, obs_dim: int, hidden: int = 256):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(obs_dim))
+        self.register_buffer("std", torch.ones(obs_dim))
+        self.net = nn.Sequential(nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                                 nn.Linear(hidden, 5))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net((obs - self.mean) / self.std))
+
+
+@dataclass(frozen=True)
+class BCTrainResult:
+    run_dir: str
+    train_steps: int
+    val_steps: int
+    epochs: int
+    minutes: float
+    val_mse: float
+
+    def describe(self) -> list[str]:
+        return [f"{self.run_dir}: behaviour cloning on {self.train_steps} steps, {self.epochs} epochs in "
+                f"{self.minutes:.1f} min; held-out episodes' steps ({self.val_steps}): action MSE {self.val_mse:.4f}"]
+
+
+def train_bc_run(dataset: str | Path, run_dir: str | Path, settings: BCSettings = BCSettings(), *,
+                 val_share: float = 0.2, overwrite: bool = False, progress=None, threads: int = 2) -> BCTrainResult:
+    """Train behaviour cloning on ``dataset`` (an RL dataset) into ``run_dir``."""
+    run = check_run_dir(run_dir, [dataset], overwrite=overwrite)
+    kw = {"val_share": val_share, "seed": settings.seed, "successful_only": settings.successful_only}
+    train = StepDataset.load(dataset, split="train", **kw)
+    try:
+        val = StepDataset.load(dataset, split="val", **kw)
+    except GripflowError:
+        val = None
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(threads)
+    x = torch.from_numpy(train.obs)
+    y = torch.from_numpy(np.clip(train.actions, -1.0, 1.0))
+    model = BCNet(x.shape[1], settings.hidden)
+    model.mean.copy_(x.mean(0))
+    model.std.copy_(x.std(0).clamp_min(1e-3))
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+    g = torch.Generator().manual_seed(settings.seed)
+    t0, budget = time.perf_counter(), settings.minutes * 60.0
+    history = []
+    steps = 0
+    for epoch in range(settings.epochs):
+        order = torch.randperm(len(x), generator=g)
+        total = 0.0
+        for i in range(0, len(x), settings.batch_size):
+            b = order[i:i + settings.batch_size]
+            loss = ((model(x[b]) - y[b]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(b)
+            steps += 1
+        history.append(total / len(x))
+        elapsed = time.perf_counter() - t0
+        if progress is not None:
+            progress(epoch + 1, steps, history[-1], elapsed, budget)
+        if elapsed > budget:
+            break
+    val_mse = float("nan")
+    if val is not None:
+        with torch.no_grad():
+            val_mse = float(((model(torch.from_numpy(val.obs)) - torch.from_numpy(np.clip(val.actions, -1, 1)))
+                             ** 2).mean())
+    minutes = (time.perf_counter() - t0) / 60.0
+    run.mkdir(parents=True, exist_ok=True)
+    torch.save(model.state_dict(), run / "model.pt")
+    cfg = {"model": MODEL,
+           "observation": {"state": STATE_DIM, "max_objects": train.max_objects, "object_features": OBJECT_DIM},
+           "dataset": {"roots": [str(Path(dataset).resolve())], "val_share": val_share, "seed": settings.seed,
+                       "val_episodes": list(train.val_episodes)},
+           "train": {**asdict(settings), "history": history, "minutes": minutes, "val_mse": val_mse}}
+    (run / "config.json").write_text(json.dumps(cfg, indent=1) + "\n")
+    return BCTrainResult(str(run), len(train), 0 if val is None else len(val), len(history), minutes, val_mse)
+
+
+def train_from_options(dataset, run_dir, options: dict, *, overwrite: bool = False, progress=None):
+    """:func:`train_bc_run` from the command line's options."""
+    settings = replace(BCSettings(), **{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed")
+                                        if k in options},
+                       successful_only=not options.get("all_episodes", False))
+    return train_bc_run(dataset, run_dir, settings, val_share=options.get("val_share", 0.2), overwrite=overwrite,
+                        progress=progress)
+
+
+class BCPolicy:
+    """A trained behaviour-cloning run as a policy (:class:`gripflow.envs.policies.Policy`'s interface)."""
+
+    name = "checkpoint"
+
+    def __init__(self, model: BCNet, config: dict, run_dir: str):
+        self.model, self.config, self.run_dir = model.eval(), config, run_dir
+
+    def reset(self, env, obs) -> None:
+        want = self.config["observation"]
+        space = env.observation_space
+        have = {"state": space["state"].shape[-1] if "state" in space.spaces else None,
+                "max_objects": space["objects"].shape[-2] if "objects" in space.spaces else None,
+                "object_features": space["objects"].shape[-1] if "objects" in space.spaces else None}
+        diff = [f"{k}: trained on {want[k]}, this environment has {have[k]}" for k in want if want[k] != have[k]]
+        if diff:
+            raise CheckpointError(f"{self.run_dir}: trained on another observation space ({'; '.join(diff)}); "
+                                  "run it in an environment with obs_mode='state' or 'all' on a card with "
+                                  f"{want['max_objects']} objects at most, or train it again")
+
+    def act(self, obs) -> np.ndarray:
+        with torch.no_grad():
+            a = self.model(torch.from_numpy(obs_vector(obs))[None])[0].numpy()
+        return a.astype(np.float32)
+
+
+def load_policy(run_dir: str | Path) -> BCPolicy:
+    """The policy a `gripflow train bc` run holds.
+
+    Raises
+    ------
+    CheckpointError
+        When ``run_dir`` is not a behaviour-cloning run, or its files are unreadable.
+    """
+    run = Path(run_dir)
+    try:
+        cfg = json.loads((run / "config.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"{run / 'config.json'}: not readable ({exc}); is {run} a `gripflow train bc` run?") \
+            from None
+    if cfg.get("model") != MODEL:
+        raise CheckpointError(f"{run}: holds a run of model {cfg.get('model')!r}, not bc")
+    o = cfg["observation"]
+    model = BCNet(o["state"] + o["max_objects"] * o["object_features"], cfg["train"]["hidden"])
+    try:
+        model.load_state_dict(torch.load(run / "model.pt", map_location="cpu", weights_only=True))
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise CheckpointError(f"{run / 'model.pt'}: cannot be loaded ({exc}); train the run again") from None
+    return BCPolicy(model, cfg, str(run))
+
+

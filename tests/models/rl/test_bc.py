@@ -1,0 +1,74 @@
+"""`gripflow train bc` and `gripflow eval bc`: behaviour cloning learns the recorded actions, runs in the
+environment on seeded held-out episodes beside its baselines, and refuses what it cannot run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from gripflow.cli import main  # noqa: E402
+from gripflow.collectors.run import collect  # noqa: E402
+from gripflow.datasets import load_card  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bc")
+    collect(load_card("rl-grasp-primitives", overrides={"rl.max_steps": 40}), tmp / "col", episodes=8, seed=1,
+            workers=2)
+    assert main(["label", str(tmp / "col"), "--out", str(tmp / "ds"), "--workers", "2", "--quiet"]) == 0
+    assert main(["train", "bc", str(tmp / "ds"), "--out", str(tmp / "run"), "--minutes", "0.3", "--epochs", "300",
+                 "--quiet"]) == 0
+    return tmp
+
+
+def test_training_fits_the_recorded_actions(trained):
+    from gripflow.loaders.rl.steps import StepDataset
+    from gripflow.models.rl.bc import load_policy
+
+    cfg = json.loads((trained / "run" / "config.json").read_text())
+    assert cfg["model"] == "bc" and cfg["observation"] == {"state": 7, "max_objects": 3, "object_features": 8}
+    hist = cfg["train"]["history"]
+    assert hist[-1] < 0.5 * hist[0]
+    policy = load_policy(trained / "run")
+    steps = StepDataset.load(trained / "ds", split="train")
+    pred = np.stack([policy.act({"state": o[:7], "objects": o[7:].reshape(3, 8)}) for o in steps.obs])
+    mse = float(((pred - np.clip(steps.actions, -1, 1)) ** 2).mean())
+    spread = float(np.clip(steps.actions, -1, 1).var(axis=0).mean())
+    assert mse < 0.5 * spread  # it learnt the actions, not their mean
+    assert set(steps.episodes).isdisjoint(cfg["dataset"]["val_episodes"])
+
+
+def test_eval_runs_the_policy_beside_its_baselines_on_the_same_episodes(trained, tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    assert main(["eval", "bc", str(trained / "run"), str(trained / "ds"), "--episodes", "2", "--seed", "3",
+                 "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["split"] == "test" and set(d["baselines"]) == {"scripted", "random"}
+    for row in [d["model"], *d["baselines"].values()]:
+        assert row["episodes"] == 2 and 0.0 <= row["success_rate"] <= 1.0 and 1 <= row["mean_length"] <= 40
+    assert d["baselines"]["scripted"]["success_rate"] >= d["baselines"]["random"]["success_rate"]
+    text = capsys.readouterr().out
+    assert "scripted: success" in text and "bc: success" in text
+
+
+def test_a_checkpoint_of_another_observation_space_is_refused(trained):
+    from gripflow.envs.grasp import GraspEnv
+    from gripflow.errors import CheckpointError
+    from gripflow.models.rl.bc import load_policy
+
+    env = GraspEnv(load_card("rl-grasp-primitives", overrides={"grasp_objects.per_scene": [1, 1]}), obs_mode="state")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(CheckpointError, match="max_objects: trained on 3, this environment has 1"):
+        load_policy(trained / "run").reset(env, obs)
+    env.close()
+
+
+def test_rollout_options_are_refused_for_models_evaluated_on_windows(trained, capsys):
+    assert main(["eval", "gqcnn", str(trained / "run"), str(trained / "ds"), "--episodes", "3"]) != 0
+    assert "evaluated on its dataset's windows" in capsys.readouterr().err
+    assert main(["train", "bc", str(trained / "col"), "--out", str(trained / "run2"), "--quiet"]) != 0
