@@ -55,7 +55,7 @@ def rollouts(make, card, *, episodes: int = 200, seed: int = EVAL_SEED, split: s
     (``split``: its objects' split, the held-out ``"test"`` by default; None keeps the card's)."""
     r = card.rl
     kw = {} if r is None else {"image_px": r.image_px, "max_steps": r.max_steps, "max_step_m": r.max_step_m,
-                               "max_turn_rad": r.max_turn_rad}
+                               "max_turn_rad": r.max_turn_rad, "jaw_friction": r.jaw_friction}
     env = GraspEnv(card, split=split, obs_mode=obs_mode, rgb=False, **kw)
     wins, returns, lengths = [], [], []
     try:

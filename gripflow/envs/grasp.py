@@ -19,11 +19,15 @@ the box is clipped and counted in ``info["clipped_actions"]``; a non-finite one 
 - ``objects`` (K, 8) float32, K the card's most objects per scene: each object as the overhead camera
   sees it (:func:`object_features`): present (0/1), x, y (m, its seen pixels' centre), top z (m),
   sin 2ψ, cos 2ψ (ψ: the footprint's long axis, ambiguous by a half turn), its footprint's width and
-  length (m, from the pixels' second moments); zeros for an object that is absent or hidden.
+  length (m, from the pixels' second moments); the seen objects nearest the plate's middle first,
+  then zero rows (absent or hidden objects).
 
 ``obs_mode="image"`` (default) gives depth, rgb and state; ``"state"`` gives state and objects (the
 low-dimensional observation TQC trains on); ``"all"`` gives every key (what ``gripflow collect``
 records). :class:`FrameStack` stacks them over time.
+
+**The claw** closes at ``JAW_SPEED_M_S`` per jaw and squeezes with at most ``GRIP_FORCE_N``; its pads'
+friction is ``jaw_friction`` (:data:`JAW_FRICTION`).
 
 **Reward**, as the seed gives it: each stage once per episode, reaching +1 (the jaws' centre within
 ``reach_m`` of an object, horizontally, and within 5 cm above its top), touching +7 (a jaw touches
@@ -51,7 +55,8 @@ from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card import load_card
 
-__all__ = ["OBJECT_FEATURES", "OBS_MODES", "REWARDS", "FrameStack", "GraspEnv", "object_features", "zoomed_camera"]
+__all__ = ["OBJECT_FEATURES", "OBS_MODES", "REWARDS", "FrameStack", "GraspEnv", "object_features", "ordered_objects",
+           "zoomed_camera"]
 
 #: the seed's shaped reward: each stage once per episode, a collision, a step
 REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0, "step": -0.005}
@@ -60,6 +65,10 @@ GRIP_FORCE_N = 10.0
 #: how fast each jaw moves when the claw closes or opens (m/s): a servo's pace, so that a closing jaw
 #: meets a light object without the impact that would fling it
 JAW_SPEED_M_S = 0.15
+#: the jaws' own friction coefficient; PyBullet multiplies it by the object's (0.4-0.6 on the shipped cards), so
+#: 2 gives 0.8-1.2, a rubber pad's. PyBullet touches a flat finger at one point, with no patch to resist a held
+#: object's turn; with bare plastic's 0.4-0.6 one grasp in five slipped out while lifting (docs/rl.md).
+JAW_FRICTION = 2.0
 SUBSTEPS = 10  # physics steps per action (4 ms each: 25 actions a second)
 SOLVER_ITERATIONS = 15
 #: while the claw is closed the squeeze's contacts need more (with 15, a held object creeps down the jaws)
@@ -81,6 +90,16 @@ def zoomed_camera(depth: CameraModel, workspace, image_px: int) -> CameraModel:
     return replace(depth, width_px=int(image_px), height_px=height_px, fx_px=f, fy_px=f, cx_px=(image_px - 1) / 2,
                    cy_px=(height_px - 1) / 2, position_m=((x0 + x1) / 2, (y0 + y1) / 2, height_m),
                    distortion=(0.0, 0.0, 0.0, 0.0, 0.0))
+
+
+def ordered_objects(feats: np.ndarray, centre_m, k: int) -> np.ndarray:
+    """(k, 8) the seen objects of ``feats`` (:func:`object_features`) nearest ``centre_m`` (x, y) first, then
+    zero rows: the observation's order, which does not depend on the simulator's body order."""
+    seen = feats[feats[:, 0] > 0]
+    order = np.argsort(np.hypot(seen[:, 1] - centre_m[0], seen[:, 2] - centre_m[1]), kind="stable")
+    out = np.zeros((k, feats.shape[1]), np.float32)
+    out[:min(k, len(seen))] = seen[order][:k]
+    return out
 
 
 def object_features(depth_m: np.ndarray, seg: np.ndarray, bodies, camera: CameraModel) -> np.ndarray:
@@ -131,7 +150,8 @@ class GraspEnv(gym.Env):
 
     def __init__(self, card="grasp-random-objects", *, split: str | None = "train", image_px: int = 64,
                  rgb: bool = True, obs_mode: str = "image", max_steps: int = 100, max_step_m: float = 0.01,
-                 max_turn_rad: float = 0.2, reach_m: float = 0.02, render_mode: str | None = None):
+                 max_turn_rad: float = 0.2, reach_m: float = 0.02, jaw_friction: float = JAW_FRICTION,
+                 render_mode: str | None = None):
         base = load_card(card) if isinstance(card, str) else card
         if base.kind not in ("grasp", "rl") or base.grasp_objects is None or base.grasps is None:
             raise ValueError(f"{base.name}: a {base.kind} card; GraspCloudGripper needs a grasp or rl card")
@@ -141,6 +161,7 @@ class GraspEnv(gym.Env):
             base = replace(base, grasp_objects=replace(base.grasp_objects, split=split))
         self.card = base
         self.max_steps, self.max_step_m, self.max_turn_rad, self.reach_m = max_steps, max_step_m, max_turn_rad, reach_m
+        self.jaw_friction = float(jaw_friction)
         self.render_mode, self.obs_mode = render_mode, obs_mode
         #: the card's own depth camera (full resolution), which the scripted planner plans on
         self.planning_camera = CameraModel.from_spec(base.depth_camera)
@@ -149,6 +170,8 @@ class GraspEnv(gym.Env):
         h, w = self.camera.height_px, self.camera.width_px
         self.with_rgb = rgb and obs_mode != "state"
         self.max_objects = base.grasp_objects.per_scene[1]
+        ws = base.workspace
+        self.plate_centre_m = (float(np.mean(ws.enclosure_x_m)), float(np.mean(ws.enclosure_y_m)))
         obs = {}
         if obs_mode != "state":
             obs["depth"] = spaces.Box(0.0, 5.0, (h, w, 1), np.float32)
@@ -184,7 +207,7 @@ class GraspEnv(gym.Env):
                        np.array([ws.enclosure_x_m[1] - 0.01, ws.enclosure_y_m[1] - 0.01, 0.2]))
         self.centre = np.array([np.mean(ws.enclosure_x_m), np.mean(ws.enclosure_y_m), 0.1])
         self.yaw, self.closed = 0.0, False
-        self.jaws = Jaws(cid, self.card.grasps, friction=1.0, yaw=0.0, collide=True)
+        self.jaws = Jaws(cid, self.card.grasps, friction=self.jaw_friction, yaw=0.0, collide=True)
         self._half_open = self.card.grasps.max_width_m / 2 + self.card.grasps.finger_thickness_m / 2
         self.jaws.put(self._finger_centre(), self.yaw, self._half_open)
         self._half = self._half_open
@@ -269,10 +292,8 @@ class GraspEnv(gym.Env):
                 obs["rgb"] = self._rgb(seg)
         obs["state"] = self._state()
         if self.obs_mode != "image":
-            feats = np.zeros((self.max_objects, len(OBJECT_FEATURES)), np.float32)
-            bodies = self.scene.bodies[:self.max_objects]
-            feats[:len(bodies)] = object_features(depth, seg, bodies, self.camera)
-            obs["objects"] = feats
+            obs["objects"] = ordered_objects(object_features(depth, seg, self.scene.bodies, self.camera),
+                                             self.plate_centre_m, self.max_objects)
         return obs
 
     def planning_depth_m(self) -> np.ndarray:

@@ -31,7 +31,7 @@ LIFT_RAMP = 0.25  # the lift's speed grows by this share of the largest step eac
 SAFE_ABOVE_M = 0.02  # the jaws' bottom this far above the tallest object on the way over
 POSITION_TOL_M = 0.002
 ANTIPODAL_WEIGHT = 8.0
-TALL_WEIGHT = 0.0  # per cm of the object's top
+NEAREST_FIRST = True
 CENTRE_SCALE_M = 0.005
 LOWEST_BOTTOM_M = 0.003
 SAMPLES = 100
@@ -120,14 +120,16 @@ class ScriptedGrasp(Policy):
             cands = antipodal_candidates(depth, cam, self.rng, self.samples, max_width_m=usable_m, mu=g.mu)
         height = _height_map(depth, cam)
         normals = _image_normals(depth)
-        best, best_score = None, -np.inf
         h, w = seg.shape
+        index = {b: k for k, b in enumerate(env.scene.bodies)}
+        found: dict[int, tuple] = {}  # body -> (score, (centre, axis, bottom, top)) of its best grasp
         for c in cands:
             u, v = int(round(c.u_px)), int(round(c.v_px))
-            if not (0 <= u < w and 0 <= v < h) or seg[v, u] not in env.scene.bodies:
+            if not (0 <= u < w and 0 <= v < h) or seg[v, u] not in index:
                 continue  # a pair of edges with no object between them (a wall's, or two objects')
+            k = index[int(seg[v, u])]
             centre, axis, width_m = c.in_world(cam)
-            top = depth_top_m(centre, feats[seen])
+            top = float(feats[k, 3])
             bottom = max(min(float(centre[2]), top - 0.008) - 0.004, LOWEST_BOTTOM_M)
             # the open jaws must come down beside the object, not on it or on a neighbour or a wall
             under = _finger_clearance_m(height, cam, centre, axis, env)
@@ -137,10 +139,17 @@ class ScriptedGrasp(Policy):
             if self.model is not None:
                 score = float(c.quality)
             else:
-                score = (self._heuristic(centre, axis, feats[seen]) + ANTIPODAL_WEIGHT * _antipodality(normals, c)
-                         + TALL_WEIGHT * top / 0.01)
-            if score > best_score:
-                best, best_score = (centre, axis, bottom, top), score
+                score = self._heuristic(centre, axis, feats[k]) + ANTIPODAL_WEIGHT * _antipodality(normals, c)
+            if k not in found or score > found[k][0]:
+                found[k] = (score, (centre, axis, bottom, top))
+        best, best_score = None, -np.inf
+        if found:
+            # the object nearest the plate's middle that has a grasp (the observation's first object), so that
+            # which object is grasped follows from what the policy sees
+            mid = env.plate_centre_m
+            k = min(found, key=lambda k: math.hypot(feats[k, 1] - mid[0], feats[k, 2] - mid[1])) if NEAREST_FIRST \
+                else max(found, key=lambda k: found[k][0])
+            best_score, best = found[k]
         if best is None:  # no antipodal pair on the image: across the nearest object's footprint
             k = int(np.argmin(np.hypot(feats[seen, 1] - env.centre[0], feats[seen, 2] - env.centre[1])))
             f = feats[seen][k]
@@ -152,15 +161,14 @@ class ScriptedGrasp(Policy):
                     clear, float(best_score))
 
     @staticmethod
-    def _heuristic(centre: np.ndarray, axis: np.ndarray, feats: np.ndarray) -> float:
-        """Higher for a grasp near an object's middle whose axis lies across its footprint (its short side)."""
-        d = np.hypot(feats[:, 1] - centre[0], feats[:, 2] - centre[1])
-        k = int(np.argmin(d))
-        f = feats[k]
+    def _heuristic(centre: np.ndarray, axis: np.ndarray, f: np.ndarray) -> float:
+        """Higher for a grasp near its object's middle (``f``: its features) whose axis lies across the object's
+        footprint (its short side)."""
+        d = math.hypot(f[1] - centre[0], f[2] - centre[1])
         psi = 0.5 * math.atan2(f[4], f[5])  # the long axis; the jaws should close across it
         across = abs(math.sin(math.atan2(axis[1], axis[0]) - psi))  # 1: square across
         elongation = (f[7] - f[6]) / max(f[7], 1e-6)
-        return -d[k] / CENTRE_SCALE_M + elongation * 4.0 * across
+        return -d / CENTRE_SCALE_M + elongation * 4.0 * across
 
     # -- acting ----------------------------------------------------------------------------------
     def act(self, obs):

@@ -55,7 +55,7 @@ class PolicyWorkcell(Workcell):
         super().__init__(card, seed, episode_index)
         r = card.rl
         self.env = GraspEnv(card, split=None, image_px=r.image_px, obs_mode="all", max_steps=r.max_steps,
-                            max_step_m=r.max_step_m, max_turn_rad=r.max_turn_rad)
+                            max_step_m=r.max_step_m, max_turn_rad=r.max_turn_rad, jaw_friction=r.jaw_friction)
         self.cameras["depth"] = self.env.camera  # the observation's camera, so that the header describes its frames
         self.env_seed = int(episode_rng(seed, episode_index, 0).integers(0, 2**31 - 1))
         self.policy = make_policy(r.policy, episode_rng(seed, episode_index, 1), checkpoint=r.checkpoint or None)
@@ -102,8 +102,10 @@ class PolicyWorkcell(Workcell):
         scene, r = self.env.scene, self.renderer
         img = r.new_frame()
         for bodies, colour in ((scene.bodies, "object"), (self.env.jaws.bodies, "jaws")):
-            # an outline the lens cannot map (a body far outside its view) is left out
-            outlines = [o for o in _outlines_px(scene.cid, bodies, self.camera) if np.isfinite(o).all()]
+            # an outline the lens cannot map (a body far outside its view, where the distortion runs away) is left out
+            reach = 4 * max(self.camera.width_px, self.camera.height_px)
+            outlines = [o for o in _outlines_px(scene.cid, bodies, self.camera)
+                        if np.isfinite(o).all() and np.abs(o).max() < reach]
             if outlines:
                 r.fill_polygons_px(img, outlines, r.look.colours_bgr[colour])
         return r.finish(img, index)

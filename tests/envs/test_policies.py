@@ -24,9 +24,13 @@ def test_the_observation_sees_the_enclosure_and_each_object_where_it_is():
     assert span == pytest.approx(0.24) and cam.height_px == 48
     assert obs["objects"].shape == (3, len(OBJECT_FEATURES)) and set(obs) == {"depth", "rgb", "state", "objects"}
     cid = env.scene.cid
-    for k, (b, o) in enumerate(zip(env.scene.bodies, env.scene.objects)):
-        f = obs["objects"][k]
+    seen = obs["objects"][obs["objects"][:, 0] > 0]
+    # nearest the plate's middle first
+    d = np.hypot(seen[:, 1] - 0.11, seen[:, 2] - 0.08)
+    assert (np.diff(d) >= 0).all() and len(seen) == len(env.scene.bodies)
+    for b, o in zip(env.scene.bodies, env.scene.objects):
         pos = p.getBasePositionAndOrientation(b, physicsClientId=cid)[0]
+        f = seen[np.argmin(np.hypot(seen[:, 1] - pos[0], seen[:, 2] - pos[1]))]
         top = p.getAABB(b, physicsClientId=cid)[1][2]
         assert f[0] == 1.0
         assert np.hypot(f[1] - pos[0], f[2] - pos[1]) < 0.004, o  # within about a pixel

@@ -27,6 +27,7 @@ class RLSpec:
     image_px: int = _f(64, min=16, max=640)  # observation columns (rows follow the enclosure's aspect)
     max_step_m: float = _f(0.01, gt=0.0, max=0.1)  # an action of 1 moves this far
     max_turn_rad: float = _f(0.2, gt=0.0, max=3.2)
+    jaw_friction: float = _f(2.0, gt=0.0, max=10.0)  # the pads' coefficient (PyBullet multiplies the object's)
 
 
 def check_rl_card(card) -> list[str]:

@@ -54,7 +54,7 @@ class RLLabeller(Labeller):
         r = card.rl
         return {"rl": {"env": "gripflow/GraspCloudGripper-v0", "policy": r.policy, "max_steps": r.max_steps,
                        "image_px": r.image_px, "max_step_m": r.max_step_m, "max_turn_rad": r.max_turn_rad,
-                       "split": card.grasp_objects.split,
+                       "jaw_friction": r.jaw_friction, "split": card.grasp_objects.split,
                        "rewards": {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0,
                                    "step": -0.005},
                        "card": card_to_dict(card)}}

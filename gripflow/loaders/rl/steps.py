@@ -4,7 +4,9 @@ The observation vector is what the environment's low-dimensional observation hol
 ``observation.state`` (7) then ``observation.environment_state`` (8 per object), the order
 :func:`obs_vector` gives a live observation. Episodes are held out whole (``val_share`` of them,
 drawn by ``seed``), so no step of a validation episode is trained on; ``successful_only`` keeps the
-episodes that lifted an object (filtered behaviour cloning), the default.
+episodes that lifted an object (filtered behaviour cloning), the default. Each step also carries the
+action taken the step before (zeros on an episode's first step), which a policy that remembers its own
+last action is conditioned on.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ class StepDataset:
     ----------
     obs : (N, 7 + 8K) float32
     actions : (N, 5) float32
+    prev_actions : (N, 5) float32
+        The action of the episode's previous step (zeros on its first).
     episodes : (N,) int64
         Each row's episode index.
     max_objects : int
@@ -46,6 +50,7 @@ class StepDataset:
 
     obs: np.ndarray
     actions: np.ndarray
+    prev_actions: np.ndarray
     episodes: np.ndarray
     max_objects: int
     val_episodes: tuple[int, ...]
@@ -68,8 +73,10 @@ class StepDataset:
         missing = [k for k in schema.REQUIRED if k not in info["features"]]
         if missing:
             raise DatasetError(f"{root}: no {', '.join(missing)} in meta/info.json; label it again with `gripflow label`")
-        cols = read_columns(root, [schema.STATE, schema.ENV_STATE, schema.ACTION, schema.SUCCESS, "episode_index"])
+        cols = read_columns(root, [schema.STATE, schema.ENV_STATE, schema.ACTION, schema.SUCCESS, "episode_index",
+                                   "frame_index"])
         ep = np.asarray(cols["episode_index"], np.int64).reshape(-1)
+        first = np.asarray(cols["frame_index"], np.int64).reshape(-1) == 0
         episodes = np.unique(ep)
         rng = np.random.default_rng(seed)
         n_val = int(round(len(episodes) * val_share)) if split != "all" else 0
@@ -91,8 +98,11 @@ class StepDataset:
         obs = np.concatenate([np.asarray(cols[schema.STATE], np.float32).reshape(len(ep), -1),
                               np.asarray(cols[schema.ENV_STATE], np.float32).reshape(len(ep), -1)], axis=1)
         k = (obs.shape[1] - 7) // 8
-        return cls(obs[keep], np.asarray(cols[schema.ACTION], np.float32).reshape(len(ep), -1)[keep], ep[keep], k,
-                   tuple(int(v) for v in val))
+        actions = np.asarray(cols[schema.ACTION], np.float32).reshape(len(ep), -1)
+        prev = np.zeros_like(actions)
+        prev[1:] = actions[:-1]
+        prev[first] = 0.0
+        return cls(obs[keep], actions[keep], prev[keep], ep[keep], k, tuple(int(v) for v in val))
 
     def __len__(self) -> int:
         return len(self.actions)

@@ -36,7 +36,13 @@ def test_training_fits_the_recorded_actions(trained):
     assert hist[-1] < 0.5 * hist[0]
     policy = load_policy(trained / "run")
     steps = StepDataset.load(trained / "ds", split="train")
-    pred = np.stack([policy.act({"state": o[:7], "objects": o[7:].reshape(3, 8)}) for o in steps.obs])
+    pred = []
+    for o, prev in zip(steps.obs, steps.prev_actions):
+        policy.prev = prev  # the previous action it is conditioned on, as the recorded episode took it
+        pred.append(policy.act({"state": o[:7], "objects": o[7:].reshape(3, 8)}))
+    pred = np.stack(pred)
+    np.testing.assert_array_equal(steps.prev_actions[1:][steps.episodes[1:] == steps.episodes[:-1]],
+                                  steps.actions[:-1][steps.episodes[1:] == steps.episodes[:-1]])
     mse = float(((pred - np.clip(steps.actions, -1, 1)) ** 2).mean())
     spread = float(np.clip(steps.actions, -1, 1).var(axis=0).mean())
     assert mse < 0.5 * spread  # it learnt the actions, not their mean
