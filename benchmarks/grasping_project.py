@@ -10,11 +10,14 @@
    labelled by ``gripflow label``, BC trained for ``--bc-minutes`` through the loader, then run on the same
    held-out episodes: ``bc_success_heldout`` (target >= 0.7). Random actions on those episodes are the floor
    (``random_success_heldout``).
+4. **TQC.** sb3-contrib's TQC in the environment (train objects, the low-dimensional observation) for
+   ``--tqc-minutes``, its replay buffer seeded with the demonstrations' steps, then run on the same held-out
+   episodes: ``tqc_success_heldout`` (reported; the issue hopes for >= 0.5). ``--tqc-minutes 0`` skips it.
 
-Keys of parts not built yet (TQC, the pose predictors, the dynamic grasps) are written as null.
+Keys of parts not built yet (the pose predictors, the dynamic grasps) are written as null.
 
     python benchmarks/grasping_project.py [--steps 2000] [--episodes 200] [--demos 400] [--bc-minutes 5]
-                                          [--json PATH]
+                                          [--tqc-minutes 20] [--json PATH]
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from gripflow.datasets import load_card  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 
 CARD = "rl-grasp-random-objects"
-NOT_BUILT = ("tqc_success_heldout", "pred_error_mm_1s_linear", "pred_error_mm_1s_circular",
+NOT_BUILT = ("pred_error_mm_1s_linear", "pred_error_mm_1s_circular",
              "pred_error_mm_1s_sinusoidal", "dynamic_success_linear", "dynamic_success_obstacles",
              "dynamic_success_circular", "dynamic_success_sinusoidal")
 
@@ -73,6 +76,7 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=200, help="held-out evaluation episodes (default 200, the seed's)")
     parser.add_argument("--demos", type=int, default=400, help="scripted episodes BC learns from (default 400)")
     parser.add_argument("--bc-minutes", type=float, default=5.0, help="BC's training budget (default 5; issue <= 15)")
+    parser.add_argument("--tqc-minutes", type=float, default=20.0, help="TQC's budget (default 20; issue <= 20; 0 skips)")
     parser.add_argument("--workers", type=int, default=2, help="collection and labelling workers (default 2)")
     parser.add_argument("--json", metavar="PATH")
     args = parser.parse_args(argv)
@@ -112,6 +116,18 @@ def main(argv=None) -> int:
         policy = load_policy(tmp / "run")
         bc = rollouts(lambda rng: policy, test, episodes=args.episodes, split=None, name="bc")
         print(bc.line())
+        summary["tqc_success_heldout"] = None
+        if args.tqc_minutes > 0:
+            from gripflow.envs.tqc import load_tqc, train_tqc_run
+
+            t = train_tqc_run(tmp / "ds", tmp / "tqc", minutes=args.tqc_minutes)
+            print(t.describe()[0])
+            tqc_policy = load_tqc(tmp / "tqc")
+            tqc = rollouts(lambda rng: tqc_policy, test, episodes=args.episodes, split=None, name="tqc")
+            print(tqc.line())
+            summary |= {"tqc_success_heldout": tqc.success_rate, "tqc_mean_reward_heldout": tqc.mean_reward,
+                        "tqc_mean_length_heldout": tqc.mean_length, "tqc_env_steps": t.env_steps,
+                        "tqc_minutes": t.minutes, "tqc_demo_steps": t.demo_steps}
     summary |= {"bc_success_heldout": bc.success_rate, "bc_mean_reward_heldout": bc.mean_reward,
                 "bc_mean_length_heldout": bc.mean_length, "bc_mean_success_length_heldout": bc.mean_success_length,
                 "bc_train_steps": r.train_steps, "bc_minutes": r.minutes, "bc_val_mse": r.val_mse,

@@ -22,7 +22,7 @@ from gripflow.datasets.lerobot_reader import DatasetError
 from gripflow.envs.grasp import GraspEnv
 from gripflow.envs.policies import make_policy
 
-__all__ = ["EVAL_SEED", "PolicyScore", "RolloutEvaluation", "evaluate_bc", "rollouts"]
+__all__ = ["EVAL_SEED", "PolicyScore", "RolloutEvaluation", "dataset_card", "evaluate_bc", "evaluate_tqc", "rollouts"]
 
 EVAL_SEED = 0x5EED
 
@@ -109,7 +109,8 @@ class RolloutEvaluation:
         return getattr(self.model, key) / best if best else float("inf")
 
 
-def _dataset_card(dataset: str | Path):
+def dataset_card(dataset: str | Path):
+    """The RL card an RL dataset was recorded with (kept in its ``meta/gripflow.json``)."""
     path = Path(dataset) / "meta" / "gripflow.json"
     try:
         prov = json.loads(path.read_text())
@@ -119,17 +120,31 @@ def _dataset_card(dataset: str | Path):
             from None
 
 
+def _evaluate(name: str, policy, dataset, *, split: str, episodes: int, seed: int, baselines: tuple[str, ...],
+              run_dir, progress=None) -> RolloutEvaluation:
+    card = dataset_card(dataset)
+    objects = "all" if split == "all" else "test"
+    card = replace(card, grasp_objects=replace(card.grasp_objects, split=objects))
+    model = rollouts(lambda rng: policy, card, episodes=episodes, seed=seed, split=None, name=name, progress=progress)
+    base = {b: rollouts(lambda rng, b=b: make_policy(b, rng), card, episodes=episodes, seed=seed, split=None, name=b)
+            for b in baselines}
+    return RolloutEvaluation(str(run_dir), card.name, objects, model, base)
+
+
 def evaluate_bc(run_dir, dataset, *, split: str = "auto", episodes: int = 200, seed: int = EVAL_SEED,
                 baselines: tuple[str, ...] = ("scripted", "random"), progress=None) -> RolloutEvaluation:
     """A behaviour-cloning run over ``episodes`` seeded episodes on the held-out objects of ``dataset``'s card,
     beside ``baselines`` on the same episodes (``split`` "all" uses every object instead)."""
     from gripflow.models.rl.bc import load_policy
 
-    card = _dataset_card(dataset)
-    objects = "all" if split == "all" else "test"
-    card = replace(card, grasp_objects=replace(card.grasp_objects, split=objects))
-    policy = load_policy(run_dir)
-    model = rollouts(lambda rng: policy, card, episodes=episodes, seed=seed, split=None, name="bc", progress=progress)
-    base = {b: rollouts(lambda rng, b=b: make_policy(b, rng), card, episodes=episodes, seed=seed, split=None, name=b)
-            for b in baselines}
-    return RolloutEvaluation(str(run_dir), card.name, objects, model, base)
+    return _evaluate("bc", load_policy(run_dir), dataset, split=split, episodes=episodes, seed=seed,
+                     baselines=baselines, run_dir=run_dir, progress=progress)
+
+
+def evaluate_tqc(run_dir, dataset, *, split: str = "auto", episodes: int = 200, seed: int = EVAL_SEED,
+                 baselines: tuple[str, ...] = ("scripted", "random"), progress=None) -> RolloutEvaluation:
+    """A TQC run, as :func:`evaluate_bc` evaluates a behaviour-cloning run."""
+    from gripflow.envs.tqc import load_tqc
+
+    return _evaluate("tqc", load_tqc(run_dir), dataset, split=split, episodes=episodes, seed=seed,
+                     baselines=baselines, run_dir=run_dir, progress=progress)

@@ -271,7 +271,7 @@ def depth_top_m(centre: np.ndarray, feats: np.ndarray) -> float:
 
 
 def make_policy(name: str, rng: np.random.Generator, *, checkpoint: str | None = None) -> Policy:
-    """The policy ``name`` (:data:`POLICIES`); ``checkpoint`` is a `gripflow train bc` run for ``"checkpoint"``,
+    """The policy ``name`` (:data:`POLICIES`); ``checkpoint`` is a `gripflow train bc` or `tqc` run for ``"checkpoint"``,
     or a GQ-CNN run that scores the scripted planner's grasps for ``"scripted"``."""
     if name == "random":
         return RandomPolicy(rng)
@@ -283,9 +283,15 @@ def make_policy(name: str, rng: np.random.Generator, *, checkpoint: str | None =
             _, model = load_gqcnn_run(checkpoint)
         return ScriptedGrasp(rng, model)
     if name == "checkpoint":
+        if not checkpoint:
+            raise ValueError("the checkpoint policy needs a checkpoint (a `gripflow train bc` or `tqc` run)")
+        from gripflow.models.run import read_run_model
+
+        if read_run_model(checkpoint) == "tqc":
+            from gripflow.envs.tqc import load_tqc
+
+            return load_tqc(checkpoint)
         from gripflow.models.rl.bc import load_policy
 
-        if not checkpoint:
-            raise ValueError("the checkpoint policy needs a checkpoint (a `gripflow train bc` run)")
         return load_policy(checkpoint)
     raise ValueError(f"unknown policy {name!r}; choose among {', '.join(POLICIES)}")

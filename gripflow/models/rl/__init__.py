@@ -1,5 +1,6 @@
-"""The RL task's models: behaviour cloning of the recorded policy (:mod:`.bc`), evaluated by running it in the
-grasping environment beside the scripted planner and random actions (:mod:`gripflow.envs.evaluate`).
+"""The RL task's models: behaviour cloning of the recorded policy (:mod:`.bc`) and the seed's TQC (sb3-contrib,
+trained in the environment, :mod:`gripflow.envs.tqc`), each evaluated by running it in the grasping
+environment beside the scripted planner and random actions (:mod:`gripflow.envs.evaluate`).
 Importing this package imports no torch; the entry points do."""
 
 from gripflow.models.spec import ModelSpec, Option
@@ -21,6 +22,23 @@ MODELS = (
         train="gripflow.models.rl.bc:train_from_options",
         evaluate="gripflow.envs.evaluate:evaluate_bc",
         train_defaults=(("minutes", 5.0), ("batch_size", 256), ("lr", 1e-3), ("epochs", 200)),
+        rollouts=True,
+    ),
+    ModelSpec(
+        name="tqc", kind="rl",
+        summary="TQC (the seed's algorithm, sb3-contrib) on the low-dimensional observation, in the environment",
+        description="Train TQC (truncated quantile critics, sb3-contrib) in the grasping environment of DATASET's "
+                    "card (its train objects) on the low-dimensional observation (the jaws' 7 numbers, 8 per "
+                    "object), for --minutes of wall time. DATASET's recorded steps seed the replay buffer "
+                    "(--no-demos: an empty one). RUN gets model.zip (sb3's format) and config.json; `gripflow eval "
+                    "tqc RUN DATASET` runs it on held-out objects.",
+        baselines=("scripted", "random"),
+        options=(
+            Option("--no-demos", "no_demos", "flag", False, "start from an empty replay buffer (pure RL)"),
+        ),
+        train="gripflow.envs.tqc:train_from_options",
+        evaluate="gripflow.envs.evaluate:evaluate_tqc",
+        train_defaults=(("minutes", 20.0),),
         rollouts=True,
     ),
 )

@@ -30,7 +30,8 @@ from gripflow.datasets.outputs import check_run_dir
 from gripflow.errors import CheckpointError, GripflowError
 from gripflow.loaders.rl.steps import StepDataset, obs_vector
 
-__all__ = ["MODEL", "BCPolicy", "BCSettings", "BCTrainResult", "load_policy", "train_bc_run", "train_from_options"]
+__all__ = ["MODEL", "BCPolicy", "BCSettings", "BCTrainResult", "check_observation", "load_policy", "read_run_config",
+           "train_bc_run", "train_from_options"]
 
 MODEL = "bc"
 STATE_DIM = 7
@@ -98,8 +99,12 @@ def train_bc_run(dataset: str | Path, run_dir: str | Path, settings: BCSettings 
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     g = torch.Generator().manual_seed(settings.seed)
     t0, budget = time.perf_counter(), settings.minutes * 60.0
-    history = []
+    history, val_history = [], []
     steps = 0
+    xv = yv = None
+    if val is not None:
+        xv = torch.from_numpy(_inputs(val.obs, val.prev_actions))
+        yv = torch.from_numpy(np.clip(val.actions, -1.0, 1.0))
     for epoch in range(settings.epochs):
         order = torch.randperm(len(x), generator=g)
         total = 0.0
@@ -112,16 +117,15 @@ def train_bc_run(dataset: str | Path, run_dir: str | Path, settings: BCSettings 
             total += float(loss.detach()) * len(b)
             steps += 1
         history.append(total / len(x))
+        if xv is not None:  # the held-out episodes' error, kept for the record (it tracks success poorly)
+            with torch.no_grad():
+                val_history.append(float(((model(xv) - yv) ** 2).mean()))
         elapsed = time.perf_counter() - t0
         if progress is not None:
             progress(epoch + 1, steps, history[-1], elapsed, budget)
         if elapsed > budget:
             break
-    val_mse = float("nan")
-    if val is not None:
-        with torch.no_grad():
-            val_mse = float(((model(torch.from_numpy(_inputs(val.obs, val.prev_actions)))
-                              - torch.from_numpy(np.clip(val.actions, -1, 1))) ** 2).mean())
+    val_mse = val_history[-1] if val_history else float("nan")
     minutes = (time.perf_counter() - t0) / 60.0
     run.mkdir(parents=True, exist_ok=True)
     torch.save(model.state_dict(), run / "model.pt")
@@ -130,7 +134,8 @@ def train_bc_run(dataset: str | Path, run_dir: str | Path, settings: BCSettings 
            "inputs": ["observation", "previous_action"],
            "dataset": {"roots": [str(Path(dataset).resolve())], "val_share": val_share, "seed": settings.seed,
                        "val_episodes": list(train.val_episodes)},
-           "train": {**asdict(settings), "history": history, "minutes": minutes, "val_mse": val_mse}}
+           "train": {**asdict(settings), "history": history, "val_history": val_history, "minutes": minutes,
+                     "val_mse": val_mse}}
     (run / "config.json").write_text(json.dumps(cfg, indent=1) + "\n")
     return BCTrainResult(str(run), len(train), 0 if val is None else len(val), len(history), minutes, val_mse)
 
@@ -160,16 +165,7 @@ class BCPolicy:
 
     def reset(self, env, obs) -> None:
         self.prev = np.zeros(5, np.float32)
-        want = self.config["observation"]
-        space = env.observation_space
-        have = {"state": space["state"].shape[-1] if "state" in space.spaces else None,
-                "max_objects": space["objects"].shape[-2] if "objects" in space.spaces else None,
-                "object_features": space["objects"].shape[-1] if "objects" in space.spaces else None}
-        diff = [f"{k}: trained on {want[k]}, this environment has {have[k]}" for k in want if want[k] != have[k]]
-        if diff:
-            raise CheckpointError(f"{self.run_dir}: trained on another observation space ({'; '.join(diff)}); "
-                                  "run it in an environment with obs_mode='state' or 'all' on a card with "
-                                  f"{want['max_objects']} objects at most, or train it again")
+        check_observation(self.config, env.observation_space, self.run_dir)
 
     def act(self, obs) -> np.ndarray:
         x = _inputs(obs_vector(obs)[None], self.prev[None])
@@ -177,6 +173,43 @@ class BCPolicy:
             a = self.model(torch.from_numpy(x))[0].numpy().astype(np.float32)
         self.prev = a
         return a
+
+
+def read_run_config(run: Path, model: str) -> dict:
+    """A policy run's ``config.json``, checked to be a run of ``model``.
+
+    Raises
+    ------
+    CheckpointError
+        When it is unreadable or holds another model's run.
+    """
+    try:
+        cfg = json.loads((run / "config.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"{run / 'config.json'}: not readable ({exc}); is {run} a `gripflow train {model}` "
+                              "run?") from None
+    if cfg.get("model") != model or not isinstance(cfg.get("observation"), dict):
+        raise CheckpointError(f"{run}: holds a run of model {cfg.get('model')!r}, not {model}")
+    return cfg
+
+
+def check_observation(config: dict, space, run_dir) -> None:
+    """Refuse an environment whose observation ``space`` differs from the one a run was trained on, naming how.
+
+    Raises
+    ------
+    CheckpointError
+    """
+    want = config["observation"]
+    spaces = getattr(space, "spaces", {})
+    have = {"state": spaces["state"].shape[-1] if "state" in spaces else None,
+            "max_objects": spaces["objects"].shape[-2] if "objects" in spaces else None,
+            "object_features": spaces["objects"].shape[-1] if "objects" in spaces else None}
+    diff = [f"{k}: trained on {want[k]}, this environment has {have[k]}" for k in want if want[k] != have[k]]
+    if diff:
+        raise CheckpointError(f"{run_dir}: trained on another observation space ({'; '.join(diff)}); run it in an "
+                              "environment with obs_mode='state' or 'all' on a card with "
+                              f"{want['max_objects']} objects at most, or train it again")
 
 
 def load_policy(run_dir: str | Path) -> BCPolicy:
@@ -188,13 +221,7 @@ def load_policy(run_dir: str | Path) -> BCPolicy:
         When ``run_dir`` is not a behaviour-cloning run, or its files are unreadable.
     """
     run = Path(run_dir)
-    try:
-        cfg = json.loads((run / "config.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"{run / 'config.json'}: not readable ({exc}); is {run} a `gripflow train bc` run?") \
-            from None
-    if cfg.get("model") != MODEL:
-        raise CheckpointError(f"{run}: holds a run of model {cfg.get('model')!r}, not bc")
+    cfg = read_run_config(run, MODEL)
     o = cfg["observation"]
     if cfg.get("inputs") != ["observation", "previous_action"]:
         raise CheckpointError(f"{run}: a run of an older behaviour cloning (inputs {cfg.get('inputs')}); train it again")

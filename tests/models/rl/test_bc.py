@@ -78,3 +78,24 @@ def test_rollout_options_are_refused_for_models_evaluated_on_windows(trained, ca
     assert main(["eval", "gqcnn", str(trained / "run"), str(trained / "ds"), "--episodes", "3"]) != 0
     assert "evaluated on its dataset's windows" in capsys.readouterr().err
     assert main(["train", "bc", str(trained / "col"), "--out", str(trained / "run2"), "--quiet"]) != 0
+
+
+def test_tqc_trains_from_the_recorded_steps_and_runs_in_the_environment(trained, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    run = tmp_path / "tqc"
+    assert main(["train", "tqc", str(trained / "ds"), "--out", str(run), "--minutes", "0.05", "--quiet"]) == 0
+    cfg = json.loads((run / "config.json").read_text())
+    # every recorded step went into the replay buffer before the first update
+    from gripflow.loaders.rl.steps import StepDataset
+
+    every = StepDataset.load(trained / "ds", split="all", successful_only=False)
+    assert cfg["model"] == "tqc" and cfg["dataset"]["demo_steps"] == len(every) and cfg["train"]["env_steps"] > 0
+    out = tmp_path / "eval.json"
+    assert main(["eval", "tqc", str(run), str(trained / "ds"), "--episodes", "1", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["model"]["policy"] == "tqc" and d["model"]["episodes"] == 1
+    # the checkpoint policy of an RL card runs either kind of run
+    from gripflow.envs.policies import make_policy
+    from gripflow.envs.tqc import TQCPolicy
+
+    assert isinstance(make_policy("checkpoint", np.random.default_rng(0), checkpoint=str(run)), TQCPolicy)
