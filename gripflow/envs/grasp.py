@@ -58,8 +58,6 @@ from gripflow.datasets.card import load_card
 __all__ = ["OBJECT_FEATURES", "OBS_MODES", "REWARDS", "FrameStack", "GraspEnv", "object_features", "ordered_objects",
            "zoomed_camera"]
 
-#: the seed's shaped reward: each stage once per episode, a collision, a step
-REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0, "step": -0.005}
 LIFT_M = 0.125
 GRIP_FORCE_N = 10.0
 #: how fast each jaw moves when the claw closes or opens (m/s): a servo's pace, so that a closing jaw
@@ -69,6 +67,10 @@ JAW_SPEED_M_S = 0.15
 #: 2 gives 0.8-1.2, a rubber pad's. PyBullet touches a flat finger at one point, with no patch to resist a held
 #: object's turn; with bare plastic's 0.4-0.6 one grasp in five slipped out while lifting (docs/rl.md).
 JAW_FRICTION = 2.0
+#: the seed's shaped reward: each stage once per episode, a collision, a step. The RL dataset's schema writes the
+#: same table (``datasets/rl/schema.py``; this module is the grasp task's and may not import the RL task's; a
+#: test holds the two equal)
+REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0, "step": -0.005}
 SUBSTEPS = 10  # physics steps per action (4 ms each: 25 actions a second)
 SOLVER_ITERATIONS = 15
 #: while the claw is closed the squeeze's contacts need more (with 15, a held object creeps down the jaws)
@@ -295,12 +297,6 @@ class GraspEnv(gym.Env):
             obs["objects"] = ordered_objects(object_features(depth, seg, self.scene.bodies, self.camera),
                                              self.plate_centre_m, self.max_objects)
         return obs
-
-    def planning_depth_m(self) -> np.ndarray:
-        """(H, W) float64 depth (m) of the scene now from the card's full-resolution depth camera, the plate where
-        nothing else is seen (what a planner on the cell's depth camera sees; not part of the observation)."""
-        depth, _ = render_depth_m(self.scene.cid, self.planning_camera)
-        return np.where(np.isfinite(depth), depth, self.planning_camera.plane_depth_m(0.0))
 
     def _rgb(self, seg: np.ndarray) -> np.ndarray:
         """Colour by what each pixel sees: the plate grey, objects the card's colour, the jaws dark."""

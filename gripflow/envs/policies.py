@@ -22,16 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripflow.datasets.rl.card import POLICIES
+
 __all__ = ["CLOSE_STEPS", "LIFT_TO_M", "POLICIES", "Plan", "Policy", "RandomPolicy", "ScriptedGrasp", "make_policy"]
 
-POLICIES = ("random", "scripted", "checkpoint")
 CLOSE_STEPS = 3
 LIFT_TO_M = 0.2
 LIFT_RAMP = 0.25  # the lift's speed grows by this share of the largest step each step
 SAFE_ABOVE_M = 0.02  # the jaws' bottom this far above the tallest object on the way over
 POSITION_TOL_M = 0.002
 ANTIPODAL_WEIGHT = 8.0
-NEAREST_FIRST = True
 CENTRE_SCALE_M = 0.005
 LOWEST_BOTTOM_M = 0.003
 SAMPLES = 100
@@ -147,8 +147,7 @@ class ScriptedGrasp(Policy):
             # the object nearest the plate's middle that has a grasp (the observation's first object), so that
             # which object is grasped follows from what the policy sees
             mid = env.plate_centre_m
-            k = min(found, key=lambda k: math.hypot(feats[k, 1] - mid[0], feats[k, 2] - mid[1])) if NEAREST_FIRST \
-                else max(found, key=lambda k: found[k][0])
+            k = min(found, key=lambda k: math.hypot(feats[k, 1] - mid[0], feats[k, 2] - mid[1]))
             best_score, best = found[k]
         if best is None:  # no antipodal pair on the image: across the nearest object's footprint
             k = int(np.argmin(np.hypot(feats[seen, 1] - env.centre[0], feats[seen, 2] - env.centre[1])))
@@ -262,12 +261,6 @@ def _finger_clearance_m(height: np.ndarray, camera, centre: np.ndarray, axis: np
             return np.inf  # beyond the camera's view: not known to be clear
         top = max(top, float(height[px[:, 1], px[:, 0]].max()))
     return top
-
-
-def depth_top_m(centre: np.ndarray, feats: np.ndarray) -> float:
-    """The top (m) of the object nearest ``centre`` among ``feats`` (:func:`~gripflow.envs.grasp.object_features`)."""
-    d = np.hypot(feats[:, 1] - centre[0], feats[:, 2] - centre[1])
-    return float(feats[int(np.argmin(d)), 3])
 
 
 def make_policy(name: str, rng: np.random.Generator, *, checkpoint: str | None = None) -> Policy:

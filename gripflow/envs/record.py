@@ -12,7 +12,7 @@ the jaws' state and the commanded pose, and on ``/sim/`` the truth with what fol
 ``rl/objects``           (K, 8)    the observation's objects (:data:`~.grasp.OBJECT_FEATURES`)
 ``rl/action``            (5,)      the action taken, as the policy gave it (before clipping)
 ``rl/reward``            (1,)      the reward that followed
-``rl/terms``             (6,)      that reward by term (:data:`~.grasp.REWARDS`' order)
+``rl/terms``             (6,)      that reward by term (:data:`TERMS`' order)
 ``rl/terminated``        (1,)      the episode succeeded with this action
 ``rl/truncated``         (1,)      the step budget ran out with this action
 ``rl/success``           (1,)      an object was lifted by this step
@@ -37,13 +37,14 @@ import numpy as np
 from gripflow.collectors.imaging import Renderer, sample_appearance
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
-from gripflow.envs.grasp import REWARDS, GraspEnv
+from gripflow.datasets.rl.schema import TERM_NAMES
+from gripflow.envs.grasp import GraspEnv
 from gripflow.envs.policies import make_policy
 
 __all__ = ["PolicyWorkcell", "TERMS"]
 
 #: the order of ``rl/terms``
-TERMS = tuple(REWARDS)
+TERMS = TERM_NAMES
 
 
 class PolicyWorkcell(Workcell):

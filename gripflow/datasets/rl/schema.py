@@ -32,7 +32,7 @@ from gripflow.datasets.schema import ACTION, OK, STATE, VIDEO
 if TYPE_CHECKING:
     from gripflow.datasets.lerobot import Feature
 
-__all__ = ["ACTION", "DONE", "ENV_STATE", "OK", "REQUIRED", "REWARD", "STATE", "SUCCESS", "TERMS", "TERM_NAMES",
+__all__ = ["ACTION", "DONE", "ENV_STATE", "OK", "REQUIRED", "REWARD", "REWARDS", "STATE", "SUCCESS", "TERMS", "TERM_NAMES",
            "VIDEO", "rl_features"]
 
 ENV_STATE = "observation.environment_state"
@@ -40,7 +40,9 @@ REWARD = "next.reward"
 DONE = "next.done"
 SUCCESS = "next.success"
 TERMS = "label.reward.terms"
-TERM_NAMES = ("reach", "touch", "grasp", "lift", "collision", "step")
+#: the seed's shaped reward: each stage once per episode, a collision, a step (the terms' order)
+REWARDS = {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0, "step": -0.005}
+TERM_NAMES = tuple(REWARDS)
 STATE_NAMES = ("x_m", "y_m", "z_m", "sin_phi", "cos_phi", "opening_m", "closed")
 OBJECT_NAMES = ("present", "x_m", "y_m", "top_z_m", "sin_2psi", "cos_2psi", "width_m", "length_m")
 ACTION_NAMES = ("dx", "dy", "dz", "dphi", "grip")

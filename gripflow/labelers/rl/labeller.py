@@ -55,8 +55,7 @@ class RLLabeller(Labeller):
         return {"rl": {"env": "gripflow/GraspCloudGripper-v0", "policy": r.policy, "max_steps": r.max_steps,
                        "image_px": r.image_px, "max_step_m": r.max_step_m, "max_turn_rad": r.max_turn_rad,
                        "jaw_friction": r.jaw_friction, "split": card.grasp_objects.split,
-                       "rewards": {"reach": 1.0, "touch": 7.0, "grasp": 49.0, "lift": 343.0, "collision": -1.0,
-                                   "step": -0.005},
+                       "rewards": dict(schema.REWARDS),
                        "card": card_to_dict(card)}}
 
 

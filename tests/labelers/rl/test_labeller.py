@@ -69,6 +69,12 @@ def test_the_recording_repeats_byte_for_byte(recorded, tmp_path):
     assert (tmp_path / "again" / "episodes" / "episode_000000.mcap").read_bytes() == a
 
 
+def test_the_dataset_s_reward_table_is_the_environment_s():
+    from gripflow.envs.grasp import REWARDS
+
+    assert schema.REWARDS == REWARDS and schema.TERM_NAMES == tuple(REWARDS)
+
+
 def test_an_rl_card_needs_its_checkpoint(tmp_path):
     from gripflow.errors import CardError
 
