@@ -88,7 +88,7 @@ ALLOWED = {
     "datasets": {"errors"},
     "collectors": {"datasets", "errors", "parallel", "runtime"},
     "labelers": {"datasets", "errors", "parallel", "runtime"},
-    "envs": {"collectors", "datasets", "errors", "loaders", "models", "runtime"},
+    "envs": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "runtime"},
     "robots": {"collectors", "datasets", "errors", "labelers", "loaders", "models", "runtime"},
     "loaders": {"datasets", "errors"},
     "models": {"datasets", "errors", "loaders"},

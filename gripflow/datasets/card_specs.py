@@ -15,6 +15,7 @@ from gripflow.datasets._spec import spec_field as _f
 from gripflow.datasets.calibration.card import CalibrationSpec
 from gripflow.datasets.grasp.card import GraspObjectsSpec, GraspsSpec
 from gripflow.datasets.push.card import PushesSpec, PushObjectSpec
+from gripflow.datasets.moving.card import MotionSpec
 from gripflow.datasets.rl.card import RLSpec
 from gripflow.datasets.rope.card import EpisodeSpec, RopeSpec
 from gripflow.datasets.tasks import TASKS
@@ -117,3 +118,4 @@ class Card:
     grasp_objects: GraspObjectsSpec | None = _f(None)
     grasps: GraspsSpec | None = _f(None)
     rl: RLSpec | None = _f(None)
+    motion: MotionSpec | None = _f(None)

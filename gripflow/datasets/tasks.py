@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from importlib import import_module
 
 from gripflow.datasets.grasp import schema as grasp_schema
+from gripflow.datasets.moving import schema as moving_schema
 from gripflow.datasets.push import schema as push_schema
 from gripflow.datasets.rl import schema as rl_schema
 from gripflow.datasets.rope import schema as rope_schema
@@ -104,6 +105,10 @@ TASKS: dict[str, Task] = {t.kind: t for t in (
                "with LeRobot's next.reward, next.done and next.success",
          ("grasp_objects", "grasps", "rl"), "gripflow.datasets.rl.card:check_rl_card", marker=rl_schema.REWARD,
          builds_on=("grasp",)),
+    Task("moving", "one object carried along a path (linear, beside obstacles, circular, sinusoidal) and seen at "
+                   "5 Hz with noise; its pose predicted, grasped while it moves (the grasping project's Task II)",
+         ("grasp_objects", "grasps", "motion"), "gripflow.datasets.moving.card:check_moving_card",
+         marker=moving_schema.TRUE_POSE, builds_on=("grasp",)),
 )}
 
 

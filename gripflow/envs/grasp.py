@@ -155,8 +155,8 @@ class GraspEnv(gym.Env):
                  max_turn_rad: float = 0.2, reach_m: float = 0.02, jaw_friction: float = JAW_FRICTION,
                  render_mode: str | None = None):
         base = load_card(card) if isinstance(card, str) else card
-        if base.kind not in ("grasp", "rl") or base.grasp_objects is None or base.grasps is None:
-            raise ValueError(f"{base.name}: a {base.kind} card; GraspCloudGripper needs a grasp or rl card")
+        if base.kind not in ("grasp", "rl", "moving") or base.grasp_objects is None or base.grasps is None:
+            raise ValueError(f"{base.name}: a {base.kind} card; GraspCloudGripper needs a grasp, rl or moving card")
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {', '.join(OBS_MODES)}, got {obs_mode!r}")
         if split is not None:
@@ -240,9 +240,10 @@ class GraspEnv(gym.Env):
         self.closed = closed
         target = self.card.grasps.finger_thickness_m / 2 - 0.002 if self.closed else self._half_open
         reach = JAW_SPEED_M_S * self._dt
-        for _ in range(SUBSTEPS):
+        for k in range(SUBSTEPS):
             self._half += float(np.clip(target - self._half, -reach, reach))
             self.jaws.drive(self._finger_centre(), self.yaw, self._half, GRIP_FORCE_N if self.closed else 200.0)
+            self._before_substep((self.steps * SUBSTEPS + k + 1) * self._dt)
             p.stepSimulation(physicsClientId=cid)
         self.steps += 1
         terms = {k: 0.0 for k in REWARDS}
@@ -260,10 +261,18 @@ class GraspEnv(gym.Env):
         truncated = not terminated and self.steps >= self.max_steps
         return self._observe(), float(sum(terms.values())), terminated, truncated, self._info(terms)
 
+    def _before_substep(self, t_s: float) -> None:
+        """Called before each physics step with the time it steps to (s since the reset): a subclass moves
+        things here (the moving-object environment's carrier)."""
+
     # -- what happened ---------------------------------------------------------------------------
+    def _solids(self) -> list[int]:
+        """The bodies a jaw collides with when it touches them (the plate and the walls)."""
+        return [self.scene.plate, *self.scene.walls]
+
     def _hits_solid(self) -> bool:
         cid = self.scene.cid
-        solids = [self.scene.plate, *self.scene.walls]
+        solids = self._solids()
         return any(p.getContactPoints(f, s, physicsClientId=cid) for f in self.jaws.bodies for s in solids)
 
     def _stages(self) -> dict[str, bool]:
