@@ -14,10 +14,23 @@
    ``--tqc-minutes``, its replay buffer seeded with the demonstrations' steps, then run on the same held-out
    episodes: ``tqc_success_heldout`` (reported; the issue hopes for >= 0.5). ``--tqc-minutes 0`` skips it.
 
-Keys of parts not built yet (the pose predictors, the dynamic grasps) are written as null.
+Task II (moving objects, ``moving-random-objects``):
+
+5. **Pose prediction.** ``--tracks`` episodes of objects carried along the four path kinds (train objects,
+   the gripper parked), recorded and labelled, the pose predictors trained for ``--pose-minutes``
+   (`gripflow train pose`: the Kalman filter tuned, the MLP and the LSTM fitted) and scored online on the
+   held-out episodes: ``pred_error_mm_{0.2s,0.5s,1s}_{kind}_{predictor}`` and, for the best predictor,
+   ``pred_error_mm_1s_{linear,circular,sinusoidal}`` (target: the best <= 5 mm on linear).
+6. **Dynamic grasping.** ``--trials`` seeded trials per path kind and predictor on the held-out objects,
+   the static object (no prediction) as the baseline: ``dynamic_success_{kind}_{predictor}`` and, for the
+   best predictor, ``dynamic_success_{linear,obstacles,circular,sinusoidal}`` (targets >= 0.9 linear,
+   >= 0.8 sinusoidal), with each one's mean time to lift.
+
+``--part I`` or ``--part II`` runs one task's half.
 
     python benchmarks/grasping_project.py [--steps 2000] [--episodes 200] [--demos 400] [--bc-minutes 5]
-                                          [--tqc-minutes 20] [--json PATH]
+                                          [--tqc-minutes 20] [--tracks 400] [--pose-minutes 4] [--trials 100]
+                                          [--part I|II|both] [--json PATH]
 """
 
 from __future__ import annotations
@@ -41,9 +54,58 @@ from gripflow.datasets import load_card  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 
 CARD = "rl-grasp-random-objects"
-NOT_BUILT = ("pred_error_mm_1s_linear", "pred_error_mm_1s_circular",
-             "pred_error_mm_1s_sinusoidal", "dynamic_success_linear", "dynamic_success_obstacles",
-             "dynamic_success_circular", "dynamic_success_sinusoidal")
+MOVING_CARD = "moving-random-objects"
+PREDICTORS = ("kalman", "mlp", "lstm")
+
+
+def task_two(args, summary: dict) -> None:
+    """Pose prediction and dynamic grasping (Task II)."""
+    from gripflow.datasets.moving.paths import KINDS
+    from gripflow.envs.dynamic import dynamic_trials
+    from gripflow.labelers.run import label_directory
+    from gripflow.models.moving.evaluate import evaluate_pose
+    from gripflow.models.moving.kalman import StaticPredictor
+    from gripflow.models.moving.train import PoseSettings, make_run_predictor, train_pose_run
+
+    card = load_card(MOVING_CARD)
+    with tempfile.TemporaryDirectory(prefix="gripflow-moving-bench-") as tmp_name:
+        tmp = Path(tmp_name)
+        t0 = time.perf_counter()
+        collect(card, tmp / "tracks", episodes=args.tracks, seed=2, workers=args.workers)
+        label_directory(tmp / "tracks", None, tmp / "ds", workers=args.workers)
+        summary["tracks_s"] = time.perf_counter() - t0
+        r = train_pose_run(tmp / "ds", tmp / "pose", PoseSettings(minutes=args.pose_minutes, epochs=100000))
+        for line in r.describe():
+            print(line)
+        ev = evaluate_pose(tmp / "pose", tmp / "ds")
+        for line in ev.describe():
+            print(line)
+        for kind in KINDS:
+            for m in (*PREDICTORS, "static"):
+                for h, v in zip(ev.horizons_s, ev.mm[m][kind]):
+                    summary[f"pred_error_mm_{h:g}s_{kind}_{m}"] = v
+            best = min(PREDICTORS, key=lambda m: ev.mm[m][kind][-1])
+            summary[f"pred_error_mm_1s_{kind}"] = ev.mm[best][kind][-1]
+            summary[f"pred_best_1s_{kind}"] = best
+        summary |= {"pose_train_windows": r.train_windows, "pose_val_windows": r.val_windows,
+                    "pose_minutes": r.minutes, "tracks": args.tracks}
+        test = load_card(MOVING_CARD, overrides={"grasp_objects.split": "test"})
+        cache: dict = {}
+        for kind in KINDS:
+            rates = {}
+            for name in (*PREDICTORS, "static"):
+                pred = StaticPredictor() if name == "static" else make_run_predictor(name, tmp / "pose")
+                t0 = time.perf_counter()
+                res = dynamic_trials(test, pred, kind, trials=args.trials, seed=7, cache=cache)
+                rates[name] = res.success_rate
+                summary[f"dynamic_success_{kind}_{name}"] = res.success_rate
+                summary[f"dynamic_time_s_{kind}_{name}"] = res.mean_time_s
+                print(f"dynamic grasping, {kind}, {name}: {res.successes}/{res.trials} lifted, mean time "
+                      f"{res.mean_time_s:.2f} s ({time.perf_counter() - t0:.0f} s)", flush=True)
+            best = max(PREDICTORS, key=lambda m: rates[m])
+            summary[f"dynamic_success_{kind}"] = rates[best]
+            summary[f"dynamic_best_{kind}"] = best
+        summary["dynamic_trials"] = args.trials
 
 
 def env_speed(steps: int) -> dict:
@@ -78,13 +140,24 @@ def main(argv=None) -> int:
     parser.add_argument("--bc-minutes", type=float, default=5.0, help="BC's training budget (default 5; issue <= 15)")
     parser.add_argument("--tqc-minutes", type=float, default=20.0, help="TQC's budget (default 20; issue <= 20; 0 skips)")
     parser.add_argument("--workers", type=int, default=2, help="collection and labelling workers (default 2)")
+    parser.add_argument("--tracks", type=int, default=400, help="moving-object episodes the predictors learn from "
+                                                                "(default 400)")
+    parser.add_argument("--pose-minutes", type=float, default=4.0, help="the pose predictors' budget (default 4)")
+    parser.add_argument("--trials", type=int, default=100, help="dynamic grasping trials per path kind and predictor "
+                                                                "(default 100, the issue's)")
+    parser.add_argument("--part", choices=("I", "II", "both"), default="both", help="which task's half (default both)")
     parser.add_argument("--json", metavar="PATH")
     args = parser.parse_args(argv)
+    summary: dict = {}
+    if args.part in ("II", "both"):
+        task_two(args, summary)
+    if args.part == "II":
+        write_summary(args.json, summary)
+        return 0
 
     from gripflow.envs.evaluate import rollouts
     from gripflow.envs.policies import make_policy
 
-    summary: dict = dict.fromkeys(NOT_BUILT)
     summary |= env_speed(args.steps)
     print(f"{summary['env_steps_per_s_per_core']:.0f} environment steps/s per core with depth and RGB "
           f"(target >= 500); {summary['env_steps_per_s_with_resets']:.0f} with resets")

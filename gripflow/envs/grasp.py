@@ -55,7 +55,7 @@ from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card import load_card
 
-__all__ = ["OBJECT_FEATURES", "OBS_MODES", "REWARDS", "FrameStack", "GraspEnv", "object_features", "ordered_objects",
+__all__ = ["JAW_FRICTION", "OBJECT_FEATURES", "OBS_MODES", "REWARDS", "SUBSTEPS", "FrameStack", "GraspEnv", "object_features", "ordered_objects",
            "zoomed_camera"]
 
 LIFT_M = 0.125

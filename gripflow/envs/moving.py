@@ -21,7 +21,6 @@ the last observed x, y (m) and turn dψ (rad, from the pose it rested in, unwrap
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 from gymnasium import spaces

@@ -18,7 +18,7 @@ command, and on ``/sim/`` the truth beside what the observer saw:
 ``moving/action``         (5,)      the controller's action (zeros while parked)
 ``moving/predicted``      (3,)      the controller's predicted pose for its grasp (NaN: none)
 ``moving/grasp``          (5,)      the controller's chosen grasp x, y, z, yaw, width (NaN: none)
-``moving/success``        (1,)      the object has been lifted 12.5 cm
+``moving/success``        (1,)      the object has been lifted 12.5 cm by this step's action
 ``objects/pose_m``        (1, 7)    the object's true pose (position, quaternion x, y, z, w)
 ========================  ========  =====================================================
 
@@ -108,10 +108,10 @@ class MovingWorkcell(Workcell):
                    "moving/action": action.astype(np.float64),
                    "moving/predicted": np.asarray(self.controller.prediction, np.float64).reshape(3),
                    "moving/grasp": np.asarray(self.controller.grasp, np.float64).reshape(5),
-                   "moving/success": np.array([float(info["success"])]),
                    "objects/pose_m": env.scene.poses()}
             gripper = _gripper_state(state, env)
             next_obs, _reward, terminated, truncated, next_info = env.step(action)
+            sim["moving/success"] = np.array([float(next_info["success"])])  # what followed the action
             t0 = self._clock("physics", t0)
             command = GripperCommand(float(env.centre[0]), float(env.centre[1]), float(env.centre[2]),
                                      _theta(env.yaw), 0.0 if env.closed else 1.0, env.steps - 1,

@@ -138,7 +138,8 @@ def log_dataset_episode(rr, rec, root: Path, episode: int | None,
     row = table[e]
     lo, hi = int(row["dataset_from_index"]), int(row["dataset_to_index"])
     feats = info["features"]
-    wanted = [k for k in (*layer.features, schema.STATE, schema.WAYPOINT, schema.ACTION, schema.OK) if k in feats]
+    wanted = [k for k in dict.fromkeys((*layer.features, schema.STATE, schema.WAYPOINT, schema.ACTION, schema.OK))
+              if k in feats]
     cols = read_columns(root, wanted + ["timestamp"])
     units = dataset_units(root)
     t = cols["timestamp"][lo:hi, 0].astype(np.float64)

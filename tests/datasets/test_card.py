@@ -5,8 +5,8 @@ from gripflow.errors import CardError, GripflowError
 
 
 def test_shipped_cards_load():
-    assert known_cards() == ["calibration", "grasp-primitives", "grasp-random-objects", "push-cube", "push-cylinder",
-                             "push-t", "rl-grasp-primitives", "rl-grasp-random-objects", "rope-standard", "rope-thick",
+    assert known_cards() == ["calibration", "grasp-primitives", "grasp-random-objects", "moving-primitives",
+                             "moving-random-objects", "push-cube", "push-cylinder", "push-t", "rl-grasp-primitives", "rl-grasp-random-objects", "rope-standard", "rope-thick",
                              "rope-thin"]
     for name in known_cards():
         card = load_card(name)
@@ -60,7 +60,8 @@ def test_impossible_values_caught_by_cross_checks(tmp_path):
 
 
 def test_unknown_card_lists_known_ones():
-    with pytest.raises(CardError, match="known cards: calibration, grasp-primitives, grasp-random-objects, push-cube, push-cylinder, push-t, "
+    with pytest.raises(CardError, match="known cards: calibration, grasp-primitives, grasp-random-objects, moving-primitives, "
+                       "moving-random-objects, push-cube, push-cylinder, push-t, "
                        "rl-grasp-primitives, rl-grasp-random-objects, rope-standard, rope-thick, rope-thin"):
         load_card("rope-purple")
 

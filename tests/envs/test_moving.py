@@ -59,6 +59,19 @@ def test_observations_arrive_at_5_hz_late_and_noisy():
     env.close()
 
 
+def test_it_is_a_registered_gymnasium_environment_that_passes_the_checker():
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    import gripflow.envs  # noqa: F401  (registers it)
+
+    env = gymnasium.make("gripflow/MovingGraspCloudGripper-v0", card="moving-primitives")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
 def test_the_same_seed_gives_the_same_episode():
     def run():
         env = MovingGraspEnv("moving-primitives")

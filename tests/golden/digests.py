@@ -17,12 +17,13 @@ from pathlib import Path
 
 SEEDS = {"calibration": 3, "rope-standard": 5, "rope-thick": 6, "rope-thin": 7, "push-cube": 8, "push-cylinder": 9,
          "push-t": 10, "grasp-primitives": 11, "grasp-random-objects": 12, "rl-grasp-primitives": 13,
-         "rl-grasp-random-objects": 14}
+         "rl-grasp-random-objects": 14, "moving-primitives": 15, "moving-random-objects": 16}
 SHORT = {"episode.waypoints_min": 3, "episode.waypoints_max": 4, "episode.grasp_waypoints_min": 1,
          "episode.grasp_waypoints_max": 2}
 CALIBRATION = {"calibration.grid_nx": 16, "calibration.grid_ny": 12}
 PUSHES = {"pushes.pushes_min": 2, "pushes.pushes_max": 3, "pushes.speed_m_s": [0.04, 0.05]}
 RL = {"rl.max_steps": 30}
+MOVING = {"motion.duration_s": 1.2}
 
 
 def _sha(data: bytes) -> str:
@@ -68,7 +69,8 @@ def compute(base: Path) -> dict:
     digests: dict = {}
     for name in known_cards():
         card = load_card(name)
-        overrides = {"calibration": CALIBRATION, "push": PUSHES, "grasp": {}, "rl": RL}.get(card.kind, SHORT)
+        overrides = {"calibration": CALIBRATION, "push": PUSHES, "grasp": {}, "rl": RL,
+                     "moving": MOVING}.get(card.kind, SHORT)
         collect(load_card(name, overrides=overrides), base / name, episodes=2, seed=SEEDS[name])
         for f in sorted((base / name / "episodes").glob("*.mcap")):
             digests[f"{name}/{f.name}"] = _sha(f.read_bytes())

@@ -22,7 +22,7 @@ feature                             dtype   shape    meaning (units)
                                                      grasp's time (NaN: no controller)
 ``label.grasp``                     float32 (5,)     the controller's chosen grasp: x, y, z (m), the
                                                      jaws' yaw (rad), width (m) (NaN: none)
-``next.success``                    bool    (1,)     the object was lifted 12.5 cm by this step
+``next.success``                    bool    (1,)     the object was lifted 12.5 cm by this step's action
 ``label.ok``                        bool    (1,)     the row is usable (its image decoded)
 ==================================  ======  =======  ==============================================
 """

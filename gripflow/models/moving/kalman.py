@@ -2,7 +2,8 @@
 
 Nine states: x, y (m) and dψ (rad), each with its rate and its acceleration. The predict step runs
 the constant-acceleration model over the time since the last observation, driven by white jerk
-(``jerk_m`` on x and y, ``jerk_rad`` on dψ: the spectral densities' square roots); the update step
+(``jerk_m`` on x and y, ``jerk_rad`` on dψ: the spectral densities' square roots), from a start at the
+first observation at rest, within ``rate_*`` and ``accel_*`` (one σ); the update step
 corrects it with each observation (σ ``noise_m``, ``noise_rad``). A prediction is the state run
 forward to the asked time with no update. filterpy holds the filter.
 """
@@ -28,15 +29,18 @@ class KalmanPredictor:
     name = "kalman"
 
     def __init__(self, *, noise_m: float = 0.002, noise_rad: float = 0.02, jerk_m: float = 0.05,
-                 jerk_rad: float = 0.5, rate_m_s: float = 0.05, rate_rad_s: float = 1.0):
+                 jerk_rad: float = 0.5, rate_m_s: float = 0.05, rate_rad_s: float = 1.0, accel_m_s2: float = 0.02,
+                 accel_rad_s2: float = 0.2):
         self.noise_m, self.noise_rad = float(noise_m), float(noise_rad)
         self.jerk_m, self.jerk_rad = float(jerk_m), float(jerk_rad)
         self.rate_m_s, self.rate_rad_s = float(rate_m_s), float(rate_rad_s)
+        self.accel_m_s2, self.accel_rad_s2 = float(accel_m_s2), float(accel_rad_s2)
         self.reset()
 
     def params(self) -> dict:
         return {"noise_m": self.noise_m, "noise_rad": self.noise_rad, "jerk_m": self.jerk_m, "jerk_rad": self.jerk_rad,
-                "rate_m_s": self.rate_m_s, "rate_rad_s": self.rate_rad_s}
+                "rate_m_s": self.rate_m_s, "rate_rad_s": self.rate_rad_s, "accel_m_s2": self.accel_m_s2,
+                "accel_rad_s2": self.accel_rad_s2}
 
     def reset(self) -> None:
         self.kf: KalmanFilter | None = None
@@ -55,8 +59,8 @@ class KalmanPredictor:
             kf = KalmanFilter(dim_x=9, dim_z=3)
             kf.x = np.zeros(9)
             kf.x[[0, 3, 6]] = z
-            kf.P = np.diag(np.array([[self.noise_m ** 2, self.rate_m_s ** 2, (2 * self.rate_m_s) ** 2]] * 2
-                                    + [[self.noise_rad ** 2, self.rate_rad_s ** 2, (2 * self.rate_rad_s) ** 2]]
+            kf.P = np.diag(np.array([[self.noise_m ** 2, self.rate_m_s ** 2, self.accel_m_s2 ** 2]] * 2
+                                    + [[self.noise_rad ** 2, self.rate_rad_s ** 2, self.accel_rad_s2 ** 2]]
                                     ).reshape(-1))
             kf.H = np.zeros((3, 9))
             kf.H[[0, 1, 2], [0, 3, 6]] = 1.0

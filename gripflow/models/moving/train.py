@@ -23,14 +23,15 @@ from gripflow.models.moving.kalman import KalmanPredictor
 from gripflow.models.moving.nets import NETS, NetPredictor
 from gripflow.models.moving.online import online_errors
 
-__all__ = ["MODEL", "PoseSettings", "PoseTrainResult", "load_pose_run", "make_run_predictor", "train_from_options",
-           "train_pose_run"]
+__all__ = ["MODEL", "PoseSettings", "PoseTrainResult", "load_pose_run", "make_run_predictor", "replace_kf",
+           "train_from_options", "train_pose_run", "tune_kalman"]
 
 MODEL = "pose"
 #: the turn's weight in the loss: 0.1 rad counts as 1 cm
 TURN_WEIGHT = 10.0
-JERKS_M = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
+JERKS_M = (0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3)
 JERKS_RAD = (0.03, 0.1, 0.3, 1.0, 3.0)
+ACCELS_M = (0.001, 0.003, 0.01, 0.03)  # the start's acceleration σ (m/s²)
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,8 @@ class PoseTrainResult:
         return [f"{self.run_dir}: trained on {self.train_windows} windows ({self.val_windows} held out) in "
                 f"{self.minutes:.1f} min",
                 f"Kalman filter: noise {self.kalman['noise_m'] * 1000:.2f} mm, {self.kalman['noise_rad']:.3f} rad; "
-                f"jerk {self.kalman['jerk_m']} m/s³, {self.kalman['jerk_rad']} rad/s³",
+                f"jerk {self.kalman['jerk_m']} m/s³, {self.kalman['jerk_rad']} rad/s³, start acceleration σ "
+                f"{self.kalman['accel_m_s2']} m/s²",
                 f"held-out position error 1 s ahead (mm): {mm}"]
 
 
@@ -107,20 +109,22 @@ def _fit(name: str, settings: PoseSettings, train, val, budget_s: float, progres
 
 def tune_kalman(tracks, wins) -> KalmanPredictor:
     """The Kalman filter whose observation noise is the tracks' own (observed minus true) and whose jerk
-    minimises the mean position error at :data:`REPORT_S` over ``wins``, by grid."""
+    and starting acceleration minimise the mean position error at :data:`REPORT_S` over ``wins``, by grid (the
+turn's jerk then minimises the turn's error)."""
     res = np.concatenate([tr.obs_pose - tr.truth_at(tr.obs_t_s) for tr in tracks])
     noise_m = float(np.sqrt((res[:, :2] ** 2).mean()))
     noise_rad = float(np.sqrt((res[:, 2] ** 2).mean()))
     best, best_kf = math.inf, None
     for jm in JERKS_M:
-        kf = KalmanPredictor(noise_m=noise_m, noise_rad=noise_rad, jerk_m=jm)
-        err = float(np.nanmean(online_errors(kf, tracks, wins)[0]))
-        if err < best:
-            best, best_kf = err, kf
+        for am in ACCELS_M:
+            kf = KalmanPredictor(noise_m=noise_m, noise_rad=noise_rad, jerk_m=jm, accel_m_s2=am)
+            err = float(np.nanmean(online_errors(kf, tracks, wins)[0]))
+            if err < best:
+                best, best_kf = err, kf
     best = math.inf
-    jm = best_kf.jerk_m
+    jm, am = best_kf.jerk_m, best_kf.accel_m_s2
     for jr in JERKS_RAD:
-        kf = KalmanPredictor(noise_m=noise_m, noise_rad=noise_rad, jerk_m=jm, jerk_rad=jr)
+        kf = KalmanPredictor(noise_m=noise_m, noise_rad=noise_rad, jerk_m=jm, accel_m_s2=am, jerk_rad=jr)
         err = float(np.nanmean(online_errors(kf, tracks, wins)[1]))
         if err < best:
             best, best_kf = err, kf
