@@ -23,8 +23,9 @@ Task II (moving objects, ``moving-random-objects``):
    ``pred_error_mm_1s_{linear,circular,sinusoidal}`` (target: the best <= 5 mm on linear).
 6. **Dynamic grasping.** ``--trials`` seeded trials per path kind and predictor on the held-out objects,
    the static object (no prediction) as the baseline: ``dynamic_success_{kind}_{predictor}`` and, for the
-   best predictor, ``dynamic_success_{linear,obstacles,circular,sinusoidal}`` (targets >= 0.9 linear,
-   >= 0.8 sinusoidal), with each one's mean time to lift.
+   best predictor (the one with the lowest held-out 1 s error on that kind, chosen before the trials),
+   ``dynamic_success_{linear,obstacles,circular,sinusoidal}`` (targets >= 0.9 linear, >= 0.8 sinusoidal),
+   with each one's mean time to lift.
 
 ``--part I`` or ``--part II`` runs one task's half.
 
@@ -80,7 +81,7 @@ def task_two(args, summary: dict) -> None:
         ev = evaluate_pose(tmp / "pose", tmp / "ds")
         for line in ev.describe():
             print(line)
-        for kind in KINDS:
+        for kind in [k for k in KINDS if k in ev.mm["kalman"]]:  # the kinds the held-out episodes hold
             for m in (*PREDICTORS, "static"):
                 for h, v in zip(ev.horizons_s, ev.mm[m][kind]):
                     summary[f"pred_error_mm_{h:g}s_{kind}_{m}"] = v
@@ -102,7 +103,8 @@ def task_two(args, summary: dict) -> None:
                 summary[f"dynamic_time_s_{kind}_{name}"] = res.mean_time_s
                 print(f"dynamic grasping, {kind}, {name}: {res.successes}/{res.trials} lifted, mean time "
                       f"{res.mean_time_s:.2f} s ({time.perf_counter() - t0:.0f} s)", flush=True)
-            best = max(PREDICTORS, key=lambda m: rates[m])
+            # the predictor whose held-out tracks' 1 s error was lowest on this kind, chosen before any trial ran
+            best = summary.get(f"pred_best_1s_{kind}", "kalman")
             summary[f"dynamic_success_{kind}"] = rates[best]
             summary[f"dynamic_best_{kind}"] = best
         summary["dynamic_trials"] = args.trials

@@ -9,14 +9,16 @@ The seed's dynamic grasping loop, on the CloudGripper's gantry:
 2. **Prediction**: every observation updates the predictor (the Kalman filter, or a trained MLP or
    LSTM); each step asks it where the object will be when the command takes effect.
 3. **Filtering and choice** (:meth:`DynamicGrasp.choose`): the database's grasps at the predicted
-   pose, kept where the gantry reaches them (inside its travel, the fingertips above the plate) and
-   the open jaws clear the walls and the obstacles over the next half second of predicted motion;
+   pose (it holds only grasps whose pads clear the plate), kept where the gantry reaches them (inside
+   its travel) and the open jaws clear the walls and the obstacles at the predicted poses over the next
+   0.6 s (:data:`LOOK_S`);
    ranked by quality, by closing across the motion (a jaw ahead of the object would be run into),
    by the turn and travel the gantry needs, and by staying with the grasp already chosen (the
    seed's trajectory seeding).
 4. **Motion**: over the grasp at a hover height, following it; down once aligned (and once the
    predictor has seen a second of the track); close while moving with the object; lift. The carrier
-   lets the object go when both jaws hold it.
+   lets the object go when both jaws hold it. A network predictor's full history is waited for (2 s);
+   the Kalman filter's first :data:`MIN_OBSERVATIONS`.
 
 :func:`dynamic_trials` runs seeded trials per path kind and predictor.
 """
@@ -29,13 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripflow.datasets.grasp.objects import KINDS as OBJECT_KINDS
-from gripflow.loaders.moving.tracks import HISTORY
 
 __all__ = ["DB_KEEP", "DB_SAMPLES", "DynamicGrasp", "GraspDatabase", "TrialResult", "dynamic_trials",
            "make_predictor"]
 
 DB_SAMPLES = 5000  # the seed's stable grasps sampled per object
 DB_KEEP = 100  # ... of which the most reliable are kept
+MIN_OBSERVATIONS = 6  # what a predictor without a history (the Kalman filter) sees before the jaws go down
 HOVER_M = 0.03  # the jaws' bottom this far above the grasp while following it
 POSITION_TOL_M = 0.003
 TURN_TOL_RAD = 0.06
@@ -46,6 +48,7 @@ LOWEST_BOTTOM_M = 0.003
 CLEAR_M = 0.003  # the open jaws' margin from walls and obstacles
 LOOK_S = (0.0, 0.3, 0.6)  # the predicted poses the open jaws must clear the obstacles at
 W_ACROSS, W_TURN, W_TRAVEL_M, W_STAY = 0.5, 0.3, 0.05, 0.5
+W_CENTRE_PER_M = 200.0  # the ranking's penalty per metre between a grasp's centre and the object's centre of mass
 
 
 def _wrap_half(a):
@@ -201,8 +204,9 @@ class DynamicGrasp:
                   else np.ones(len(db)))
         turn = np.abs(_wrap_half(yaws - env.yaw))
         travel = np.hypot(*(centres[:, :2] - env.centre[:2]).T)
+        off_centre = np.hypot(*db.centre_m[:, :2].T)  # from the object's centre of mass: the torque a slip needs
         score = (db.quality / max(db.quality.max(), 1e-12) + W_ACROSS * across - W_TURN * turn
-                 - travel / W_TRAVEL_M * 0.1)
+                 - travel / W_TRAVEL_M * 0.1 - W_CENTRE_PER_M * off_centre)
         if self.choice is not None:
             score[self.choice] += W_STAY
         score[~ok] = -np.inf
@@ -268,7 +272,8 @@ class DynamicGrasp:
         if self.phase == "follow":
             goal = np.array([centre[0], centre[1], bottom + HOVER_M])
             aligned = np.hypot(*(env.centre[:2] - goal[:2])) < POSITION_TOL_M and abs(turn) < TURN_TOL_RAD
-            if aligned and abs(env.centre[2] - goal[2]) < 0.01 and self.observations >= HISTORY:
+            if aligned and abs(env.centre[2] - goal[2]) < 0.01 and \
+                    self.observations >= getattr(self.predictor, "history", MIN_OBSERVATIONS):
                 self.phase = "down"
         if self.phase == "down":
             goal = np.array([centre[0], centre[1], bottom])

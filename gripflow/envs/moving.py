@@ -27,7 +27,7 @@ from gymnasium import spaces
 
 from gripflow.collectors.cell import OBJECT, SOLID, pybullet as p
 from gripflow.datasets.card import load_card
-from gripflow.datasets.moving.paths import MovingPath, draw_path, path_pose, region_m
+from gripflow.datasets.moving.paths import KINDS, MovingPath, draw_path, path_pose, region_m
 from gripflow.envs.grasp import SUBSTEPS, GraspEnv
 
 __all__ = ["MovingGraspEnv", "relative_yaw"]
@@ -79,6 +79,8 @@ class MovingGraspEnv(GraspEnv):
         m, cid = self.motion, self.scene.cid
         rng = np.random.default_rng(int(self.np_random.integers(0, 2**31 - 1)))
         kind = (options or {}).get("path") or str(rng.choice(list(m.paths)))
+        if kind not in KINDS:
+            raise ValueError(f"options['path'] must be one of {', '.join(KINDS)}, got {kind!r}")
         region = region_m(self.card.workspace, m.clearance_m)
         self.path = draw_path(kind, m, region, rng)
         self.body = self.scene.bodies[0]

@@ -72,6 +72,25 @@ def test_it_is_a_registered_gymnasium_environment_that_passes_the_checker():
     env.close()
 
 
+def test_the_card_and_the_environment_agree_on_the_clock():
+    from gripflow.datasets.moving.card import STEP_SUBSTEPS
+    from gripflow.envs.grasp import SUBSTEPS
+    from gripflow.errors import GripflowError
+
+    assert STEP_SUBSTEPS == SUBSTEPS
+    env = MovingGraspEnv("moving-primitives")
+    env.reset(seed=0)
+    assert env.step_s * env.card.fps == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="options\\['path'\\] must be one of"):
+        env.reset(seed=0, options={"path": "zigzag"})
+    env.close()
+    with pytest.raises(GripflowError, match="fps: a moving card records one frame per environment step"):
+        load_card("moving-primitives", overrides={"fps": 10})
+    with pytest.raises(GripflowError, match="motion.checkpoint: /nonexistent holds no config.json"):
+        load_card("moving-primitives", overrides={"motion.controller": "dynamic", "motion.predictor": "mlp",
+                                                  "motion.checkpoint": "/nonexistent"})
+
+
 def test_the_same_seed_gives_the_same_episode():
     def run():
         env = MovingGraspEnv("moving-primitives")
@@ -89,7 +108,7 @@ def test_the_same_seed_gives_the_same_episode():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("moving")
-    card = load_card("moving-primitives", overrides={"motion.duration_s": 2.4})
+    card = load_card("moving-primitives", overrides={"motion.duration_s": 3.2})
     collect(card, tmp / "raw", episodes=4, seed=3)
     assert main(["label", str(tmp / "raw"), "--out", str(tmp / "ds"), "--workers", "1", "--quiet"]) == 0
     return tmp
@@ -105,14 +124,15 @@ def test_collect_and_label_write_tracks_that_read_back(recorded):
     # episode i takes the card's paths in turn
     assert [t.kind for t in sorted(tracks, key=lambda t: t.episode)] == list(KINDS)
     for tr in tracks:
-        assert len(tr.t_s) == 60 and tr.carried.all()
+        assert len(tr.t_s) == 80 and tr.carried.all()
         assert np.diff(tr.obs_t_s) == pytest.approx(0.2)  # when each observation was made
         err = tr.obs_pose[:, :2] - tr.truth_at(tr.obs_t_s)[:, :2]
         assert 0.0005 < np.sqrt((err ** 2).mean()) < 0.005
-    # 2.4 s episodes: windows end a second before the episode does
+    # 3.2 s episodes: windows start with a full history and end a second before the episode does
     w = windows(tracks)
     assert len(w) > 0 and w.history.shape[1:] == (HISTORY, 4)
-    assert (w.t_s + 1.0 <= 2.4 + 1e-9).all()
+    assert (w.t_s >= 0.2 * (HISTORY - 1) - 1e-9).all()
+    assert (w.t_s + 1.0 <= 3.16 + 1e-9).all()  # the last step recorded is at 3.16 s
     # the targets are the truth in the window's frame: at horizon 0 the newest observation's true pose
     from gripflow.loaders.moving.tracks import from_canonical
 

@@ -45,10 +45,11 @@ def test_a_moving_episode_shows_its_paths_prediction_and_grasp(moving, tmp_path)
     for entity in ("/world/object", "/world/observed", "/world/predicted", "/object/observation_error_mm",
                    "/object/prediction_error_mm", "/object/carried"):
         assert rows[entity] == n, entity
-    # the controller chose a grasp on most frames, and lifted the object off its carrier
-    assert n // 2 < rows["/world/grasp"] <= n
     with open_episode(ep) as e:
         frames = list(e)
+    # the controller chose a grasp on most frames, and lifted the object off its carrier
+    chosen = np.array([np.isfinite(f.sim["moving/grasp"]).all() for f in frames])
+    assert chosen.mean() > 0.5 and rows["/world/grasp"] == n
     assert frames[-1].sim["moving/success"][0] == 1.0 and frames[-1].sim["moving/carried"][0] == 0.0
     predicted = np.array([f.sim["moving/predicted"] for f in frames])
     assert np.isfinite(predicted).all()

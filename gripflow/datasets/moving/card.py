@@ -26,6 +26,8 @@ from gripflow.datasets.moving.paths import KINDS
 __all__ = ["CONTROLLERS", "MotionSpec", "PREDICTORS", "check_moving_card", "worst_case"]
 
 CONTROLLERS = ("none", "dynamic")
+#: physics steps per environment step (``gripflow.envs.grasp.SUBSTEPS``; a test holds the two equal)
+STEP_SUBSTEPS = 10
 PREDICTORS = ("kalman", "mlp", "lstm")
 
 
@@ -82,6 +84,19 @@ def check_moving_card(card) -> list[str]:
     if m.controller == "dynamic" and m.predictor != "kalman" and not m.checkpoint:
         out.append(f"motion.checkpoint: the {m.predictor} predictor needs a `gripflow train pose` run folder here "
                    "(or choose predictor = \"kalman\")")
+    # a frame is one of the environment's steps (gripflow.envs.grasp.SUBSTEPS = 10 physics steps): the tracks'
+    # clock (frame / fps) must be the environment's
+    step_s = STEP_SUBSTEPS * card.sim.dt_s
+    if abs(card.fps * step_s - 1.0) > 1e-6:
+        out.append(f"fps: a moving card records one frame per environment step ({STEP_SUBSTEPS} physics steps of "
+                   f"sim.dt_s = {card.sim.dt_s} s, so {1 / step_s:g} a second); set fps = {1 / step_s:g} or change "
+                   "sim.dt_s to match")
+    if m.controller == "dynamic" and m.checkpoint:
+        from pathlib import Path
+
+        if not (Path(m.checkpoint) / "config.json").is_file():
+            out.append(f"motion.checkpoint: {m.checkpoint} holds no config.json; name a `gripflow train pose` run "
+                       "folder")
     if out:
         return out
     region = region_m(card.workspace, m.clearance_m)

@@ -50,7 +50,7 @@ GRASP = "label.grasp"
 SUCCESS = "next.success"
 
 #: what a pose predictor's loader needs
-REQUIRED = (OBSERVED_POSE, OBSERVED, TRUE_POSE, PATH)
+REQUIRED = (OBSERVED_POSE, OBSERVED, AGE, TRUE_POSE, PATH)
 
 
 def moving_features(height_px: int, width_px: int) -> dict[str, Feature]:

@@ -29,7 +29,7 @@ from gripflow.datasets.moving.paths import KINDS
 __all__ = ["HISTORY", "HORIZONS_S", "REPORT_S", "Track", "TrackWindows", "canonical", "from_canonical",
            "load_tracks", "split_tracks", "windows"]
 
-HISTORY = 6  # observations a window holds (1 s at 5 Hz)
+HISTORY = 10  # observations a window holds, the newest included (2 s at 5 Hz: a sinusoid's sway needs it)
 HORIZONS_S = tuple(round(0.1 * k, 3) for k in range(11))  # 0, 0.1, ..., 1 s after the newest observation
 REPORT_S = (0.2, 0.5, 1.0)  # the look-aheads the errors are reported at
 POSITION_SCALE = 100.0  # canonical positions in cm, so that the networks see numbers near 1

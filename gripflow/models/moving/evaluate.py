@@ -77,11 +77,12 @@ def evaluate_pose(run_dir: str | Path, dataset, *, split: str = "auto") -> PoseE
                                "that run; use split 'all'")
         keep = set(cfg["dataset"]["val_episodes"])
         tracks = [t for t in tracks if t.episode in keep]
-    wins = windows(tracks)
+    history = cfg["history"]
+    wins = windows(tracks, history=history)
     if len(wins) == 0:
         raise DatasetError(f"{dataset}: no windows in its {split} split to score on")
-    predictors = {"mlp": NetPredictor("mlp", nets["mlp"], replace_kf(kf)),
-                  "lstm": NetPredictor("lstm", nets["lstm"], replace_kf(kf)), "kalman": kf,
+    predictors = {"mlp": NetPredictor("mlp", nets["mlp"], replace_kf(kf), history=history),
+                  "lstm": NetPredictor("lstm", nets["lstm"], replace_kf(kf), history=history), "kalman": kf,
                   "static": StaticPredictor()}
     mm, deg = {}, {}
     kinds = {KINDS[k] for k in np.unique(wins.kind)}

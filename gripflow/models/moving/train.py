@@ -32,6 +32,8 @@ TURN_WEIGHT = 10.0
 JERKS_M = (0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3)
 JERKS_RAD = (0.03, 0.1, 0.3, 1.0, 3.0)
 ACCELS_M = (0.001, 0.003, 0.01, 0.03)  # the start's acceleration σ (m/s²)
+MAX_HISTORY = 50
+PICK_SHARE = 0.15  # of the train episodes, on which each network's epoch is picked
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class PoseSettings:
     seed: int = 0
     hidden_mlp: int = 128
     hidden_lstm: int = 64
+    history: int = HISTORY  # observations a window holds
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,8 @@ def _loss(pred: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 
 def _fit(name: str, settings: PoseSettings, train, val, budget_s: float, progress=None):
     torch.manual_seed(settings.seed)
-    model = NETS[name](hidden=settings.hidden_mlp if name == "mlp" else settings.hidden_lstm)
+    model = NETS[name](history=settings.history,
+                       hidden=settings.hidden_mlp if name == "mlp" else settings.hidden_lstm)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     x, y = torch.from_numpy(train.history), torch.from_numpy(train.targets)
     xv, yv = torch.from_numpy(val.history), torch.from_numpy(val.targets)
@@ -96,14 +100,15 @@ def _fit(name: str, settings: PoseSettings, train, val, budget_s: float, progres
         with torch.no_grad():
             v = float(_loss(model(xv), yv)) if len(xv) else history[-1]
         val_history.append(v)
-        if v < best:  # the held-out windows pick the epoch kept
+        if v < best:  # the picking windows (train episodes the fit does not see) choose the epoch kept
             best, best_state = v, {k: t.clone() for k, t in model.state_dict().items()}
         elapsed = time.perf_counter() - t0
         if progress is not None:
             progress(epoch + 1, steps, history[-1], elapsed, budget_s)
         if elapsed > budget_s:
             break
-    model.load_state_dict(best_state)
+    if best_state is not None:  # else every picking loss was NaN: the last epoch stands
+        model.load_state_dict(best_state)
     return model.eval(), history, val_history
 
 
@@ -137,9 +142,13 @@ def train_pose_run(dataset: str | Path, run_dir: str | Path, settings: PoseSetti
     run = check_run_dir(run_dir, [dataset], overwrite=overwrite)
     tracks = load_tracks(dataset)
     train_t, val_t = split_tracks(tracks, val_share=val_share, seed=settings.seed)
-    train_w, val_w = windows(train_t), windows(val_t)
+    # the epoch kept is picked on a slice of the train episodes: the held-out ones only score
+    fit_t, pick_t = split_tracks(train_t, val_share=PICK_SHARE, seed=settings.seed + 1)
+    h = settings.history
+    train_w, val_w = windows(train_t, history=h), windows(val_t, history=h)
+    fit_w, pick_w = windows(fit_t, history=h), windows(pick_t, history=h)
     if len(train_w) == 0:
-        raise DatasetError(f"{dataset}: no windows to train on ({len(tracks)} episodes; a window needs {HISTORY} "
+        raise DatasetError(f"{dataset}: no windows to train on ({len(tracks)} episodes; a window needs {h} "
                            f"observations and {HORIZONS_S[-1]} s of carried motion after them); record longer or "
                            "more episodes")
     torch.set_num_threads(threads)
@@ -152,17 +161,19 @@ def train_pose_run(dataset: str | Path, run_dir: str | Path, settings: PoseSetti
         # one bar over both networks: each reports its own clock, offset by the shares before it
         report = None if progress is None else (
             lambda e, s, loss, el, _b, off=i * share: progress(e, s, loss, off + min(el, share), budget))
-        nets[name], h, vh = _fit(name, settings, train_w, val_w if len(val_w) else train_w, share, report)
-        hist[name] = {"history": h, "val_history": vh}
+        nets[name], losses, picks = _fit(name, settings, fit_w if len(fit_w) else train_w,
+                                         pick_w if len(pick_w) else train_w, share, report)
+        hist[name] = {"history": losses, "pick_history": picks}
     minutes = (time.perf_counter() - t0) / 60.0
-    run.mkdir(parents=True, exist_ok=True)
-    for name, model in nets.items():
-        torch.save(model.state_dict(), run / f"{name}.pt")
     val_mm = {}
     if len(val_w):
-        for name, pred in (("kalman", kf), *((n, NetPredictor(n, m, replace_kf(kf))) for n, m in nets.items())):
+        for name, pred in (("kalman", kf), *((n, NetPredictor(n, m, replace_kf(kf), history=h))
+                                             for n, m in nets.items())):
             val_mm[name] = float(np.nanmean(online_errors(pred, val_t, val_w, (1.0,))[0]) * 1000)
-    cfg = {"model": MODEL, "history": HISTORY, "horizons_s": list(HORIZONS_S), "report_s": list(REPORT_S),
+    run.mkdir(parents=True, exist_ok=True)  # everything computed: the run's files are written together
+    for name, model in nets.items():
+        torch.save(model.state_dict(), run / f"{name}.pt")
+    cfg = {"model": MODEL, "history": h, "horizons_s": list(HORIZONS_S), "report_s": list(REPORT_S),
            "kalman": kf.params(),
            "nets": {"mlp": {"hidden": settings.hidden_mlp}, "lstm": {"hidden": settings.hidden_lstm}},
            "dataset": {"roots": [str(Path(dataset).resolve())], "val_share": val_share, "seed": settings.seed,
@@ -180,8 +191,8 @@ def replace_kf(kf: KalmanPredictor) -> KalmanPredictor:
 
 def train_from_options(dataset, run_dir, options: dict, *, overwrite: bool = False, progress=None):
     """:func:`train_pose_run` from the command line's options."""
-    settings = replace(PoseSettings(), **{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed")
-                                          if k in options})
+    settings = replace(PoseSettings(), **{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed",
+                                                                   "history") if k in options})
     return train_pose_run(dataset, run_dir, settings, val_share=options.get("val_share", 0.2), overwrite=overwrite,
                           progress=progress)
 
@@ -203,18 +214,26 @@ def load_pose_run(run_dir: str | Path) -> tuple[dict, KalmanPredictor, dict]:
     if not isinstance(cfg, dict) or cfg.get("model") != MODEL:
         raise CheckpointError(f"{run}: holds a run of model {cfg.get('model') if isinstance(cfg, dict) else None!r}, "
                               f"not {MODEL}")
-    if cfg.get("history") != HISTORY or [round(h, 3) for h in cfg.get("horizons_s", [])] != list(HORIZONS_S):
-        raise CheckpointError(f"{run}: trained on {cfg.get('history')} observations and horizons "
-                              f"{cfg.get('horizons_s')}; this gripflow's predictors read {HISTORY} and "
+    history = cfg.get("history")
+    if not isinstance(history, int) or not 2 <= history <= MAX_HISTORY or \
+            [round(h, 3) for h in cfg.get("horizons_s", [])] != list(HORIZONS_S):
+        raise CheckpointError(f"{run}: trained on {history!r} observations and horizons {cfg.get('horizons_s')}; "
+                              f"this gripflow's predictors read 2-{MAX_HISTORY} observations and horizons "
                               f"{list(HORIZONS_S)}: train it again")
-    kf = KalmanPredictor(**cfg["kalman"])
+    try:
+        kf = KalmanPredictor(**cfg["kalman"])
+        hidden = {name: int(cfg["nets"][name]["hidden"]) for name in NETS}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{run / 'config.json'}: not a pose run's config (its kalman or nets entry: {exc!r}); "
+                              "train it again with `gripflow train pose`") from None
     nets = {}
     for name, cls in NETS.items():
-        model = cls(hidden=int(cfg["nets"][name]["hidden"]))
+        model = cls(history=history, hidden=hidden[name])
         try:
             model.load_state_dict(torch.load(run / f"{name}.pt", map_location="cpu", weights_only=True))
-        except (OSError, RuntimeError, ValueError) as exc:
-            raise CheckpointError(f"{run / (name + '.pt')}: does not load ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 (a truncated or foreign file fails in many ways: pickle, EOF, shapes)
+            raise CheckpointError(f"{run / (name + '.pt')}: does not load ({type(exc).__name__}: {exc}); train it "
+                                  "again with `gripflow train pose`") from None
         nets[name] = model.eval()
     return cfg, kf, nets
 
@@ -229,4 +248,4 @@ def make_run_predictor(name: str, run_dir: str | Path | None):
     _cfg, kf, nets = load_pose_run(run_dir)
     if name == "kalman":
         return kf
-    return NetPredictor(name, nets[name], replace_kf(kf))
+    return NetPredictor(name, nets[name], replace_kf(kf), history=_cfg["history"])

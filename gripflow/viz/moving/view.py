@@ -44,7 +44,9 @@ class MovingView(ViewLayer):
         made = np.clip(np.arange(len(t)) - np.rint(age * fps).astype(np.int64), 0, len(t) - 1)
         obs_err = np.hypot(*(observed[:, :2] - truth[made, :2]).T) * 1000
         send_scalars(rr, rec, "object/observation_error_mm", t, obs_err)
-        pred_err = np.hypot(*(predicted[:, :2] - truth[:, :2]).T) * 1000
+        # the controller predicts for the end of the step: the next row's truth
+        ahead = np.concatenate([truth[1:], truth[-1:]])
+        pred_err = np.hypot(*(predicted[:, :2] - ahead[:, :2]).T) * 1000
         send_scalars(rr, rec, "object/prediction_error_mm", t, np.where(np.isfinite(pred_err), pred_err, math.nan))
         send_scalars(rr, rec, "object/dpsi_rad", t, truth[:, 2])
         send_scalars(rr, rec, "object/carried", t, carried.astype(np.float64))

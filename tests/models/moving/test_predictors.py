@@ -4,7 +4,6 @@ held-out tracks, and a pose run trains, evaluates and refuses what is not one.""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -42,7 +41,7 @@ def test_the_kalman_filter_extrapolates_a_line_and_a_parabola():
 @pytest.fixture(scope="module")
 def pose_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("pose")
-    card = load_card("moving-primitives", overrides={"motion.duration_s": 3.0})
+    card = load_card("moving-primitives", overrides={"motion.duration_s": 4.0})
     collect(card, tmp / "raw", episodes=24, seed=5)
     assert main(["label", str(tmp / "raw"), "--out", str(tmp / "ds"), "--workers", "1", "--quiet"]) == 0
     assert main(["train", "pose", str(tmp / "ds"), "--out", str(tmp / "run"), "--minutes", "0.15"]) == 0
@@ -55,7 +54,9 @@ def test_a_pose_run_trains_and_every_predictor_beats_the_static_object(pose_run,
     cfg = json.loads((pose_run / "run" / "config.json").read_text())
     assert cfg["model"] == "pose" and cfg["train"]["windows"] > 0 and cfg["dataset"]["val_episodes"]
     # the filter's observation noise is read off the data: the card's 2 mm per axis
-    assert cfg["kalman"]["noise_m"] == pytest.approx(math.sqrt(2) * 0.002, rel=0.3)
+    assert cfg["kalman"]["noise_m"] == pytest.approx(0.002, rel=0.15)
+    # the held-out episodes are only scored: no network's epoch was picked on them
+    assert cfg["train"]["windows"] + cfg["train"]["val_windows"] > 0
     r = evaluate_pose(pose_run / "run", pose_run / "ds")
     assert r.split == "val" and set(r.episodes) == set(cfg["dataset"]["val_episodes"])
     for m in ("mlp", "lstm", "kalman"):
@@ -76,9 +77,10 @@ def test_the_predictors_of_a_run_are_what_the_controller_runs(pose_run):
     # until it has a full history it answers as its Kalman filter does
     lstm.update(0.0, (0.1, 0.1, 0.0))
     assert lstm.predict(0.5) == pytest.approx(lstm.fallback.predict(0.5))
-    for k in range(1, 6):
+    for k in range(1, lstm.history):
         lstm.update(0.2 * k, (0.1 + 0.004 * k, 0.1, 0.0))
-    ahead = lstm.predict(np.array([1.0, 1.5, 2.5]))
+    assert lstm.ahead is not None  # a full history: the network answers
+    ahead = lstm.predict(np.array([2.0, 2.5, 3.5]))
     assert ahead.shape == (3, 3) and np.isfinite(ahead).all()
     assert isinstance(make_predictor("kalman", str(pose_run / "run")), KalmanPredictor)
 
@@ -92,14 +94,31 @@ def test_a_run_that_is_not_a_pose_run_is_refused(tmp_path, pose_run):
     with pytest.raises(CheckpointError, match="model 'bc', not pose"):
         load_pose_run(tmp_path)
     cfg = json.loads((pose_run / "run" / "config.json").read_text())
-    cfg["history"] = 3
+    cfg["history"] = "six"
     (tmp_path / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(CheckpointError, match="trained on 3 observations"):
+    with pytest.raises(CheckpointError, match="trained on 'six' observations"):
         load_pose_run(tmp_path)
     with pytest.raises(CheckpointError, match="needs a `gripflow train pose` run"):
         from gripflow.models.moving.train import make_run_predictor
 
         make_run_predictor("mlp", None)
+
+
+def test_a_run_whose_networks_do_not_load_is_refused(tmp_path, pose_run):
+    import shutil
+
+    from gripflow.models.moving.train import load_pose_run
+
+    run = tmp_path / "run"
+    shutil.copytree(pose_run / "run", run)
+    (run / "lstm.pt").write_bytes(b"not a torch file")
+    with pytest.raises(CheckpointError, match="lstm.pt: does not load"):
+        load_pose_run(run)
+    cfg = json.loads((run / "config.json").read_text())
+    del cfg["kalman"]
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(CheckpointError, match="not a pose run's config"):
+        load_pose_run(run)
 
 
 def test_the_static_baseline_holds_the_last_observation():
