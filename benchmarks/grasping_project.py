@@ -1,7 +1,7 @@
 """The grasping project's Task I as data (issue: RL / moving objects).
 
 1. **Environment speed.** ``gripflow/GraspCloudGripper-v0`` with depth and RGB at 64 px, random actions,
-   one core: ``env_steps_per_s_per_core`` (target >= 500; resets excluded, and
+   one core, the median of three timings: ``env_steps_per_s_per_core`` (target >= 500; resets excluded, and
    ``env_steps_per_s_with_resets`` with them).
 2. **Scripted policy.** The grasp planner turned into waypoints, on ``--episodes`` seeded episodes of
    ``rl-grasp-random-objects``' held-out objects (the ``random_urdfs`` whose name ends in 0):
@@ -110,7 +110,16 @@ def task_two(args, summary: dict) -> None:
         summary["dynamic_trials"] = args.trials
 
 
-def env_speed(steps: int) -> dict:
+def env_speed(steps: int, repeats: int = 3) -> dict:
+    """The median of ``repeats`` timings of ``steps`` random steps each (this shared machine's pace varies by a
+    fifth from one run to the next), and each timing."""
+    runs = [_env_speed_once(steps) for _ in range(repeats)]
+    out = dict(sorted(runs, key=lambda r: r["env_steps_per_s_per_core"])[len(runs) // 2])
+    out["env_steps_per_s_per_core_runs"] = [r["env_steps_per_s_per_core"] for r in runs]
+    return out
+
+
+def _env_speed_once(steps: int) -> dict:
     from gripflow.envs.grasp import GraspEnv
 
     frame_worker()

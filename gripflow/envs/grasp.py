@@ -50,7 +50,7 @@ from gymnasium import spaces
 
 from gripflow.collectors.cell import pybullet as p
 from gripflow.collectors.grasp.jaws import FINGER_HEIGHT_M, Jaws
-from gripflow.collectors.grasp.scene import GraspScene, draw_objects, render_depth_m
+from gripflow.collectors.grasp.scene import GraspScene, draw_objects, gl_projection, gl_view, render_depth_m
 from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.card import load_card
@@ -144,6 +144,14 @@ def object_features(depth_m: np.ndarray, seg: np.ndarray, bodies, camera: Camera
     return out
 
 
+def _any_of(seg: np.ndarray, bodies) -> np.ndarray:
+    """Where ``seg`` is one of the few ``bodies`` (``np.isin``'s answer, without its sort for a handful)."""
+    out = np.zeros(seg.shape, bool)
+    for b in bodies:
+        out |= seg == b
+    return out
+
+
 class GraspEnv(gym.Env):
     """See the module's docstring. ``card`` is a grasp card's name (or a Card); ``split`` overrides its objects'
     train/test split."""
@@ -169,6 +177,7 @@ class GraspEnv(gym.Env):
         self.planning_camera = CameraModel.from_spec(base.depth_camera)
         self.camera = zoomed_camera(self.planning_camera, base.workspace, image_px)
         self._plate_depth = self.camera.plane_depth_m(0.0).astype(np.float32)  # the camera never moves
+        self._gl = (gl_view(self.camera), gl_projection(self.camera))
         h, w = self.camera.height_px, self.camera.width_px
         self.with_rgb = rgb and obs_mode != "state"
         self.max_objects = base.grasp_objects.per_scene[1]
@@ -202,6 +211,9 @@ class GraspEnv(gym.Env):
                 break
             self.scene.close()
         cid = self.scene.cid
+        # the overhead camera need not rasterise the plate: where it sees nothing the observation is the plate's exact
+        # plane (:meth:`_observe`, the scripted planner), and drawing it was half of every step's render
+        p.changeVisualShape(self.scene.plate, -1, rgbaColor=[1.0, 1.0, 1.0, 0.0], physicsClientId=cid)
         # the scene settled with the card's solver; the episode's contacts need fewer iterations per step
         p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
         ws = self.card.workspace
@@ -213,6 +225,7 @@ class GraspEnv(gym.Env):
         self._half_open = self.card.grasps.max_width_m / 2 + self.card.grasps.finger_thickness_m / 2
         self.jaws.put(self._finger_centre(), self.yaw, self._half_open)
         self._half = self._half_open
+        self._aim = None
         self._dt = p.getPhysicsEngineParameters(physicsClientId=cid)["fixedTimeStep"]
         self.steps, self.collisions, self.clipped = 0, 0, 0
         self.stages = dict.fromkeys(("reach", "touch", "grasp", "lift"), False)
@@ -240,9 +253,14 @@ class GraspEnv(gym.Env):
         self.closed = closed
         target = self.card.grasps.finger_thickness_m / 2 - 0.002 if self.closed else self._half_open
         reach = JAW_SPEED_M_S * self._dt
+        centre = self._finger_centre()
+        force = GRIP_FORCE_N if self.closed else 200.0
         for k in range(SUBSTEPS):
-            self._half += float(np.clip(target - self._half, -reach, reach))
-            self.jaws.drive(self._finger_centre(), self.yaw, self._half, GRIP_FORCE_N if self.closed else 200.0)
+            self._half += min(max(target - self._half, -reach), reach)
+            aim = (*centre, self.yaw, self._half, force)
+            if aim != self._aim:  # the constraints keep their last target: re-aim only when it moves
+                self.jaws.drive(centre, self.yaw, self._half, force)
+                self._aim = aim
             self._before_substep((self.steps * SUBSTEPS + k + 1) * self._dt)
             p.stepSimulation(physicsClientId=cid)
         self.steps += 1
@@ -294,7 +312,7 @@ class GraspEnv(gym.Env):
         return out
 
     def _observe(self) -> dict:
-        depth, seg = render_depth_m(self.scene.cid, self.camera)
+        depth, seg = render_depth_m(self.scene.cid, self.camera, self._gl)
         obs = {}
         if self.obs_mode != "state":
             filled = np.where(np.isfinite(depth), depth, self._plate_depth).astype(np.float32)
@@ -310,9 +328,8 @@ class GraspEnv(gym.Env):
     def _rgb(self, seg: np.ndarray) -> np.ndarray:
         """Colour by what each pixel sees: the plate grey, objects the card's colour, the jaws dark."""
         img = np.full(seg.shape + (3,), 200, np.uint8)
-        objects = np.isin(seg, self.scene.bodies)
-        img[objects] = np.asarray(self.card.grasp_objects.color_rgb, np.uint8)
-        img[np.isin(seg, self.jaws.bodies)] = (40, 40, 40)
+        img[_any_of(seg, self.scene.bodies)] = np.asarray(self.card.grasp_objects.color_rgb, np.uint8)
+        img[_any_of(seg, self.jaws.bodies)] = (40, 40, 40)
         return img
 
     def _state(self) -> np.ndarray:

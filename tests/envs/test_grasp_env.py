@@ -108,3 +108,35 @@ def test_frame_stacking_and_the_async_vector_env():
     obs, r, term, trunc, _ = vec.step(vec.action_space.sample())
     assert r.shape == (2,)
     vec.close()
+
+
+def test_the_plate_is_observed_at_its_exact_plane_without_being_drawn():
+    env = GraspEnv("grasp-primitives", obs_mode="all")
+    obs, _ = env.reset(seed=5)
+    from gripflow.collectors.grasp.scene import render_depth_m
+
+    depth, seg = render_depth_m(env.scene.cid, env.camera)
+    assert (seg != env.scene.plate).all()  # the overhead camera does not rasterise the plate...
+    empty = ~np.isfinite(depth)
+    assert empty.any()
+    # ... and where it sees nothing the observation is the plate's plane, exactly
+    assert obs["depth"][..., 0][empty] == pytest.approx(env.camera.plane_depth_m(0.0)[empty].astype(np.float32))
+    # the objects are still seen, and the plate still stops them
+    assert obs["objects"][:, 0].sum() == len(env.scene.bodies)
+    for b in env.scene.bodies:
+        assert p.getBasePositionAndOrientation(b, physicsClientId=env.scene.cid)[0][2] > 0
+    env.close()
+
+
+def test_the_jaws_are_aimed_where_their_targets_say():
+    from gripflow.collectors.grasp.jaws import Jaws
+
+    env = GraspEnv("grasp-primitives")
+    env.reset(seed=1)
+    jaws = env.jaws
+    centre, yaw, half = np.array([0.1123, 0.0771, 0.0314]), 0.7312, 0.0183
+    jaws.drive(centre, yaw, half, 5.0)
+    for joint, want in zip(jaws.joints, Jaws.targets(centre, yaw, half)):
+        pivot = p.getConstraintInfo(joint, physicsClientId=env.scene.cid)[7]
+        assert np.asarray(pivot) == pytest.approx(want, abs=1e-12)
+    env.close()

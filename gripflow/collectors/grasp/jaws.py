@@ -69,8 +69,14 @@ class Jaws:
         """Aim both fingers at ``half_m`` either side of ``centre_m`` (their centres), pushing with at most
         ``force_n`` each."""
         quat = p.getQuaternionFromEuler([0, 0, yaw])
-        for joint, pos in zip(self.joints, self.targets(centre_m, yaw, half_m)):
-            p.changeConstraint(joint, jointChildPivot=pos.tolist(), jointChildFrameOrientation=quat, maxForce=force_n,
+        # :meth:`targets`' arithmetic in plain floats (the same operations, so the same numbers): this runs every
+        # physics step of the grasping environment
+        c, s = math.cos(yaw), math.sin(yaw)
+        x, y, z = (float(v) for v in centre_m)
+        for joint, sign in zip(self.joints, (-1.0, 1.0)):
+            dx, dy = half_m * c, half_m * s
+            pos = [x - dx, y - dy, z] if sign < 0 else [x + dx, y + dy, z]
+            p.changeConstraint(joint, jointChildPivot=pos, jointChildFrameOrientation=quat, maxForce=force_n,
                                physicsClientId=self.cid)
 
     def positions(self) -> np.ndarray:

@@ -63,11 +63,14 @@ def gl_projection(camera: CameraModel, near_m: float = NEAR_M, far_m: float = FA
     return m.T.reshape(-1).tolist()
 
 
-def render_depth_m(cid: int, camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
-    """(depth (H, W) m along the optical axis, NaN where nothing is seen; body id per pixel, -1 for none)."""
+def render_depth_m(cid: int, camera: CameraModel, gl=None) -> tuple[np.ndarray, np.ndarray]:
+    """(depth (H, W) m along the optical axis, NaN where nothing is seen; body id per pixel, -1 for none).
+
+    ``gl`` is ``(gl_view(camera), gl_projection(camera))`` where the caller keeps them (a camera that never moves).
+    """
     w, h = camera.width_px, camera.height_px
-    img = p.getCameraImage(w, h, gl_view(camera), gl_projection(camera), renderer=p.ER_TINY_RENDERER,
-                           physicsClientId=cid)
+    view, projection = gl if gl is not None else (gl_view(camera), gl_projection(camera))
+    img = p.getCameraImage(w, h, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=cid)
     z = np.reshape(np.asarray(img[3], np.float64), (h, w))
     seg = np.reshape(np.asarray(img[4], np.int64), (h, w))
     depth = FAR_M * NEAR_M / (FAR_M - (FAR_M - NEAR_M) * z)
