@@ -29,7 +29,7 @@ Task II (moving objects, ``moving-random-objects``):
 
 ``--part I`` or ``--part II`` runs one task's half.
 
-    python benchmarks/grasping_project.py [--steps 2000] [--episodes 200] [--demos 400] [--bc-minutes 5]
+    python benchmarks/grasping_project.py [--steps 2000] [--episodes 200] [--demos 800] [--bc-minutes 5]
                                           [--tqc-minutes 20] [--tracks 400] [--pose-minutes 4] [--trials 100]
                                           [--part I|II|both] [--json PATH]
 """
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=2000, help="environment steps timed (default 2000)")
     parser.add_argument("--episodes", type=int, default=200, help="held-out evaluation episodes (default 200, the seed's)")
-    parser.add_argument("--demos", type=int, default=400, help="scripted episodes BC learns from (default 400)")
+    parser.add_argument("--demos", type=int, default=800, help="scripted episodes BC learns from (default 800)")
     parser.add_argument("--bc-minutes", type=float, default=5.0, help="BC's training budget (default 5; issue <= 15)")
     parser.add_argument("--tqc-minutes", type=float, default=20.0, help="TQC's budget (default 20; issue <= 20; 0 skips)")
     parser.add_argument("--workers", type=int, default=2, help="collection and labelling workers (default 2)")
