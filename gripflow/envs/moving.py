@@ -28,7 +28,7 @@ from gymnasium import spaces
 from gripflow.collectors.cell import OBJECT, SOLID, pybullet as p
 from gripflow.datasets.card import load_card
 from gripflow.datasets.moving.paths import KINDS, MovingPath, draw_path, path_pose, region_m
-from gripflow.envs.grasp import SUBSTEPS, GraspEnv
+from gripflow.envs.grasp import JAW_FRICTION, REWARDS, SUBSTEPS, GraspEnv
 
 __all__ = ["MovingGraspEnv", "relative_yaw"]
 
@@ -52,8 +52,6 @@ class MovingGraspEnv(GraspEnv):
             raise ValueError(f"{base.name}: a {base.kind} card; MovingGraspCloudGripper needs a moving card")
         self.motion = base.motion
         steps = int(round(base.motion.duration_s * base.fps))
-        from gripflow.envs.grasp import JAW_FRICTION
-
         super().__init__(base, split=split, image_px=image_px, rgb=False, obs_mode=obs_mode, max_steps=steps,
                          max_step_m=max_step_m, max_turn_rad=max_turn_rad,
                          jaw_friction=JAW_FRICTION if jaw_friction is None else jaw_friction, render_mode=render_mode)
@@ -100,12 +98,7 @@ class MovingGraspEnv(GraspEnv):
         self._observed_at = -1
         self._pending: list[tuple[float, np.ndarray]] = []
         self._observe_pose(0.0, force=True)
-        return self._observe(), self._info({k: 0.0 for k in self._terms_zero()})
-
-    def _terms_zero(self):
-        from gripflow.envs.grasp import REWARDS
-
-        return REWARDS
+        return self._observe(), self._info({k: 0.0 for k in REWARDS})
 
     def _build_obstacles(self) -> None:
         cid, m = self.scene.cid, self.motion

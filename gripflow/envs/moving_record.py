@@ -38,7 +38,7 @@ from gripflow.collectors.imaging import Renderer, sample_appearance
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand
 from gripflow.envs.moving import MovingGraspEnv
-from gripflow.envs.record import _gripper_state, _outlines_px, _theta
+from gripflow.envs.record import _gripper_state, _theta, outlines_frame
 
 __all__ = ["MovingWorkcell", "Parked"]
 
@@ -123,16 +123,10 @@ class MovingWorkcell(Workcell):
 
     def _base_image(self, index: int) -> np.ndarray:
         """The base camera's frame: the object's, the obstacles' and the jaws' outlines from under the plate."""
-        env, r = self.env, self.renderer
-        img = r.new_frame()
-        reach = 4 * max(self.camera.width_px, self.camera.height_px)
-        for bodies, colour in ((env.obstacle_bodies, "obstacles"), (env.scene.bodies, "object"),
-                               (env.jaws.bodies, "jaws")):
-            outlines = [o for o in _outlines_px(env.scene.cid, bodies, self.camera)
-                        if np.isfinite(o).all() and np.abs(o).max() < reach]
-            if outlines:
-                r.fill_polygons_px(img, outlines, r.look.colours_bgr[colour])
-        return r.finish(img, index)
+        env = self.env
+        return outlines_frame(self.renderer, env.scene.cid, self.camera, index,
+                              ((env.obstacle_bodies, "obstacles"), (env.scene.bodies, "object"),
+                               (env.jaws.bodies, "jaws")))
 
     def close(self) -> None:
         self.env.close()

@@ -41,7 +41,7 @@ from gripflow.datasets.rl.schema import TERM_NAMES
 from gripflow.envs.grasp import GraspEnv
 from gripflow.envs.policies import make_policy
 
-__all__ = ["PolicyWorkcell", "TERMS"]
+__all__ = ["PolicyWorkcell", "TERMS", "outlines_frame"]
 
 #: the order of ``rl/terms``
 TERMS = TERM_NAMES
@@ -100,19 +100,25 @@ class PolicyWorkcell(Workcell):
 
     def _base_image(self, index: int) -> np.ndarray:
         """The base camera's frame: the objects' and the jaws' outlines from under the plate."""
-        scene, r = self.env.scene, self.renderer
-        img = r.new_frame()
-        for bodies, colour in ((scene.bodies, "object"), (self.env.jaws.bodies, "jaws")):
-            # an outline the lens cannot map (a body far outside its view, where the distortion runs away) is left out
-            reach = 4 * max(self.camera.width_px, self.camera.height_px)
-            outlines = [o for o in _outlines_px(scene.cid, bodies, self.camera)
-                        if np.isfinite(o).all() and np.abs(o).max() < reach]
-            if outlines:
-                r.fill_polygons_px(img, outlines, r.look.colours_bgr[colour])
-        return r.finish(img, index)
+        env = self.env
+        return outlines_frame(self.renderer, env.scene.cid, self.camera, index,
+                              ((env.scene.bodies, "object"), (env.jaws.bodies, "jaws")))
 
     def close(self) -> None:
         self.env.close()
+
+
+def outlines_frame(renderer, cid: int, camera, index: int, groups) -> np.ndarray:
+    """A base-camera frame with each group's bodies filled as outlines, in order: ``groups`` holds
+    (bodies, the renderer's colour name) pairs."""
+    img = renderer.new_frame()
+    # an outline the lens cannot map (a body far outside its view, where the distortion runs away) is left out
+    reach = 4 * max(camera.width_px, camera.height_px)
+    for bodies, colour in groups:
+        outlines = [o for o in _outlines_px(cid, bodies, camera) if np.isfinite(o).all() and np.abs(o).max() < reach]
+        if outlines:
+            renderer.fill_polygons_px(img, outlines, renderer.look.colours_bgr[colour])
+    return renderer.finish(img, index)
 
 
 def _theta(yaw: float) -> float:
