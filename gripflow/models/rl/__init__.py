@@ -11,13 +11,15 @@ MODELS = (
         summary="behaviour cloning: the jaws' and the objects' state to the recorded action (an MLP)",
         description="Train behaviour cloning on DATASET's recorded steps (an rl dataset: `gripflow collect` on an "
                     "rl card with the scripted policy, then `gripflow label`): an MLP from the low-dimensional "
-                    "observation (the jaws' 7 numbers, 8 per object) to the 5 actions, mean squared error, Adam, "
+                    "observation (the jaws' 7 numbers, 8 per object) and its own previous action to the 5 actions (--layers of --hidden units), mean squared error, Adam, "
                     "episodes held out whole, the successful episodes only unless --all-episodes. RUN gets model.pt "
                     "and config.json; `gripflow eval bc RUN DATASET` runs it on held-out objects.",
         baselines=("scripted", "random"),
         options=(
             Option("--all-episodes", "all_episodes", "flag", False,
                    "train on every episode, not only those that lifted an object"),
+            Option("--hidden", "hidden", "int", 512, "hidden layer width (default 512)", lo=1, metavar="H"),
+            Option("--layers", "layers", "int", 3, "hidden layers (default 3)", lo=1, metavar="L"),
         ),
         train="gripflow.models.rl.bc:train_from_options",
         evaluate="gripflow.envs.evaluate:evaluate_bc",

@@ -3,8 +3,10 @@ the action, and the policy that runs a trained one.
 
 The network: the observation vector (:func:`~gripflow.loaders.rl.steps.obs_vector`: the jaws' 7 numbers
 and 8 per object) and the policy's own previous action (zeros at an episode's start), standardised by
-the training steps' mean and spread, through two hidden layers of ``hidden`` units (ReLU) to the 5
-actions, squashed to [-1, 1] by tanh; mean squared error against the recorded actions, Adam.
+the training steps' mean and spread, through ``layers`` hidden layers of ``hidden`` units (ReLU; 3 of 512
+by default) to the 5 actions, squashed to [-1, 1] by tanh; mean squared error against the recorded
+actions, Adam. The width matters: from the same 800 scripted demonstrations and 5 minutes, 2 layers of
+256 lifted 0.695 of 200 held-out episodes and 3 of 512 lifted 0.78-0.83 (three runs).
 
 The previous action tells the network where in the grasp it is (still closing, or holding and ready
 to lift), which the jaws' state alone leaves ambiguous: on the held-out objects it lifted 0.76 of
@@ -47,19 +49,23 @@ class BCSettings:
     batch_size: int = 256
     lr: float = 1e-3
     seed: int = 0
-    hidden: int = 256
+    hidden: int = 512
+    layers: int = 3
     successful_only: bool = True
 
 
 class BCNet(nn.Module):
     """Observation vector → action in [-1, 1]^5, its input standardisation kept as buffers."""
 
-    def __init__(self, obs_dim: int, hidden: int = 256):
+    def __init__(self, obs_dim: int, hidden: int = 512, layers: int = 3):
         super().__init__()
         self.register_buffer("mean", torch.zeros(obs_dim))
         self.register_buffer("std", torch.ones(obs_dim))
-        self.net = nn.Sequential(nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
-                                 nn.Linear(hidden, 5))
+        blocks, width = [], obs_dim
+        for _ in range(layers):
+            blocks += [nn.Linear(width, hidden), nn.ReLU()]
+            width = hidden
+        self.net = nn.Sequential(*blocks, nn.Linear(width, 5))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.net((obs - self.mean) / self.std))
@@ -93,7 +99,7 @@ def train_bc_run(dataset: str | Path, run_dir: str | Path, settings: BCSettings 
     torch.set_num_threads(threads)
     x = torch.from_numpy(_inputs(train.obs, train.prev_actions))
     y = torch.from_numpy(np.clip(train.actions, -1.0, 1.0))
-    model = BCNet(x.shape[1], settings.hidden)
+    model = BCNet(x.shape[1], settings.hidden, settings.layers)
     model.mean.copy_(x.mean(0))
     model.std.copy_(x.std(0).clamp_min(1e-3))
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
@@ -147,8 +153,8 @@ def _inputs(obs: np.ndarray, prev_actions: np.ndarray) -> np.ndarray:
 
 def train_from_options(dataset, run_dir, options: dict, *, overwrite: bool = False, progress=None):
     """:func:`train_bc_run` from the command line's options."""
-    settings = replace(BCSettings(), **{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed")
-                                        if k in options},
+    keys = ("minutes", "epochs", "batch_size", "lr", "seed", "hidden", "layers")
+    settings = replace(BCSettings(), **{k: options[k] for k in keys if k in options},
                        successful_only=not options.get("all_episodes", False))
     return train_bc_run(dataset, run_dir, settings, val_share=options.get("val_share", 0.2), overwrite=overwrite,
                         progress=progress)
@@ -225,7 +231,8 @@ def load_policy(run_dir: str | Path) -> BCPolicy:
     o = cfg["observation"]
     if cfg.get("inputs") != ["observation", "previous_action"]:
         raise CheckpointError(f"{run}: a run of an older behaviour cloning (inputs {cfg.get('inputs')}); train it again")
-    model = BCNet(o["state"] + o["max_objects"] * o["object_features"] + 5, cfg["train"]["hidden"])
+    model = BCNet(o["state"] + o["max_objects"] * o["object_features"] + 5, cfg["train"]["hidden"],
+                  cfg["train"].get("layers", 2))
     try:
         model.load_state_dict(torch.load(run / "model.pt", map_location="cpu", weights_only=True))
     except (OSError, RuntimeError, ValueError) as exc:

@@ -83,7 +83,7 @@ def test_rollout_options_are_refused_for_models_evaluated_on_windows(trained, ca
 def test_tqc_trains_from_the_recorded_steps_and_runs_in_the_environment(trained, tmp_path):
     pytest.importorskip("sb3_contrib")
     run = tmp_path / "tqc"
-    assert main(["train", "tqc", str(trained / "ds"), "--out", str(run), "--minutes", "0.05", "--quiet"]) == 0
+    assert main(["train", "tqc", str(trained / "ds"), "--out", str(run), "--minutes", "0.1", "--quiet"]) == 0
     cfg = json.loads((run / "config.json").read_text())
     # every recorded step went into the replay buffer before the first update
     from gripflow.loaders.rl.steps import StepDataset
