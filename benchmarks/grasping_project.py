@@ -11,7 +11,8 @@
    held-out episodes: ``bc_success_heldout`` (target >= 0.7). Random actions on those episodes are the floor
    (``random_success_heldout``).
 4. **TQC.** sb3-contrib's TQC in the environment (train objects, the low-dimensional observation) for
-   ``--tqc-minutes``, its replay buffer seeded with the demonstrations' steps, then run on the same held-out
+   ``--tqc-minutes``, its replay buffer seeded with the demonstrations' steps and its actor imitating the
+   successful ones (``gripflow/envs/tqc.py``), then run on the same held-out
    episodes: ``tqc_success_heldout`` (reported; the issue hopes for >= 0.5). ``--tqc-minutes 0`` skips it.
 
 Task II (moving objects, ``moving-random-objects``):

@@ -6,8 +6,9 @@ towards a batch of the recorded successful steps' actions (behaviour cloning: th
 squared error, the spread by likelihood), with its own Adam optimiser, so that neither loss's scale
 drowns the other's. :meth:`DemoTQC.pretrain` runs those steps alone before the
 first environment step, and :meth:`DemoTQC.warm_up` runs TQC's own updates on the recorded steps
-before the first environment step (the critics learn the demonstrations' returns before the actor
-follows them). Saved runs are plain TQC runs: ``sb3_contrib.TQC.load`` reads them.
+before the first environment step, the actor held still (the critics learn the value of the imitating
+actor's choices before it is steered by them). Saved runs are TQC runs: ``sb3_contrib.TQC.load`` reads
+them where gripflow is importable (the policy's features extractor, :class:`Standardise`, is gripflow's).
 
 :class:`PreviousAction` adds the action taken the step before to the observation (``prev_action``, zeros
 after a reset): the jaws' state cannot tell "still closing" from "ready to lift", as behaviour cloning

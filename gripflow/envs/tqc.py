@@ -9,13 +9,14 @@ three phases inside one wall-clock budget of ``minutes``:
 1. every recorded step (observation, action, reward, the next observation, done) goes into TQC's
    replay buffer, and the actor imitates the successful episodes' steps alone (behaviour cloning,
    :data:`PRETRAIN_SHARE` of the budget);
-2. TQC's own updates run on the recorded steps alone, so that the critics learn their returns before
-   the actor is steered by them (:data:`WARM_UP_SHARE`);
+2. TQC's own updates run on the recorded steps alone with the actor held still, so that the critics
+   learn the value of the imitating actor's choices before it is steered by them (:data:`WARM_UP_SHARE`);
 3. TQC in the environment, one update per step, each followed by one imitation step
    (:class:`~gripflow.envs.demo_tqc.DemoTQC`, after Nair et al. 2018), the recorded steps staying in
    the buffer.
 
-``--no-demos`` is plain TQC from an empty buffer. Training stops at ``minutes`` (or ``steps``
+``--no-demos`` is TQC alone from an empty buffer (the same networks, the actor's learning rate the
+critics', the entropy's weight tuned, the observation not standardised). Training stops at ``minutes`` (or ``steps``
 environment steps). The run directory gets ``model.zip`` (sb3's own format, loadable with
 ``sb3_contrib.TQC.load``) and ``config.json``.
 
@@ -125,6 +126,8 @@ def train_tqc_run(dataset, run_dir, *, minutes: float = 20.0, steps: int = 10**9
                     buffer_size=300_000, batch_size=256, gamma=0.99, ent_coef=ENT_COEF if demo is not None else "auto",
                     policy_kwargs={"net_arch": {"pi": [512, 512, 512], "qf": [256, 256]}, "n_critics": 2,
                                    **extractor}, verbose=0, device="cpu")
+    if demo is None:
+        model.actor_lr_scale = 1.0  # TQC alone: nothing to imitate, nothing to hold the actor's step back for
     t0, budget = time.perf_counter(), minutes * 60.0
     demo_steps = imitated = 0
     if demo is not None:
@@ -137,7 +140,7 @@ def train_tqc_run(dataset, run_dir, *, minutes: float = 20.0, steps: int = 10**9
         if won.any():
             model.set_demos({k: v[won] for k, v in obs.items()}, actions[won], seed=seed)
             imitated = int(won.sum())
-            # the actor first imitates, then the critics learn the recorded returns, then the environment
+            # the actor first imitates, then the critics learn its value on the recorded steps, then the environment
             model.pretrain(10**9, until=lambda: time.perf_counter() - t0 > PRETRAIN_SHARE * budget)
             model.warm_up(10**9, until=lambda: time.perf_counter() - t0 > (PRETRAIN_SHARE + WARM_UP_SHARE) * budget)
     outcomes: list[bool] = []

@@ -9,7 +9,14 @@ import pytest
 pytest.importorskip("sb3_contrib")
 
 from gripflow.datasets import load_card  # noqa: E402
-from gripflow.envs.demo_tqc import ACTION_CLIP, DemoTQC, PreviousAction  # noqa: E402
+from gripflow.envs.demo_tqc import (  # noqa: E402
+    ACTION_CLIP,
+    ACTOR_LR_SCALE,
+    DemoTQC,
+    PreviousAction,
+    Standardise,
+    flat_observation,
+)
 from gripflow.envs.grasp import GraspEnv  # noqa: E402
 
 
@@ -45,9 +52,17 @@ def test_the_imitation_steps_learn_the_demonstrations_and_a_saved_run_is_plain_t
     import torch as th
     from sb3_contrib import TQC
 
-    model = DemoTQC("MultiInputPolicy", env, seed=0, learning_starts=0, batch_size=64, buffer_size=1000,
-                    policy_kwargs={"net_arch": [64, 64], "n_critics": 2}, device="cpu")
     obs, actions = _demos(env)
+    flat = flat_observation(obs)
+    model = DemoTQC("MultiInputPolicy", env, seed=0, learning_starts=0, batch_size=64, buffer_size=1000,
+                    policy_kwargs={"net_arch": [64, 64], "n_critics": 2, "features_extractor_class": Standardise,
+                                   "features_extractor_kwargs": {"mean": flat.mean(0).tolist(),
+                                                                 "std": flat.std(0).tolist()}}, device="cpu")
+    # the networks see the observation standardised by the demonstrations' statistics
+    with th.no_grad():
+        z = model.actor.features_extractor({k: th.as_tensor(v) for k, v in obs.items()}).numpy()
+    np.testing.assert_allclose(z.mean(0), 0.0, atol=1e-4)
+    np.testing.assert_allclose(z.std(0), 1.0, atol=1e-3)
     model.set_demos(obs, actions, batch_size=64, lr=1e-3)
     model.pretrain(400)
     losses = model.bc_losses
@@ -73,6 +88,10 @@ def test_the_imitation_steps_learn_the_demonstrations_and_a_saved_run_is_plain_t
     before = len(model.bc_losses)
     model.train(gradient_steps=5, batch_size=8)  # online: each TQC update is followed by an imitation step
     assert len(model.bc_losses) == before + 5
+    # the actor's TQC step runs at its share of the critics' rate; the imitation step at its own
+    lr = model.critic.optimizer.param_groups[0]["lr"]
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(ACTOR_LR_SCALE * lr)
+    assert model._bc_opt.param_groups[0]["lr"] == pytest.approx(1e-3)
     assert not all(th.equal(a, b) for a, b in zip(actor, model.actor.parameters()))
     model.save(tmp_path / "model.zip")
     back = TQC.load(tmp_path / "model.zip", device="cpu")

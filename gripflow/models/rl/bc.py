@@ -6,12 +6,12 @@ and 8 per object) and the policy's own previous action (zeros at an episode's st
 the training steps' mean and spread, through ``layers`` hidden layers of ``hidden`` units (ReLU; 3 of 512
 by default) to the 5 actions, squashed to [-1, 1] by tanh; mean squared error against the recorded
 actions, Adam. The width matters: from the same 800 scripted demonstrations and 5 minutes, 2 layers of
-256 lifted 0.695 of 200 held-out episodes and 3 of 512 lifted 0.78-0.83 (three runs).
+256 lifted 0.695 of 200 held-out episodes and 3 of 512 lifted 0.83 and 0.775 (two seeds).
 
 The previous action tells the network where in the grasp it is (still closing, or holding and ready
 to lift), which the jaws' state alone leaves ambiguous: on the held-out objects it lifted 0.76 of
-the episodes with it and 0.51 without (400 scripted demonstrations, 2 minutes). The run directory gets ``model.pt`` (the state dict) and
-``config.json`` (the observation's layout, the normalisation, the split, the history).
+the episodes with it and 0.51 without (400 scripted demonstrations, 2 minutes). The run directory gets
+``model.pt`` (the state dict) and ``config.json`` (the observation's layout, the normalisation, the split, the history).
 
 :func:`load_policy` turns a run back into a policy for :class:`~gripflow.envs.grasp.GraspEnv`; it refuses
 an environment whose observation differs from the one the run was trained on, naming the difference.

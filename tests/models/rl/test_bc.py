@@ -98,4 +98,37 @@ def test_tqc_trains_from_the_recorded_steps_and_runs_in_the_environment(trained,
     from gripflow.envs.policies import make_policy
     from gripflow.envs.tqc import TQCPolicy
 
-    assert isinstance(make_policy("checkpoint", np.random.default_rng(0), checkpoint=str(run)), TQCPolicy)
+    policy = make_policy("checkpoint", np.random.default_rng(0), checkpoint=str(run))
+    assert isinstance(policy, TQCPolicy) and cfg["inputs"] == ["state", "objects", "prev_action"]
+    # it remembers its own last action, as the wrapper it trained in did, and forgets it at a reset
+    from gripflow.envs.grasp import GraspEnv
+
+    env = GraspEnv(load_card("rl-grasp-primitives"), split="train", obs_mode="state", rgb=False)
+    try:
+        obs, _ = env.reset(seed=0)
+        policy.reset(env, obs)
+        np.testing.assert_array_equal(policy.prev, np.zeros(5, np.float32))
+        a = policy.act(obs)
+        np.testing.assert_array_equal(policy.prev, np.clip(a, -1, 1))
+        policy.reset(env, obs)
+        np.testing.assert_array_equal(policy.prev, np.zeros(5, np.float32))
+    finally:
+        env.close()
+
+
+def test_tqc_learns_from_every_recorded_step_with_its_previous_action(trained):
+    from gripflow.envs.tqc import _demo_transitions
+    from gripflow.loaders.rl.steps import StepDataset
+
+    obs, next_obs, actions, rewards, dones, won = _demo_transitions(trained / "ds", 3)
+    every = StepDataset.load(trained / "ds", split="all", successful_only=False)
+    np.testing.assert_array_equal(obs["state"].reshape(len(actions), -1), every.obs[:, :7])
+    np.testing.assert_array_equal(obs["prev_action"], np.clip(every.prev_actions, -1, 1))  # zeros at a start
+    np.testing.assert_array_equal(next_obs["prev_action"], actions)  # the next step remembers this one's action
+    ep = every.episodes
+    last = np.r_[ep[1:] != ep[:-1], True]
+    np.testing.assert_array_equal(dones, last)  # each episode's last step, and only it
+    inner = ~last
+    np.testing.assert_array_equal(next_obs["state"][inner], obs["state"][1:][inner[:-1]])
+    lifted = StepDataset.load(trained / "ds", split="all")
+    assert set(ep[won]) == set(lifted.episodes)  # imitated: the steps of the episodes that lifted
