@@ -211,7 +211,8 @@ def main(argv=None) -> int:
             tqc = rollouts(lambda rng: tqc_policy, test, episodes=args.episodes, split=None, name="tqc")
             print(tqc.line())
             summary |= {"tqc_success_heldout": tqc.success_rate, "tqc_mean_reward_heldout": tqc.mean_reward,
-                        "tqc_mean_length_heldout": tqc.mean_length, "tqc_env_steps": t.env_steps,
+                        "tqc_mean_length_heldout": tqc.mean_length,
+                        "tqc_mean_success_length_heldout": tqc.mean_success_length, "tqc_env_steps": t.env_steps,
                         "tqc_minutes": t.minutes, "tqc_demo_steps": t.demo_steps}
     summary |= {"bc_success_heldout": bc.success_rate, "bc_mean_reward_heldout": bc.mean_reward,
                 "bc_mean_length_heldout": bc.mean_length, "bc_mean_success_length_heldout": bc.mean_success_length,

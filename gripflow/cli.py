@@ -100,8 +100,9 @@ def _cmd_cards(args) -> int:
                 (f", then train {', '.join(named)}" if named else "")
             print(f"  {t.kind:14s} {t.summary} ({then})")
         print("cards:")
+        width = max(14, *(len(n) for n in cards))  # the longest name sets the column, so none runs into its kind
         for name, card in cards.items():
-            print(f"  {name:14s} {card.kind:12s} {card.description}")
+            print(f"  {name:{width}s} {card.kind:12s} {card.description}")
         return 0
     print(json.dumps(card_to_dict(load_card(args.name)), indent=2))
     return 0

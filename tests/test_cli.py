@@ -69,6 +69,12 @@ def test_cards_lists_kinds_and_cards_and_resolves(capsys):
         assert f"  {kind} " in kinds
     for name in known_cards():
         assert f"  {name} " in cards
+    # the kinds line up in one column, however long a card's name
+    from gripflow.datasets.card import load_card
+
+    rows = [r for r in cards.splitlines() if r.strip()]
+    starts = {r.index(f" {load_card(r.split()[0]).kind} ", len(r.split()[0]) + 2) for r in rows}
+    assert len(rows) == len(known_cards()) and len(starts) == 1
     assert "gripflow calibrate" in kinds and "train graphdlo" in kinds
     assert main(["cards", "rope-thick"]) == 0
     card = json.loads(capsys.readouterr().out)
