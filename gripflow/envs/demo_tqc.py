@@ -158,6 +158,8 @@ class DemoTQC(TQC):
                     break
         finally:
             self.actor_lr_scale = scale
+            # the held steps' Adam moments hold the untrained critics' gradients: the actor starts afresh
+            self.actor.optimizer.state.clear()
 
     def _update_learning_rate(self, optimizers) -> None:
         super()._update_learning_rate(optimizers)

@@ -85,6 +85,7 @@ def test_the_imitation_steps_learn_the_demonstrations_and_a_saved_run_is_plain_t
     # the critics learnt, the actor was held still (an untrained critic would steer it away from the imitation)
     assert all(th.equal(a, b) for a, b in zip(actor, model.actor.parameters()))
     assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters()))
+    assert not model.actor.optimizer.state  # nor kept the untrained critics' gradients in its Adam moments
     before = len(model.bc_losses)
     model.train(gradient_steps=5, batch_size=8)  # online: each TQC update is followed by an imitation step
     assert len(model.bc_losses) == before + 5
