@@ -38,6 +38,7 @@ from gripflow.datasets.rl import schema
 from gripflow.errors import CheckpointError, GripflowError
 from gripflow.envs.evaluate import dataset_card
 from gripflow.envs.grasp import GraspEnv
+from gripflow.loaders.rl.steps import previous_actions
 
 __all__ = ["MODEL", "TQCPolicy", "TQCTrainResult", "load_tqc", "train_from_options", "train_tqc_run"]
 
@@ -89,10 +90,7 @@ def _demo_transitions(dataset, k: int):
     ep = np.asarray(cols["episode_index"]).reshape(n)
     done = np.asarray(cols[schema.DONE]).reshape(n).astype(bool)
     actions = np.clip(np.asarray(cols[schema.ACTION], np.float32).reshape(n, 5), -1, 1)
-    first = np.r_[True, ep[1:] != ep[:-1]]
-    prev = np.zeros_like(actions)
-    prev[1:] = actions[:-1]
-    prev[first] = 0.0
+    prev = previous_actions(actions, np.r_[True, ep[1:] != ep[:-1]])
     nxt = np.minimum(np.arange(n) + 1, n - 1)
     last = done | (ep[nxt] != ep)
     nxt = np.where(last, np.arange(n), nxt)  # a final step's next observation is never used (done masks it)
@@ -122,7 +120,7 @@ def train_tqc_run(dataset, run_dir, *, minutes: float = 20.0, steps: int = 10**9
         extractor = {"features_extractor_class": Standardise,
                      "features_extractor_kwargs": {"mean": flat.mean(0).tolist(),
                                                    "std": np.maximum(flat.std(0), 1e-3).tolist()}}
-    model = DemoTQC("MultiInputPolicy", env, seed=seed, learning_starts=1000 if not demos else 0,
+    model = DemoTQC("MultiInputPolicy", env, seed=seed, learning_starts=1000 if demo is None else 0,
                     buffer_size=300_000, batch_size=256, gamma=0.99, ent_coef=ENT_COEF if demo is not None else "auto",
                     policy_kwargs={"net_arch": {"pi": [512, 512, 512], "qf": [256, 256]}, "n_critics": 2,
                                    **extractor}, verbose=0, device="cpu")

@@ -19,7 +19,7 @@ import numpy as np
 from gripflow.datasets.lerobot_reader import DatasetError, read_columns, read_dataset_kind, read_info
 from gripflow.datasets.rl import schema
 
-__all__ = ["StepDataset", "obs_vector"]
+__all__ = ["StepDataset", "obs_vector", "previous_actions"]
 
 
 def obs_vector(obs: dict) -> np.ndarray:
@@ -30,6 +30,15 @@ def obs_vector(obs: dict) -> np.ndarray:
     if state.ndim == 2:
         state, objects = state[-1], objects[-1]
     return np.concatenate([state.reshape(-1), objects.reshape(-1)])
+
+
+def previous_actions(actions: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """(N, 5): each step's previous action in its episode, zeros where ``first`` (N,) bool marks an episode's
+    first step; ``actions`` (N, 5) in episode order."""
+    prev = np.zeros_like(actions)
+    prev[1:] = actions[:-1]
+    prev[first] = 0.0
+    return prev
 
 
 @dataclass
@@ -99,9 +108,7 @@ class StepDataset:
                               np.asarray(cols[schema.ENV_STATE], np.float32).reshape(len(ep), -1)], axis=1)
         k = (obs.shape[1] - 7) // 8
         actions = np.asarray(cols[schema.ACTION], np.float32).reshape(len(ep), -1)
-        prev = np.zeros_like(actions)
-        prev[1:] = actions[:-1]
-        prev[first] = 0.0
+        prev = previous_actions(actions, first)
         return cls(obs[keep], actions[keep], prev[keep], ep[keep], k, tuple(int(v) for v in val))
 
     def __len__(self) -> int:
