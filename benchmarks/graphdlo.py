@@ -85,6 +85,8 @@ def main() -> None:
                         "(the paper's inputs, for comparison)")
     parser.add_argument("--skip-no-z", action="store_true", help="train only the model with the gripper's height "
                         "(by default a second model without it is trained and reported beside it)")
+    parser.add_argument("--mse", action="store_true", help="train on the paper's loss (MSE + cosine embedding) "
+                        "instead of the mean node distance")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
     from gripflow.models.rope.evaluate import evaluate_graphdlo
@@ -96,13 +98,14 @@ def main() -> None:
           f"{' (cached)' if build['cached'] else ''}")
     summary = {"hidden": args.hidden, "head": args.head, "opening": not args.no_opening, "lr": args.lr,
                "batch_size": args.batch_size, "dataset_label_s": build.get("label_s"),
-               "dataset_build_cached": build["cached"]}
+               "dataset_build_cached": build["cached"], "loss": "mse" if args.mse else "distance"}
     # the model as gripflow trains it (the action's x, y, θ, the opening and the height), then the same
     # without the height: the comparison the height must win
     for key, z in (("", True), ("_no_z", False)) if not args.skip_no_z else (("", True),):
         run = BASE / ("run" + key.replace("_", "-"))
         r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head,
-                                                   opening=not args.no_opening, z=z),
+                                                   opening=not args.no_opening, z=z,
+                                                   loss="mse" if args.mse else "distance"),
                            TrainSettings(minutes=args.minutes, lr=args.lr, batch_size=args.batch_size), overwrite=True)
         ev = evaluate_graphdlo(run, ds)
         print(f"{'with' if z else 'without'} z: trained {r.epochs} epochs ({r.steps} steps, {r.train_windows} windows) "

@@ -21,8 +21,8 @@ Policies by name (:func:`make_policy`):
     push`` run), seeing it through the push labeller's pose fit (``calibration``), until the run's
     120 s are over; a frame per gantry move and one per camera frame while it waits.
 ``rope-shape-mpc``
-    The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's cross-entropy
-    planner (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
+    The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's planner
+    (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
     ``.npy`` of the nodes, (N, 2) or (N, 3) metres); it observes the nodes through ``--with-truth``.
 """
 

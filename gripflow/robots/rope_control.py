@@ -5,9 +5,10 @@ node ``j``, travel above it, close on it at the plate, drag it in a straight lin
 ``goal`` over one transition (``poses_per_transition`` frames, at most
 ``episode.step_max_m``), let go and lift. Two planners choose the moves:
 
-- :class:`GraphDLOPlanner`, model-predictive: for every node, a cross-entropy search over
-  the drag's end, each candidate scored by GraphDLO's prediction of the rope at the drag's
-  end (mean node distance to the target); the best node's best drag is the move.
+- :class:`GraphDLOPlanner`, model-predictive: every node's drag to its own target is a
+  candidate, each scored by GraphDLO's prediction of the rope at the drag's end (mean node
+  distance to the target); the best is the move (``search="cem"``: a cross-entropy search
+  over each node's drag end instead, which GraphDLO's errors mislead: see the class).
 - :class:`FarthestNodePlanner`, the heuristic: grasp the node farthest from its target and
   drag it there.
 
@@ -103,7 +104,16 @@ class FarthestNodePlanner:
 
 
 class GraphDLOPlanner:
-    """Model-predictive moves: cross-entropy over each node's drag, scored by GraphDLO's predicted rope.
+    """Model-predictive moves scored by GraphDLO's predicted rope.
+
+    ``search="targets"`` (the default) scores one candidate per node, the drag that takes that node to
+    its own target (at most a step's length), and moves the node whose drag GraphDLO predicts leaves
+    the rope nearest the target: one batch through the model per move. ``search="cem"`` refines each
+    node's drag end by a cross-entropy search under the same score (4 rounds of 32 samples a node). On
+    the API benchmark's 20 rope targets, 6 moves each, the final node error was 1.83 mm with
+    ``"targets"`` and 1.86 mm with ``"cem"`` for GraphDLO trained on the node distance; for one trained
+    on the paper's loss, 1.78 mm against 2.00 mm, and fewer CEM samples did better than more: a wider
+    search finds the drags whose predicted end the model gets most wrong.
 
     Parameters
     ----------
@@ -111,14 +121,20 @@ class GraphDLOPlanner:
         A ``gripflow train graphdlo`` run (its horizon is the drag's frames).
     card : Card
         The rope card (its enclosure normalises the model's inputs).
+    search : {"targets", "cem"}
     population, iterations, elites : int
-        The cross-entropy search's samples per node per round, rounds and elite count.
+        The cross-entropy search's samples per node per round, rounds and elite count (``"cem"`` only).
     seed : int
     """
 
     name = "graphdlo-mpc"
+    SEARCHES = ("targets", "cem")
 
-    def __init__(self, run_dir, card, *, population: int = 32, iterations: int = 4, elites: int = 6, seed: int = 0):
+    def __init__(self, run_dir, card, *, search: str = "targets", population: int = 32, iterations: int = 4,
+                 elites: int = 6, seed: int = 0):
+        if search not in self.SEARCHES:
+            raise ValueError(f"search must be one of {self.SEARCHES}, got {search!r}")
+        self.search = search
         import torch
 
         from gripflow.models.rope.graphdlo import load_checkpoint
@@ -174,9 +190,14 @@ class GraphDLOPlanner:
         mu = np.asarray(target_m[:, :2], np.float64) - nodes_m[:, :2]  # each node's drag: start at its own error
         length = np.linalg.norm(mu, axis=1, keepdims=True)
         mu = np.where(length > step, mu * step / np.maximum(length, 1e-12), mu)
+        target = np.asarray(target_m[:, :2], np.float64)
+        if self.search == "targets":
+            end = self.predict_end(nodes_m, np.arange(n), nodes_m[:, :2] + mu)
+            cost = np.linalg.norm(end - target[None], axis=2).mean(axis=1)
+            j = int(np.argmin(cost))
+            return RopeMove(j, nodes_m[j, :2] + mu[j])
         sigma = np.full((n, 2), step / 2)
         best = (math.inf, 0, nodes_m[0, :2])
-        target = np.asarray(target_m[:, :2], np.float64)
         for _ in range(self.iterations):
             d = mu[:, None, :] + sigma[:, None, :] * self.rng.standard_normal((n, k, 2))
             d[:, 0] = mu  # the mean itself is always a candidate

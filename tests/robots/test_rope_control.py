@@ -61,7 +61,7 @@ def test_graphdlos_planner_feeds_the_model_its_candidate_drags(small_rope_card, 
 
     card = small_rope_card
     save_checkpoint(GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True)), tmp_path / "run")
-    planner = GraphDLOPlanner(tmp_path / "run", card, population=8, iterations=2, elites=2)
+    planner = GraphDLOPlanner(tmp_path / "run", card, search="cem", population=8, iterations=2, elites=2)
     with LiveRope(card, 0, 2) as cell:
         nodes = cell.truth()["rope/nodes_m"]
     node = np.array([0, 7, 15])
@@ -73,3 +73,37 @@ def test_graphdlos_planner_feeds_the_model_its_candidate_drags(small_rope_card, 
     save_checkpoint(GraphDLO(GraphDLOConfig(horizon=4, hidden=32, opening=True)), tmp_path / "short")
     with pytest.raises(CheckpointError, match="--horizon 10"):
         GraphDLOPlanner(tmp_path / "short", card)
+
+
+def test_graphdlos_default_search_drags_the_best_scored_node_onto_its_target(small_rope_card, tmp_path):
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+
+    card = small_rope_card
+    save_checkpoint(GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True)), tmp_path / "run")
+    planner = GraphDLOPlanner(tmp_path / "run", card)
+    assert planner.search == "targets"
+    with LiveRope(card, 0, 2) as cell:
+        nodes = cell.truth()["rope/nodes_m"]
+    target = nodes.copy()
+    target[4, :2] += [0.004, -0.003]  # node 4 is 5 mm off, node 11 farther than one drag reaches
+    target[11, :2] += [0.0, 3 * card.episode.step_max_m]
+    scored = []
+    real = planner.predict_end
+
+    def spy(x, node, goal):  # the model as it is (the rope stays), but dragging node 7 ends on the target
+        scored.append((node.copy(), goal.copy()))
+        end = real(x, node, goal)
+        end[node == 7] = target[:, :2]
+        return end
+
+    planner.predict_end = spy
+    move = planner.plan(nodes, target, cell.gripper)
+    node, goal = scored[0]
+    assert len(scored) == 1 and list(node) == list(range(len(nodes)))  # one candidate per node, one model call
+    np.testing.assert_allclose(goal[4], target[4, :2])  # a node's candidate takes it onto its target ...
+    np.testing.assert_allclose(goal[11] - nodes[11, :2], [0.0, card.episode.step_max_m])  # ... a step at most
+    np.testing.assert_allclose(goal[7], nodes[7, :2])  # (node 7 is on its target already)
+    # the move is the candidate the model predicts ends nearest the target, whatever the heuristic would pick
+    assert move.node == 7 and np.allclose(move.goal_m, goal[7])
+    with pytest.raises(ValueError, match="search must be one of"):
+        GraphDLOPlanner(tmp_path / "run", card, search="grid")

@@ -20,8 +20,11 @@ MODELS = (
             Option("--horizon", "horizon", "int", 10, "steps predicted (default 10)", lo=1, metavar="T"),
             Option("--hidden", "hidden", "int", 256, "hidden layer width (default 256)", lo=1, metavar="H"),
             Option("--k-hops", "k_hops", "int", 3, "message-passing hops (default 3)", lo=1, metavar="K"),
-            Option("--alpha", "alpha", "float", 0.9, "weight of MSE against cosine embedding (default 0.9)",
-                   lo=0.0, hi=1.0),
+            Option("--mse", "mse", "flag", False,
+                   "train on the paper's loss, alpha * MSE + (1 - alpha) * cosine embedding, instead of the mean "
+                   "node distance the model is scored by"),
+            Option("--alpha", "alpha", "float", 0.9, "with --mse: weight of MSE against cosine embedding "
+                   "(default 0.9)", lo=0.0, hi=1.0),
             Option("--no-opening", "no_opening", "flag", False,
                    "leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets whose "
                    "state has no opening train this way anyway)"),

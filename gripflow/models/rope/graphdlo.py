@@ -8,10 +8,14 @@ ReLU MLP that outputs ``T × N × 2``. The output is read as displacements from
 ``X^t`` (``residual=True``, the default), which makes the static rope the
 model's zero and trains far faster than predicting absolute positions.
 
-Loss: ``α · MSE + (1 − α) · CosineEmbedding(margin λ)`` with label +1, taken
-between each predicted and true rope shape (coordinates relative to the
+Loss: the paper's ``α · MSE + (1 − α) · CosineEmbedding(margin λ)`` with label +1,
+taken between each predicted and true rope shape (coordinates relative to the
 centroid), since cosine similarity between absolute positions in [0, 1] is
-nearly always ≈ 1.
+nearly always ≈ 1 (``loss="mse"``); or, by default, the mean distance of the
+predicted nodes from the true ones (``loss="distance"``, beyond the paper): the
+measure the model is scored by, whose minimiser is the median motion rather than
+the mean, so the few windows where the rope jumps (a release, a slip) do not pull
+every prediction towards them.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ from torch import nn
 
 from gripflow.errors import CheckpointError
 
-__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "graphdlo_loss", "load_checkpoint",
+__all__ = ["CheckpointError", "GraphDLO", "GraphDLOConfig", "LOSSES", "graphdlo_loss", "load_checkpoint",
            "normalized_adjacency", "predict", "read_run_config", "run_features", "save_checkpoint"]
 
+LOSSES = ("distance", "mse")
 WEIGHTS = "model.pt"
 CONFIG = "config.json"
 
@@ -76,6 +81,10 @@ class GraphDLOConfig:
         ... and the gripper's height it leads to (0 on the plate, 1 lifted: a closed gripper lifted
         and one lowered to push are different actions). Needs a dataset whose action has it
         (rope datasets from labeller rope/4 on). Runs saved before it load without it.
+    loss : {"distance", "mse"}
+        What training minimises: the mean node distance (the default), or the paper's
+        ``alpha`` · MSE + (1 − ``alpha``) · cosine embedding (``alpha`` and ``margin`` only weigh
+        that one). Runs saved before it load as "mse", which they were trained with.
     """
 
     n_nodes: int = 16
@@ -90,6 +99,7 @@ class GraphDLOConfig:
     head: str = "node"
     opening: bool = True
     z: bool = True
+    loss: str = "distance"
 
     def __post_init__(self):
         problems = [f"{name} must be at least {low}, got {getattr(self, name)}"
@@ -97,6 +107,8 @@ class GraphDLOConfig:
                     if getattr(self, name) < low]
         if self.head not in ("node", "flat"):
             problems.append(f"head must be 'node' or 'flat', got {self.head!r}")
+        if self.loss not in LOSSES:
+            problems.append(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if not 0.0 <= self.alpha <= 1.0:
             problems.append(f"alpha must lie in [0, 1], got {self.alpha}")
         if problems:
@@ -108,7 +120,8 @@ class GraphDLOConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise CheckpointError(f"unknown config keys {unknown} (known: {sorted(known)})")
-        return cls(**{"opening": False, "z": False, **d})  # runs saved before those inputs had none
+        # runs saved before those inputs had none, and trained with the paper's loss
+        return cls(**{"opening": False, "z": False, "loss": "mse", **d})
 
 
 # the per-step inputs beyond (x, y, θ), in forward's order: config field, what it is, where a dataset has it
@@ -219,8 +232,9 @@ def predict(model: "GraphDLO", batch: dict) -> torch.Tensor:
 
 
 def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor, *, alpha: float,
-                  margin: float = 0.0) -> torch.Tensor:
-    """α · MSE(pred, target) + (1 − α) · CosineEmbedding(pred, target) of the rope's shapes.
+                  margin: float = 0.0, loss: str = "mse") -> torch.Tensor:
+    """α · MSE(pred, target) + (1 − α) · CosineEmbedding(pred, target) of the rope's shapes
+    (``loss="mse"``), or the mean distance of the predicted nodes from the true ones (``loss="distance"``).
 
     The cosine term compares each predicted state with its target as shape
     vectors: the 2N coordinates relative to the state's own centroid, so it
@@ -241,6 +255,9 @@ def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor,
         pred, target = pred.flatten(0, 1), target.flatten(0, 1)
     if len(pred) == 0:
         return pred.sum() * 0.0
+    if loss == "distance":
+        # (the small constant keeps the gradient finite where a prediction is exact)
+        return torch.sqrt(((pred - target) ** 2).sum(dim=-1) + 1e-10).mean()
     mse = torch.mean((pred - target) ** 2)
     if alpha >= 1.0:
         return mse

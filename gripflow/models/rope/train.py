@@ -115,7 +115,8 @@ def mean_loss(model: GraphDLO, ds: GraphDLODataset, batch_size: int = 4096) -> f
     for i in range(0, len(ds), batch_size):
         b = ds.__getitems__(np.arange(i, min(i + batch_size, len(ds))))
         pred = predict(model, b)
-        total += float(graphdlo_loss(pred, b["target"], b["nodes"], alpha=c.alpha, margin=c.margin)) * len(pred)
+        total += float(graphdlo_loss(pred, b["target"], b["nodes"], alpha=c.alpha, margin=c.margin,
+                                    loss=c.loss)) * len(pred)
         count += len(pred)
     return total / max(count, 1)
 
@@ -173,7 +174,8 @@ def train_graphdlo(dataset: str | Path, run_dir: str | Path, config: GraphDLOCon
             if settings.augment:
                 b = augment(b, scale_m, generator)
             pred = predict(model, b)
-            loss = graphdlo_loss(pred, b["target"], b["nodes"], alpha=config.alpha, margin=config.margin)
+            loss = graphdlo_loss(pred, b["target"], b["nodes"], alpha=config.alpha, margin=config.margin,
+                                 loss=config.loss)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -214,7 +216,8 @@ def train_from_options(dataset: str | Path, run_dir: str | Path, options: dict, 
     try:
         config = GraphDLOConfig(horizon=options["horizon"], hidden=options["hidden"], k_hops=options["k_hops"],
                                 alpha=options["alpha"], opening=not options["no_opening"],
-                                z=not options.get("no_z", False))
+                                z=not options.get("no_z", False),
+                                loss="mse" if options.get("mse") else "distance")
     except ValueError as exc:
         raise GripflowError(f"train graphdlo: {exc}") from None
     settings = TrainSettings(**{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed", "val_share")

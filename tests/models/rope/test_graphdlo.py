@@ -121,6 +121,30 @@ def test_loss_is_zero_only_for_the_truth_and_the_cosine_term_sees_shape():
     assert float(graphdlo_loss(turned, target, nodes, alpha=0.0)) == pytest.approx(1.0, abs=1e-5)
 
 
+def test_the_distance_loss_is_the_mean_node_distance_the_model_is_scored_by():
+    nodes = torch.rand(3, N, 2)
+    target = nodes.unsqueeze(1).repeat(1, 2, 1, 1)
+    pred = target.clone()
+    pred[..., 0] += 0.03
+    pred[0, 1, :, 1] += 0.04  # one state 5 cm off (3-4-5), the others 3 cm
+    expected = (0.05 + 5 * 0.03) / 6
+    assert float(graphdlo_loss(pred, target, nodes, alpha=0.5, loss="distance")) == pytest.approx(expected, rel=1e-5)
+    # unlike the squared error it weighs a large miss by its size, not its square
+    assert float(graphdlo_loss(pred, target, nodes, alpha=1.0)) == pytest.approx(
+        (0.05 ** 2 + 5 * 0.03 ** 2) / 12, rel=1e-4)
+    target[0, 1] = float("nan")  # a missing label is left out, as by the paper's loss
+    assert float(graphdlo_loss(pred, target, nodes, alpha=0.5, loss="distance")) == pytest.approx(0.03, rel=1e-5)
+    torch.testing.assert_close(graphdlo_loss(target.nan_to_num(), target.nan_to_num(), nodes, alpha=0.5,
+                                             loss="distance"), torch.tensor(1e-5), atol=1e-6, rtol=0)
+
+
+def test_runs_saved_before_the_loss_choice_load_as_the_papers_loss():
+    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k != "loss"}
+    assert GraphDLOConfig.from_dict(old).loss == "mse" and GraphDLOConfig().loss == "distance"
+    with pytest.raises(ValueError, match="loss must be one of"):
+        GraphDLOConfig(loss="huber")
+
+
 def test_loss_leaves_out_missing_target_steps():
     nodes = torch.rand(2, N, 2)
     target = nodes.unsqueeze(1).repeat(1, 3, 1, 1)
@@ -213,3 +237,13 @@ def test_horizon_longer_than_every_episode_is_refused(tmp_path):
     ds = _dynamics_dataset(tmp_path / "ds", episodes=3, length=8)
     with pytest.raises(DatasetError, match="longest episode: 8 frames"):
         train_graphdlo(ds, tmp_path / "run", GraphDLOConfig(horizon=10), TrainSettings(minutes=0.01))
+
+
+def test_the_command_lines_mse_flag_trains_on_the_papers_loss(tmp_path):
+    from gripflow.models.rope.train import train_from_options
+
+    ds = _dynamics_dataset(tmp_path / "ds")
+    base = {"horizon": 4, "hidden": 16, "k_hops": 3, "alpha": 0.9, "no_opening": False, "minutes": 0.02, "epochs": 1}
+    for flag, loss in ((False, "distance"), (True, "mse")):
+        train_from_options(ds, tmp_path / loss, {**base, "mse": flag})
+        assert load_checkpoint(tmp_path / loss).config.loss == loss
