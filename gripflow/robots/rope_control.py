@@ -8,7 +8,7 @@ node ``j``, travel above it, close on it at the plate, drag it in a straight lin
 - :class:`GraphDLOPlanner`, model-predictive: every node's drag to its own target is a
   candidate, each scored by GraphDLO's prediction of the rope at the drag's end (mean node
   distance to the target); the best is the move (``search="cem"``: a cross-entropy search
-  over each node's drag end instead, which GraphDLO's errors mislead: see the class).
+  over each node's drag end instead; see the class for how the two compare).
 - :class:`FarthestNodePlanner`, the heuristic: grasp the node farthest from its target and
   drag it there.
 
