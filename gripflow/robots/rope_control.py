@@ -59,6 +59,11 @@ def node_error_mm(nodes_m: np.ndarray, target_m: np.ndarray) -> float:
     return float(np.linalg.norm(d, axis=1).mean() * 1000.0)
 
 
+def _mean_distances(ropes_m: np.ndarray, target_m: np.ndarray) -> np.ndarray:
+    """(B,) each predicted rope's (B, N, 2) mean node distance (m) from the target's (N, 2): a candidate's cost."""
+    return np.linalg.norm(ropes_m - target_m[None], axis=2).mean(axis=1)
+
+
 def _clip_goal(card, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """The drag's end: at most ``step_max_m`` from its start, inside the commandable workspace."""
     d = np.asarray(goal, np.float64) - start
@@ -192,8 +197,7 @@ class GraphDLOPlanner:
         mu = np.where(length > step, mu * step / np.maximum(length, 1e-12), mu)
         target = np.asarray(target_m[:, :2], np.float64)
         if self.search == "targets":
-            end = self.predict_end(nodes_m, np.arange(n), nodes_m[:, :2] + mu)
-            cost = np.linalg.norm(end - target[None], axis=2).mean(axis=1)
+            cost = _mean_distances(self.predict_end(nodes_m, np.arange(n), nodes_m[:, :2] + mu), target)
             j = int(np.argmin(cost))
             return RopeMove(j, nodes_m[j, :2] + mu[j])
         sigma = np.full((n, 2), step / 2)
@@ -204,7 +208,7 @@ class GraphDLOPlanner:
             node = np.repeat(np.arange(n), k)
             goal = nodes_m[node, :2] + d.reshape(-1, 2)
             end = self.predict_end(nodes_m, node, goal)
-            cost = np.linalg.norm(end - target[None], axis=2).mean(axis=1).reshape(n, k)
+            cost = _mean_distances(end, target).reshape(n, k)
             order = np.argsort(cost, axis=1)[:, :self.elites]
             elite = np.take_along_axis(d, order[:, :, None], axis=1)
             mu, sigma = elite.mean(axis=1), elite.std(axis=1) + 1e-4

@@ -248,6 +248,8 @@ def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor,
         Target steps holding NaN (missing labels) are left out.
     nodes : (B, N, 2) tensor, X^t (unused by the shape term; kept for losses on displacements)
     """
+    if loss not in LOSSES:
+        raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     valid = torch.isfinite(target).all(dim=-1).all(dim=-1)  # (B, T): target steps that exist
     if not bool(valid.all()):
         pred, target = pred[valid], target[valid]  # (M, N, 2)

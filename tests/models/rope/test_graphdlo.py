@@ -143,6 +143,8 @@ def test_runs_saved_before_the_loss_choice_load_as_the_papers_loss():
     assert GraphDLOConfig.from_dict(old).loss == "mse" and GraphDLOConfig().loss == "distance"
     with pytest.raises(ValueError, match="loss must be one of"):
         GraphDLOConfig(loss="huber")
+    with pytest.raises(ValueError, match="loss must be one of"):
+        graphdlo_loss(torch.zeros(1, 1, N, 2), torch.zeros(1, 1, N, 2), torch.zeros(1, N, 2), alpha=0.5, loss="l1")
 
 
 def test_loss_leaves_out_missing_target_steps():
