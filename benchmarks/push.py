@@ -12,7 +12,8 @@
   second of wall time, one core, collecting the same episodes.
 
 The data (a calibration and ``--episodes`` episodes per card) is made once and
-cached in ``.bench/push/`` (remade when the card or the collector changes).
+cached in ``.bench/push/<tag>/``, the tag a digest of the push collector's code (a new
+simulator gives new episodes).
 
     python benchmarks/push.py [--episodes 6] [--model-episodes 24] [--minutes 3] [--json PATH]
 """
@@ -43,7 +44,20 @@ from gripflow.labelers.push.pose import symmetry_order  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 
 CARDS = ("push-cube", "push-cylinder", "push-t")
-CACHE = Path(__file__).resolve().parents[1] / ".bench" / "push"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def collector_tag() -> str:
+    """A digest of the push collector's sources: its episodes are cached under it."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for f in sorted((ROOT / "gripflow" / "collectors" / "push").glob("*.py")):
+        h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()[:10]
+
+
+CACHE = ROOT / ".bench" / "push" / collector_tag()
 
 
 # -- data -------------------------------------------------------------------------------------------

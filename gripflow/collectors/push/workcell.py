@@ -12,7 +12,7 @@ import numpy as np
 from gripflow.collectors import motion
 from gripflow.collectors.gripper import draw_fingers_px, finger_polygons_m
 from gripflow.collectors.imaging import Renderer, densify, sample_appearance
-from gripflow.collectors.push.sim import PushSim
+from gripflow.collectors.push.sim import PushSim, block_m
 from gripflow.collectors.workcell import SimFrame, Workcell, episode_rng
 from gripflow.datasets.frames import GripperCommand, GripperState
 from gripflow.datasets.geometry import inside_polygon
@@ -45,14 +45,6 @@ def check_object(polygon_m: np.ndarray, prev_pose, pose: np.ndarray, card, frame
         if speed > card.sim.max_speed_m_s:
             return f"object moving at {speed:.2f} m/s (explosion)"
     return ""
-
-
-def _block_m(g, x: float, y: float, theta: float) -> np.ndarray:
-    """(4, 2) the closed fingers' block (the sim's, 1 mm wider) on the plate."""
-    c, s = math.cos(theta), math.sin(theta)
-    a, b = g.finger_length_m / 2, g.finger_width_m + 0.0005
-    local = np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
-    return local @ np.array([[c, s], [-s, c]]) + [x, y]
 
 
 def _polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
@@ -239,7 +231,7 @@ class PushWorkcell(Workcell):
             # object at rest, a fixed number of steps
             steps = max(1, round(1.0 / (self.card.fps * sim_card.dt_s))) if speed_m_s else sim_card.steps_per_pose
             if self._idle(prev, pose, collide):  # nothing can move the object: the gripper just goes there
-                self.sim.set_gripper(*motion.between(prev, pose, 1.0), collide=collide)
+                self.sim.set_gripper(*motion.between(prev, pose, 1.0), collide=False)
             else:
                 for s in range(1, steps + 1):
                     self.sim.set_gripper(*motion.between(prev, pose, s / steps), collide=collide)
@@ -268,7 +260,7 @@ class PushWorkcell(Workcell):
         g = self.card.gripper
         poly = object_polygon_m(self.footprint, self.sim.pose())
         travel = math.hypot(pose.x_m - prev.x_m, pose.y_m - prev.y_m)
-        gap = min(_polygon_gap(poly, _block_m(g, at.x_m, at.y_m, at.theta_rad)) for at in (prev, pose))
+        gap = min(_polygon_gap(poly, block_m(g, at.x_m, at.y_m, at.theta_rad)) for at in (prev, pose))
         return gap > travel + 0.002
 
     def _render(self, obj_pose: np.ndarray, poly_m: np.ndarray, command: GripperCommand) -> SimFrame:

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from gripflow.collectors.cell import pybullet as p
 from gripflow.collectors.push.sim import PushSim, support_points_m, support_weights
 from gripflow.datasets import load_card
 from gripflow.datasets.geometry import inside_polygon
@@ -51,14 +50,9 @@ def test_the_plates_friction_is_the_limit_surface_of_a_uniform_pressure(cube):
     """Sliding: the force is mu m g; spinning about the centre: the torque is mu m g c with c the mean distance of
     the footprint from its centre, (a / 6)(sqrt 2 + ln(1 + sqrt 2)) for a square of side a."""
     m = CUBE.push_object.mass_kg
-    p.resetJointState(cube.body, 0, 0.11, 0.02, physicsClientId=cube.cid)
-    cube._q = None
-    w = cube.friction_wrench()
+    w = cube.friction_wrench([0.02, 0.0, 0.0])
     assert w[0] == pytest.approx(-0.35 * m * G, rel=1e-9) and abs(w[1]) < 1e-12 and abs(w[2]) < 1e-12
-    p.resetJointState(cube.body, 0, 0.11, 0.0, physicsClientId=cube.cid)
-    p.resetJointState(cube.body, 2, 0.0, 0.5, physicsClientId=cube.cid)
-    cube._q = None
-    w = cube.friction_wrench()
+    w = cube.friction_wrench([0.0, 0.0, 0.5])
     a = 0.03
     c = a / 6 * (math.sqrt(2) + math.log(1 + math.sqrt(2)))
     assert np.hypot(w[0], w[1]) < 1e-9
@@ -86,3 +80,82 @@ def test_a_push_off_the_centre_of_mass_turns_the_object_away(cube):
     _push(cube, 0.093)  # the fingers meet the face's upper end only
     pose = cube.pose()
     assert pose[2] < -0.2 and pose[0] > 0.11  # it turns clockwise, away from the push, and moves on
+
+
+def _push_in_object_frame(card, turn, y_m, angle, com=(0.0, 0.0), mu_pusher=0.25, steps=200):
+    """The same push in the object's frame (from its -x face at height y_m, ``angle`` off its normal) with the
+    object turned ``turn`` in the world; returns the motion in its frame and the last step's twist."""
+    c, s = math.cos(turn), math.sin(turn)
+    rot = np.array([[c, -s], [s, c]])
+    origin = np.array([0.11, 0.08])
+    sim = PushSim(card, np.array([*origin, turn]), np.array(com), 0.35, mu_pusher)
+    a, b = card.gripper.finger_length_m / 2, card.gripper.finger_width_m + 0.0005
+    reach = a * math.cos(angle) + b * abs(math.sin(angle))  # the block's front corner, square to the push
+    start = np.array([-0.015 - reach - 0.001, y_m])
+    d = np.array([math.cos(angle), math.sin(angle)])
+    before = sim.pose()
+    for k in range(1, steps + 1):
+        before = sim.pose()
+        at = origin + rot @ (start + d * 1e-4 * k)
+        sim.set_gripper(at[0], at[1], 0.001, turn + angle, collide=True)  # as a push's: its face square to the push
+        sim.step(1)
+    after = sim.pose()
+    return rot.T @ (after[:2] - origin), after[2] - turn, (after - before), sim
+
+
+def test_a_push_is_the_same_push_whatever_the_objects_turn_in_the_world():
+    """The plate's friction is the limit surface in the object's frame: the world's axes play no part."""
+    for y_m, angle in ((0.0, 0.0), (0.006, 0.3), (-0.01, -0.9)):
+        ref = _push_in_object_frame(CUBE, 0.0, y_m, angle)
+        for turn in (0.4, 2.5):
+            got = _push_in_object_frame(CUBE, turn, y_m, angle)
+            np.testing.assert_allclose(got[0], ref[0], atol=1e-7)
+            assert got[1] == pytest.approx(ref[1], abs=1e-6)
+
+
+def test_a_point_push_balances_the_plates_friction_inside_the_cone():
+    """A disc touches the block at one point: the plate's friction for the disc's twist is a force through that
+    point (no moment about it), inside the pusher's friction cone when it sticks, on its edge when it slides."""
+    disc = load_card("push-cylinder")
+    r = disc.push_object.radius_m
+    for angle, mu, sticks in ((0.1, 0.5, True), (0.8, 0.25, False)):
+        sim = PushSim(disc, np.array([0.11, 0.08, 0.0]), np.array([0.0, 0.004]), 0.35, mu)
+        half = disc.gripper.finger_width_m + 0.0005
+        start = np.array([0.11 - r - half - 0.001, 0.08])
+        d = np.array([math.cos(angle), math.sin(angle)])
+        for k in range(1, 80):
+            before = sim.pose()
+            at = start + d * 2e-4 * k
+            sim.set_gripper(at[0], at[1], 0.001, math.pi / 2, collide=True)  # the block's face along y
+            sim.step(1)
+        c = sim.contact()
+        assert c is not None and c.sticking == int(sticks)
+        w = sim.friction_wrench(sim.pose() - before)
+        arm = c.point_m - sim.pose()[:2]
+        moment_about_contact = w[2] - (arm[0] * w[1] - arm[1] * w[0])
+        assert abs(moment_about_contact) < 1e-3 * np.hypot(w[0], w[1]) * r
+        force = -w[:2]  # the pusher's force on the disc balances the plate's
+        along, across = force @ c.normal, abs(force @ np.array([-c.normal[1], c.normal[0]]))
+        assert along > 0 and along == pytest.approx(c.force_n, rel=1e-3)
+        if sticks:
+            assert across < mu * along
+        else:
+            assert across == pytest.approx(mu * along, rel=1e-3)
+
+
+def test_a_jam_against_a_wall_is_caught_as_unphysical():
+    """The fingers press the object on into a wall: the wall pushes back, the object cannot pass through both,
+    and the workcell's check names the wall it is pressed into."""
+    from gripflow.collectors.push.workcell import check_object, object_polygon_m
+
+    x_hi = CUBE.workspace.enclosure_x_m[1]
+    sim = PushSim(CUBE, np.array([x_hi - 0.0155, 0.08, 0.0]), np.zeros(2), 0.35, 0.25)
+    half = CUBE.gripper.finger_width_m + 0.0005
+    x = x_hi - 0.0155 - 0.015 - half - 0.001
+    for _ in range(100):
+        x += 1e-4
+        sim.set_gripper(x, 0.08, 0.001, math.pi / 2, collide=True)
+        sim.step(1)
+    pose = sim.pose()
+    poly = object_polygon_m(footprint_m(CUBE.push_object), pose)
+    assert "enclosure wall (x axis)" in check_object(poly, None, pose, CUBE, 0.1)
