@@ -38,6 +38,7 @@ MAX_CONTACTS = 64
 MARGIN_M = 0.002  # contacts are kept from this gap down
 EPS_MM = 1e-5  # the norms' smoothing, mm of displacement per step
 KAPPA_N_MM = 1e4  # the non-penetration penalty, N per mm
+TELEPORT_M = 0.005  # a block moved farther than this in one step was placed there
 _C_STRIDE = 8  # a contact: point x, y (relative to the object's origin, m), normal x, y, gap (m), u x, y (m), mu
 
 
@@ -98,12 +99,11 @@ def _polygon_distance(qx, qy, poly, ccw):
 
 @njit(cache=True)
 def _pusher_motion(qx, qy, b0, b1):
-    """(2,) the block's displacement this step at the world point (qx, qy) (where its material point ends)."""
+    """The block's displacement this step of its material point at the world point (qx, qy) at ``b0``."""
     dt = b1[2] - b0[2]
-    c, s = math.cos(-dt), math.sin(-dt)
-    rx, ry = qx - b1[0], qy - b1[1]
-    x0, y0 = b0[0] + c * rx - s * ry, b0[1] + s * rx + c * ry
-    return qx - x0, qy - y0
+    c, s = math.cos(dt), math.sin(dt)
+    rx, ry = qx - b0[0], qy - b0[1]
+    return b1[0] + c * rx - s * ry - qx, b1[1] + s * rx + c * ry - qy
 
 
 @njit(cache=True)
@@ -132,27 +132,34 @@ def _contacts(pose, foot, disc_r, b0, b1, half, pushing, walls, mu_p, mu_w, cs):
     ccw = area > 0.0
     n = 0
     if pushing:
-        ct, st = math.cos(b1[2]), math.sin(b1[2])
+        # the contacts are found where the block was, and its move this step (u) closes their gaps: found where
+        # it ends, a corner within a step of the object's corner would meet the wrong face
+        base = b0
+        if math.hypot(b1[0] - b0[0], b1[1] - b0[1]) > TELEPORT_M:
+            base = b1  # placed, not moved: where it was says nothing
+        ct, st = math.cos(base[2]), math.sin(base[2])
         a, b = half[0], half[1]
         if disc_r > 0.0:
-            d, nx, ny, px, py = _rect_distance(ox, oy, b1[0], b1[1], ct, st, a, b)
-            gap = d - disc_r
+            d, nx, ny, px, py = _rect_distance(ox, oy, base[0], base[1], ct, st, a, b)
+            ux, uy = _pusher_motion(px, py, base, b1)
+            gap = d - disc_r - (nx * ux + ny * uy)
             if gap < MARGIN_M:
-                ux, uy = _pusher_motion(px, py, b0, b1)
                 n = _add(cs, n, ox - nx * disc_r, oy - ny * disc_r, ox, oy, nx, ny, gap, ux, uy, mu_p)
         else:
             for i in range(k):  # the object's corners against the block
-                d, nx, ny, px, py = _rect_distance(poly[i, 0], poly[i, 1], b1[0], b1[1], ct, st, a, b)
-                if d < MARGIN_M:
-                    ux, uy = _pusher_motion(px, py, b0, b1)
-                    n = _add(cs, n, poly[i, 0], poly[i, 1], ox, oy, nx, ny, d, ux, uy, mu_p)
+                d, nx, ny, px, py = _rect_distance(poly[i, 0], poly[i, 1], base[0], base[1], ct, st, a, b)
+                ux, uy = _pusher_motion(px, py, base, b1)
+                gap = d - (nx * ux + ny * uy)
+                if gap < MARGIN_M:
+                    n = _add(cs, n, poly[i, 0], poly[i, 1], ox, oy, nx, ny, gap, ux, uy, mu_p)
             for i in range(4):  # the block's corners against the object's outline
                 lx, ly = (a if i == 1 or i == 2 else -a), (b if i >= 2 else -b)
-                qx, qy = b1[0] + ct * lx - st * ly, b1[1] + st * lx + ct * ly
+                qx, qy = base[0] + ct * lx - st * ly, base[1] + st * lx + ct * ly
                 d, nx, ny, px, py = _polygon_distance(qx, qy, poly, ccw)
-                if d < MARGIN_M:
-                    ux, uy = _pusher_motion(qx, qy, b0, b1)
-                    n = _add(cs, n, px, py, ox, oy, -nx, -ny, d, ux, uy, mu_p)
+                ux, uy = _pusher_motion(qx, qy, base, b1)
+                gap = d + (nx * ux + ny * uy)  # the object's normal is -(nx, ny)
+                if gap < MARGIN_M:
+                    n = _add(cs, n, px, py, ox, oy, -nx, -ny, gap, ux, uy, mu_p)
     pushers = n
     for w in range(4):  # the walls: x low, x high, y low, y high; each pushes inwards
         axis, sign = w // 2, (1.0 if w % 2 == 0 else -1.0)
@@ -261,19 +268,23 @@ def _newton(x, rx, ry, f, cs, nc, lam):
     grad, hess, step, trial = np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3)
     for _ in range(200):
         fx = _objective(x, rx, ry, f, cs, nc, lam, grad, hess, True)
+        reg = 1e-9 * (hess[0, 0] + hess[1, 1] + hess[2, 2]) + 1e-12
         for i in range(3):
-            hess[i, i] += 1e-9
+            hess[i, i] += reg
         _solve3(hess, grad, step)
         dec = -(grad[0] * step[0] + grad[1] * step[1] + grad[2] * step[2])
         if dec < 1e-13:
             break
-        t = 1.0
+        t, accepted = 1.0, False
         while t > 1e-12:
             for i in range(3):
                 trial[i] = x[i] + t * step[i]
             if _objective(trial, rx, ry, f, cs, nc, lam, grad, hess, False) <= fx - 0.25 * t * dec:
+                accepted = True
                 break
             t *= 0.5
+        if not accepted:
+            break  # no descent along Newton's step: as close as it gets
         for i in range(3):
             x[i] = trial[i]
 
@@ -304,14 +315,15 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
         Friction between pusher and object, and wall and object.
     x0 : (3,) float64
         A first guess of the displacement (mm, mm, rad), e.g. the last step's.
-    out : (10,) float64
+    out : (11,) float64
         Filled with the displacement (dx, dy in m, dθ in rad), the pushers' total normal force (N), its
         force-weighted point (x, y, m) and normal (x, y), 1 when every loaded pusher contact sticks (0 when
-        one slides, -1 with none), and the walls' total normal force (N).
+        one slides, -1 with none), the walls' total normal force (N), and the deepest penetration left at
+        any contact (m): more than a hair only where the object is squeezed (a jam against a wall).
     """
     cs = np.empty((MAX_CONTACTS, _C_STRIDE))
     nc, pushers = _contacts(pose, foot, disc_r, b0, b1, half, pushing, walls, mu_p, mu_w, cs)
-    for i in range(10):
+    for i in range(11):
         out[i] = 0.0
     out[8] = -1.0
     closing = False
@@ -343,9 +355,10 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
             break
     _newton(x, rx, ry, f, cs, nc, lam)
     out[0], out[1], out[2] = x[0] * 1e-3, x[1] * 1e-3, x[2]
-    total, px, py, nx, ny, wall = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    total, px, py, nx, ny, wall, deepest = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for k in range(nc):
         h = cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)
+        deepest = max(deepest, -h * 1e-3)
         fk = KAPPA_N_MM * max(0.0, -h)
         if k >= pushers:
             wall += fk
@@ -355,12 +368,15 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
         py += fk * (cs[k, 1] + pose[1])
         nx += fk * cs[k, 2]
         ny += fk * cs[k, 3]
-    out[9] = wall
+    out[9], out[10] = wall, deepest
     if total <= 1e-9:
         return
     norm = math.hypot(nx, ny)
     out[3], out[4], out[5] = total, px / total, py / total
-    out[6], out[7] = nx / norm, ny / norm
+    if norm > 1e-12:
+        out[6], out[7] = nx / norm, ny / norm
+    else:  # loads from opposite sides cancel: the object is pinched, no one direction
+        out[6], out[7] = math.nan, math.nan
     sticking = 1.0
     for k in range(pushers):
         h = cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)

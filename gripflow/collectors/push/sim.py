@@ -128,28 +128,6 @@ class ObjectContact:
     sticking: int
 
 
-@dataclass(frozen=True)
-class ObjectContact:
-    """The fingers' contact with the object this step.
-
-    Attributes
-    ----------
-    point_m : (2,) ndarray
-        Where on the plate (the force-weighted mean of the contact points).
-    normal : (2,) ndarray
-        Unit normal, from the fingers towards the object.
-    force_n : float
-        Total normal force, N.
-    sticking : int
-        1 when the fingers stick to the object, 0 when they slide along it.
-    """
-
-    point_m: np.ndarray
-    normal: np.ndarray
-    force_n: float
-    sticking: int
-
-
 class PushSim:
     """Physics of one push episode.
 
@@ -185,7 +163,8 @@ class PushSim:
         self._target = np.zeros(3)  # where it is now
         self._pushing = False
         self._guess = np.zeros(3)
-        self._out = np.zeros(10)
+        self._out = np.zeros(11)
+        self._deepest_m = 0.0  # the deepest contact penetration since take_deepest_m
         self._contact: ObjectContact | None = None
         self.set_gripper(float(pose0[0]), float(pose0[1]), card.gripper.lift_m + 0.05, 0.0, collide=False)
 
@@ -229,12 +208,19 @@ class PushSim:
                               self._target, self._half, self._pushing, self._walls, self.mu_pusher, MU_WALL,
                               self._guess, out)
             self._block = self._target.copy()
+            self._deepest_m = max(self._deepest_m, float(out[10]))
             moved = out[0] != 0.0 or out[1] != 0.0 or out[2] != 0.0
             if moved:
                 self._pose = self._pose + out[:3]
             self._guess = np.array([out[0] * 1e3, out[1] * 1e3, out[2]]) if moved else np.zeros(3)
             self._contact = (ObjectContact(out[4:6].copy(), out[6:8].copy(), float(out[3]), int(out[8]))
                              if out[3] > 0 else None)
+
+    def take_deepest_m(self) -> float:
+        """The deepest any contact was pressed in (m) since the last call, which starts the count again: a hair
+        (the solver's penalty) for a push, more where the object is squeezed, e.g. against a wall."""
+        out, self._deepest_m = self._deepest_m, 0.0
+        return out
 
     def close(self) -> None:
         """Nothing to release: kept for the workcells' ``close``."""

@@ -30,12 +30,17 @@ def object_polygon_m(footprint: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return footprint @ np.array([[c, s], [-s, c]]) + pose[:2]
 
 
-def check_object(polygon_m: np.ndarray, prev_pose, pose: np.ndarray, card, frame_sim_s: float) -> str:
+def check_object(polygon_m: np.ndarray, prev_pose, pose: np.ndarray, card, frame_sim_s: float,
+                 squeeze_m: float = 0.0) -> str:
     """Why the object's state is unphysical, or ``""``: finite, inside the enclosure's walls (within
-    ``sim.penetration_tolerance_m``), no faster than ``sim.max_speed_m_s``."""
+    ``sim.penetration_tolerance_m``), not squeezed (no contact pressed deeper than that tolerance this
+    frame, ``squeeze_m``: the fingers driving it into a wall), no faster than ``sim.max_speed_m_s``."""
     if not np.isfinite(pose).all():
         return "non-finite object pose"
     ws, tol = card.workspace, card.sim.penetration_tolerance_m
+    if squeeze_m > tol:
+        return (f"the fingers pressed {squeeze_m * 1e3:.1f} mm into the object: it is jammed (against a wall), "
+                "which no push should do")
     for axis, (lo, hi) in enumerate((ws.enclosure_x_m, ws.enclosure_y_m)):
         depth = float(max(lo - polygon_m[:, axis].min(), polygon_m[:, axis].max() - hi))
         if depth > tol:
@@ -239,7 +244,8 @@ class PushWorkcell(Workcell):
             self.pose = pose
             obj_pose = self.sim.pose()
             poly = object_polygon_m(self.footprint, obj_pose)
-            self._violation = check_object(poly, self._prev, obj_pose, self.card, steps * sim_card.dt_s)
+            self._violation = check_object(poly, self._prev, obj_pose, self.card, steps * sim_card.dt_s,
+                                           self.sim.take_deepest_m())
             self._prev = obj_pose
             t1 = self._clock("physics", t0)
             frame = self._render(obj_pose, poly, command)

@@ -60,18 +60,26 @@ def step_tensors(data, episodes) -> dict:
     out = {k: torch.as_tensor(data.steps[k][keep], dtype=torch.float32) for k in ("r", "n", "v", "g", "analytic", "context", "twist")}
     out["c"] = torch.as_tensor([data.meta[c].c_m for c in cards], dtype=torch.float32)
     out["mu"] = torch.as_tensor([data.meta[c].mu_pusher for c in cards], dtype=torch.float32)
+    # a disc's turn is not seen (its labelled turn rate reads 0): its rows score the velocity only
+    out["turn_seen"] = torch.as_tensor([data.meta[c].disc_radius_m is None for c in cards], dtype=torch.float32)
     return out
 
 
-def twist_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean squared twist error, velocities and turn rates each scaled to order one."""
+def twist_loss(pred: torch.Tensor, target: torch.Tensor, turn_seen: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean squared twist error, velocities and turn rates each scaled to order one; rows whose turn is not
+    observed (``turn_seen`` 0: a disc) leave the turn rate out."""
     scale = torch.tensor([V_M_S, V_M_S, W_RAD_S])
-    return (((pred - target) / scale) ** 2).mean()
+    err = ((pred - target) / scale) ** 2
+    if turn_seen is None:
+        return err.mean()
+    weight = torch.stack([torch.ones_like(turn_seen), torch.ones_like(turn_seen), turn_seen], dim=1)
+    return (err * weight).sum() / weight.sum()
 
 
 def _eval_loss(model, s) -> float:
     with torch.no_grad():
-        return float(twist_loss(model(s["r"], s["n"], s["v"], s["g"], s["analytic"], s["context"], s["c"], s["mu"]), s["twist"]))
+        return float(twist_loss(model(s["r"], s["n"], s["v"], s["g"], s["analytic"], s["context"], s["c"], s["mu"]),
+                                s["twist"], s["turn_seen"]))
 
 
 def _fit(model, train: dict, val: dict, budget_s: float, settings: PushTrainSettings, history: list, name: str):
@@ -89,7 +97,8 @@ def _fit(model, train: dict, val: dict, budget_s: float, settings: PushTrainSett
             idx = torch.as_tensor(rng.permutation(n)[:settings.batch_size]) if n > settings.batch_size else \
                 torch.arange(n)
             b = {k: v[idx] for k, v in train.items()}
-            loss = twist_loss(model(b["r"], b["n"], b["v"], b["g"], b["analytic"], b["context"], b["c"], b["mu"]), b["twist"])
+            loss = twist_loss(model(b["r"], b["n"], b["v"], b["g"], b["analytic"], b["context"], b["c"], b["mu"]),
+                              b["twist"], b["turn_seen"])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

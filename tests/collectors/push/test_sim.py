@@ -145,17 +145,44 @@ def test_a_point_push_balances_the_plates_friction_inside_the_cone():
 
 def test_a_jam_against_a_wall_is_caught_as_unphysical():
     """The fingers press the object on into a wall: the wall pushes back, the object cannot pass through both,
-    and the workcell's check names the wall it is pressed into."""
+    and the workcell's check names the squeeze."""
     from gripflow.collectors.push.workcell import check_object, object_polygon_m
 
     x_hi = CUBE.workspace.enclosure_x_m[1]
     sim = PushSim(CUBE, np.array([x_hi - 0.0155, 0.08, 0.0]), np.zeros(2), 0.35, 0.25)
     half = CUBE.gripper.finger_width_m + 0.0005
     x = x_hi - 0.0155 - 0.015 - half - 0.001
+    poly = object_polygon_m(footprint_m(CUBE.push_object), sim.pose())
     for _ in range(100):
         x += 1e-4
         sim.set_gripper(x, 0.08, 0.001, math.pi / 2, collide=True)
         sim.step(1)
+        if _ == 10:  # touching, not yet squeezed: a hair of penalty only
+            assert sim.take_deepest_m() < 1e-6
     pose = sim.pose()
     poly = object_polygon_m(footprint_m(CUBE.push_object), pose)
-    assert "enclosure wall (x axis)" in check_object(poly, None, pose, CUBE, 0.1)
+    assert "jammed" in check_object(poly, None, pose, CUBE, 0.1, sim.take_deepest_m())
+    assert sim.take_deepest_m() == 0.0  # taken: the count starts again
+
+
+def test_a_corner_of_the_fingers_at_a_corner_of_the_object_pushes_at_the_sliding_force():
+    """The block's edge level with the cube's (within a step's travel of its corner): the contacts are found
+    before the block moves, so it meets the face it pushes, never the side beside it, and the force on the
+    object stays the plate's friction (a wrong face would pinch it with many times that)."""
+    m = CUBE.push_object.mass_kg
+    a, b = CUBE.gripper.finger_length_m / 2, CUBE.gripper.finger_width_m + 0.0005
+    turns = []
+    for off in (2e-4, 5e-5, -5e-5, -2e-4):
+        sim = PushSim(CUBE, np.array([0.11, 0.08, 0.0]), np.zeros(2), 0.35, 0.25)
+        y, x = 0.08 - 0.015 + b + off, 0.11 - 0.015 - a - 0.001
+        forces = []
+        for _ in range(60):
+            x += 2e-4
+            sim.set_gripper(x, y, 0.001, 0.0, collide=True)
+            sim.step(1)
+            c = sim.contact()
+            forces.append(c.force_n if c else 0.0)
+        assert max(forces) < 1.02 * 0.35 * m * G
+        turns.append(sim.pose()[2])
+    assert np.all(np.diff(turns) > 0)  # the turn changes smoothly with where the block meets the face
+    assert max(turns) - min(turns) < 0.03
