@@ -2,7 +2,8 @@
 
 Both are trained on single steps (the labelled contact, normal and fingers' velocity
 to the observed twist, each with its episode's context) of the train episodes, for a
-time budget split between them; each keeps the weights of its best held-out loss. A
+time budget split between them; each keeps the weights of its best loss on a share of
+the train episodes set aside for it (the held-out episodes are never seen in training). A
 run directory holds ``learned.pt`` and ``hybrid.pt`` (state dicts only) and
 ``config.json`` (the model, the split, the settings, the loss history).
 """
@@ -128,7 +129,12 @@ def train_push(dataset, run_dir: str | Path, config: NetConfig = NetConfig(),
     if cards is not None:
         episodes = np.unique(data.episode[np.isin(data.card, list(cards))])
     train_eps, val_eps = split_episodes(episodes, settings.val_share, settings.seed)
-    train, val = step_tensors(data, train_eps), step_tensors(data, val_eps)
+    # the weights kept are the best on a share of the train episodes; the held-out ones stay unseen until
+    # evaluation (choosing on them would tune the models to the episodes they are scored on)
+    fit_eps, select_eps = split_episodes(train_eps, settings.val_share, settings.seed + 1)
+    if not len(select_eps):
+        fit_eps, select_eps = train_eps, train_eps
+    train, select, val = (step_tensors(data, e) for e in (fit_eps, select_eps, val_eps))
     if len(train["r"]) < 10:
         raise GripflowError(f"{data.root}: only {len(train['r'])} labelled contact steps to train on; collect and "
                             "label more push episodes")
@@ -142,14 +148,15 @@ def train_push(dataset, run_dir: str | Path, config: NetConfig = NetConfig(),
     losses["analytic"] = _eval_loss(analytic, val) if len(val["r"]) else float("nan")
     budget = settings.minutes * 60.0
     for i, (name, model) in enumerate((("learned", LearnedTwist(config)), ("hybrid", HybridTwist(config)))):
-        losses[name] = _fit(model, train, val, budget / 2, settings, history, name)
+        _fit(model, train, select, budget / 2, settings, history, name)
+        losses[name] = _eval_loss(model, val) if len(val["r"]) else float("nan")
         torch.save(model.state_dict(), run / f"{name}.pt")
         if progress:
             progress(i + 1, len(history), losses[name], time.perf_counter() - t0, budget)
     minutes = (time.perf_counter() - t0) / 60.0
     cfg = {"model": MODEL, "config": config.to_dict(),
            "dataset": {"roots": [str(Path(r).resolve()) for r in roots], "train_episodes": train_eps.tolist(),
-                       "val_episodes": val_eps.tolist(), "cards": sorted(cards) if cards is not None else None},
+                       "select_episodes": select_eps.tolist(), "val_episodes": val_eps.tolist(), "cards": sorted(cards) if cards is not None else None},
            "train": {**asdict(settings), "history": history, "val_loss": losses, "minutes": minutes}}
     (run / "config.json").write_text(json.dumps(cfg, indent=1) + "\n")
     return PushTrainResult(str(run), len(train["r"]), len(val["r"]), minutes, losses)

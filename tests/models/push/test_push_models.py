@@ -53,6 +53,23 @@ def test_train_and_eval_push_from_the_command_line(push_dataset, tmp_path, capsy
     assert r.errors["mm"]["static"][9] > r.errors["mm"]["static"][0]  # the object moves away from where it was
     with pytest.raises(Exception, match="holds a training run"):
         train_push(root, run, settings=PushTrainSettings(minutes=0.01))
+    split = json.loads((run / "config.json").read_text())["dataset"]
+    # the weights are chosen on train episodes set aside, never on the held-out ones they are scored on
+    assert set(split["select_episodes"]) <= set(split["train_episodes"])
+    assert not set(split["train_episodes"]) & set(split["val_episodes"])
+
+
+def test_a_discs_unseen_turn_is_left_out_of_the_loss():
+    """A disc's labelled turn rate reads 0 (its turn is not observed): a model is not taught that discs do not
+    turn, nor scored on it."""
+    from gripflow.models.push.train import twist_loss
+
+    target = torch.tensor([[0.01, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    pred = torch.tensor([[0.01, 0.0, 1.0], [0.01, 0.0, 1.0]])
+    assert float(twist_loss(pred, target, torch.tensor([0.0, 0.0]))) == 0.0
+    seen = float(twist_loss(pred, target, torch.tensor([1.0, 0.0])))
+    assert seen == pytest.approx((1.0 / 2.0) ** 2 / 5)  # one seen turn among five scored numbers
+    assert float(twist_loss(pred, target)) == pytest.approx((1.0 / 2.0) ** 2 * 2 / 6)
 
 
 @pytest.mark.parametrize("name", ["push-cube", "push-t", "push-cylinder"])
