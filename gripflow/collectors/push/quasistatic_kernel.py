@@ -32,6 +32,8 @@ import math
 import numpy as np
 from numba import njit
 
+from gripflow.datasets.push.contact_kernel import inside_outline, nearest_on_outline
+
 __all__ = ["MAX_CONTACTS", "MARGIN_M", "quasi_static_step"]
 
 MAX_CONTACTS = 64
@@ -72,27 +74,15 @@ def _polygon_distance(qx, qy, poly, ccw):
     """Signed distance of (qx, qy) from the closed polygon's outline (negative inside), the outward normal at
     the nearest point, and that point."""
     n = poly.shape[0]
-    best, bx, by, bk, bt = np.inf, 0.0, 0.0, 0, 0.0
-    inside = False
-    for k in range(n):
-        ax, ay = poly[k, 0], poly[k, 1]
-        j = k + 1 if k + 1 < n else 0
-        dx, dy = poly[j, 0] - ax, poly[j, 1] - ay
-        t = ((qx - ax) * dx + (qy - ay) * dy) / (dx * dx + dy * dy)
-        t = min(max(t, 0.0), 1.0)
-        fx, fy = ax + t * dx, ay + t * dy
-        d = math.hypot(fx - qx, fy - qy)
-        if d < best:
-            best, bx, by, bk, bt = d, fx, fy, k, t
-        if (ay > qy) != (poly[j, 1] > qy) and qx < ax + (qy - ay) * dx / dy:
-            inside = not inside
+    bx, by, best, bk = nearest_on_outline(qx, qy, poly, n)
+    inside = inside_outline(qx, qy, poly, n)
     j = bk + 1 if bk + 1 < n else 0
     dx, dy = poly[j, 0] - poly[bk, 0], poly[j, 1] - poly[bk, 1]
     length = math.hypot(dx, dy)
     nx, ny = (dy / length, -dx / length) if ccw else (-dy / length, dx / length)
-    if not inside and 0.0 < bt < 1.0:
-        pass
-    elif not inside and best > 1e-12:  # beyond a corner: the normal points from the corner to the point
+    at_corner = min(math.hypot(bx - poly[bk, 0], by - poly[bk, 1]), math.hypot(bx - poly[j, 0], by - poly[j, 1])) \
+        < 1e-12
+    if not inside and at_corner and best > 1e-12:  # beyond a corner: the normal points from the corner to the point
         nx, ny = (qx - bx) / best, (qy - by) / best
     return (-best if inside else best), nx, ny, bx, by
 
@@ -177,6 +167,26 @@ def _contacts(pose, foot, disc_r, b0, b1, half, pushing, walls, mu_p, mu_w, cs):
 
 
 @njit(cache=True)
+def _rank_one(grad, hess, g, h, a0, a1, a2):
+    """grad += g a and the Hessian's upper triangle += h a aᵀ, for a = (a0, a1, a2)."""
+    grad[0] += g * a0
+    grad[1] += g * a1
+    grad[2] += g * a2
+    hess[0, 0] += h * a0 * a0
+    hess[0, 1] += h * a0 * a1
+    hess[1, 1] += h * a1 * a1
+    hess[0, 2] += h * a0 * a2
+    hess[1, 2] += h * a1 * a2
+    hess[2, 2] += h * a2 * a2
+
+
+@njit(cache=True)
+def _gap_mm(cs, k, x):
+    """Contact k's gap (mm) after the object moves by x (mm, mm, rad): negative where it presses in."""
+    return cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)
+
+
+@njit(cache=True)
 def _objective(x, rx, ry, f, cs, nc, lam, grad, hess, want):
     """The step's objective at ``x`` (mm, mm, rad); with ``want``, its gradient and Hessian too."""
     eps2 = EPS_MM * EPS_MM
@@ -215,32 +225,14 @@ def _objective(x, rx, ry, f, cs, nc, lam, grad, hess, want):
         if h < 0.0:
             total += 0.5 * KAPPA_N_MM * h * h
             if want:
-                grad[0] += KAPPA_N_MM * h * a0
-                grad[1] += KAPPA_N_MM * h * a1
-                grad[2] += KAPPA_N_MM * h * a2
-                hess[0, 0] += KAPPA_N_MM * a0 * a0
-                hess[0, 1] += KAPPA_N_MM * a0 * a1
-                hess[1, 1] += KAPPA_N_MM * a1 * a1
-                hess[0, 2] += KAPPA_N_MM * a0 * a2
-                hess[1, 2] += KAPPA_N_MM * a1 * a2
-                hess[2, 2] += KAPPA_N_MM * a2 * a2
+                _rank_one(grad, hess, KAPPA_N_MM * h, KAPPA_N_MM, a0, a1, a2)
         w = mu * lam[k]
         if w > 0.0:
             sl = -ny * (dx - ux) + nx * (dy - uy)
             r = math.sqrt(sl * sl + eps2)
             total += w * r
             if want:
-                gs = w * sl / r
-                grad[0] += gs * b0
-                grad[1] += gs * b1
-                grad[2] += gs * b2
-                hs = w * eps2 / (r * r * r)
-                hess[0, 0] += hs * b0 * b0
-                hess[0, 1] += hs * b0 * b1
-                hess[1, 1] += hs * b1 * b1
-                hess[0, 2] += hs * b0 * b2
-                hess[1, 2] += hs * b1 * b2
-                hess[2, 2] += hs * b2 * b2
+                _rank_one(grad, hess, w * sl / r, w * eps2 / (r * r * r), b0, b1, b2)
     if want:
         hess[1, 0], hess[2, 0], hess[2, 1] = hess[0, 1], hess[0, 2], hess[1, 2]
     return total
@@ -344,7 +336,7 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
         _newton(x, rx, ry, f, cs, nc, lam)
         worst, top = 0.0, 0.0
         for k in range(nc):
-            h = cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)
+            h = _gap_mm(cs, k, x)
             new[k] = KAPPA_N_MM * max(0.0, -h)
             worst = max(worst, abs(new[k] - lam[k]))
             top = max(top, new[k])
@@ -357,7 +349,7 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
     out[0], out[1], out[2] = x[0] * 1e-3, x[1] * 1e-3, x[2]
     total, px, py, nx, ny, wall, deepest = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for k in range(nc):
-        h = cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)
+        h = _gap_mm(cs, k, x)
         deepest = max(deepest, -h * 1e-3)
         fk = KAPPA_N_MM * max(0.0, -h)
         if k >= pushers:
@@ -379,7 +371,7 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
         out[6], out[7] = math.nan, math.nan
     sticking = 1.0
     for k in range(pushers):
-        h = cs[k, 4] * 1e3 + cs[k, 2] * (x[0] - x[2] * cs[k, 1] * 1e3) + cs[k, 3] * (x[1] + x[2] * cs[k, 0] * 1e3)
+        h = _gap_mm(cs, k, x)
         if KAPPA_N_MM * max(0.0, -h) > 1e-3 * total:
             dx, dy = x[0] - x[2] * cs[k, 1] * 1e3, x[1] + x[2] * cs[k, 0] * 1e3
             sl = -cs[k, 3] * (dx - cs[k, 5] * 1e3) + cs[k, 2] * (dy - cs[k, 6] * 1e3)

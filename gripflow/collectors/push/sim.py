@@ -183,10 +183,6 @@ class PushSim:
         the world, about its frame's origin): :func:`plate_wrench` of its support."""
         return plate_wrench(self.support, self.limits_n, float(self._pose[2]), np.asarray(twist, np.float64))
 
-    def at_rest(self) -> bool:
-        """Always: a quasi-static object keeps no speed of its own between steps."""
-        return True
-
     def contact(self) -> ObjectContact | None:
         """The fingers' contact with the object at the last step, or None."""
         return self._contact
@@ -221,6 +217,3 @@ class PushSim:
         (the solver's penalty) for a push, more where the object is squeezed, e.g. against a wall."""
         out, self._deepest_m = self._deepest_m, 0.0
         return out
-
-    def close(self) -> None:
-        """Nothing to release: kept for the workcells' ``close``."""

@@ -118,7 +118,7 @@ class TargetCell:
         for k in range(1, frames + 1):
             before = motion.between(start, target, (k - 1) / frames)
             after = motion.between(start, target, k / frames)
-            if collide or not self.sim.at_rest():
+            if collide:  # the quasi-static object moves only where the fingers push it
                 for s in range(1, steps + 1):
                     self.sim.set_gripper(*motion.between(GripperState(*before, 0.0), GripperState(*after, 0.0),
                                                          s / steps), collide=collide)
@@ -151,7 +151,7 @@ class TargetCell:
         self._move(self.gripper, duration_s, collide=False, on_time=on_time)
 
     def close(self) -> None:
-        self.sim.close()
+        """Nothing to release: the push physics holds no simulator connection."""
 
     def __enter__(self):
         return self

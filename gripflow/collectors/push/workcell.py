@@ -256,11 +256,9 @@ class PushWorkcell(Workcell):
                 return
 
     def _idle(self, prev: GripperState, pose: GripperState, collide: bool) -> bool:
-        """Whether this frame's physics can be skipped: the object is at rest and the fingers cannot reach it
-        (they do not collide, or stay farther from it than the frame's travel). Stepping would leave the
-        object exactly where it is."""
-        if not self.sim.at_rest():
-            return False
+        """Whether this frame's physics can be skipped: the fingers cannot reach the object (they do not collide,
+        or stay farther from it than the frame's travel). Stepping would leave it exactly where it is: a
+        quasi-static object keeps no speed of its own."""
         if not collide:
             return True
         g = self.card.gripper
@@ -284,6 +282,3 @@ class PushWorkcell(Workcell):
         sim = {**object_truth(obj_pose, footprint_px, self.sim.contact(), self.mu_ground, self.mu_pusher, self.com),
                "push/params": self.params}
         return SimFrame(img, pose, command, sim, {"object/footprint_px": footprint_px}, self._violation)
-
-    def close(self) -> None:
-        self.sim.close()

@@ -14,13 +14,13 @@ from numba import njit
 
 from gripflow.datasets.push.contact import CORNER_M, PRESSED_M, FLAT_RAD, TOUCH_M
 
-__all__ = ["find_contacts"]
+__all__ = ["find_contacts", "inside_outline", "nearest_on_outline"]
 
 _COS_FLAT = math.cos(FLAT_RAD)
 
 
 @njit(cache=True)
-def _nearest(px, py, poly, n):
+def nearest_on_outline(px, py, poly, n):
     """The nearest point of the closed polygon's outline (n corners) to (px, py): foot, distance, edge."""
     best_d, best_k, fx, fy = np.inf, 0, 0.0, 0.0
     for k in range(n):
@@ -38,7 +38,8 @@ def _nearest(px, py, poly, n):
 
 
 @njit(cache=True)
-def _inside(px, py, poly, n):
+def inside_outline(px, py, poly, n):
+    """Whether (px, py) lies inside the closed polygon (n corners), by crossings."""
     inside = False
     for k in range(n):
         x0, y0 = poly[k, 0], poly[k, 1]
@@ -63,8 +64,8 @@ def _one(obj, n, disc_r, pose, block_world, out):
         block[i, 0] = c * vx - s * vy
         block[i, 1] = s * vx + c * vy
     if disc_r > 0.0:
-        fx, fy, dist, _ = _nearest(0.0, 0.0, block, 4)
-        inside = _inside(0.0, 0.0, block, 4)
+        fx, fy, dist, _ = nearest_on_outline(0.0, 0.0, block, 4)
+        inside = inside_outline(0.0, 0.0, block, 4)
         gap = (-1.0 if inside else 1.0) * dist - disc_r
         if gap > TOUCH_M or inside:
             return
@@ -75,22 +76,22 @@ def _one(obj, n, disc_r, pose, block_world, out):
     # the closest pair: an object corner against the block's edges, then a block corner against the object's
     best, pox, poy, kind, kk = np.inf, 0.0, 0.0, 0, 0
     for i in range(n):
-        fx, fy, d, k = _nearest(obj[i, 0], obj[i, 1], block, 4)
+        fx, fy, d, k = nearest_on_outline(obj[i, 0], obj[i, 1], block, 4)
         if d < best:
             best, pox, poy, kind, kk = d, obj[i, 0], obj[i, 1], 0, k
     for i in range(4):
-        fx, fy, d, k = _nearest(block[i, 0], block[i, 1], obj, n)
+        fx, fy, d, k = nearest_on_outline(block[i, 0], block[i, 1], obj, n)
         if d < best:
             best, pox, poy, kind, kk = d, fx, fy, 1, k
     if best > TOUCH_M:
         overlap = False
         for i in range(4):
-            if _inside(block[i, 0], block[i, 1], obj, n):
+            if inside_outline(block[i, 0], block[i, 1], obj, n):
                 overlap = True
                 break
         if not overlap:
             for i in range(n):
-                if _inside(obj[i, 0], obj[i, 1], block, 4):
+                if inside_outline(obj[i, 0], obj[i, 1], block, 4):
                     overlap = True
                     break
         if not overlap:
@@ -137,7 +138,7 @@ def _one(obj, n, disc_r, pose, block_world, out):
             out[0], out[1], out[2], out[3], out[4] = 1.0, pox, poy, -ey / el, ex / el
             return
     # an object corner on the block's face: the face's normal, from the block towards the object
-    _, _, _, k = _nearest(pox, poy, block, 4)
+    _, _, _, k = nearest_on_outline(pox, poy, block, 4)
     j = k + 1 if k + 1 < 4 else 0
     ex, ey = block[j, 0] - block[k, 0], block[j, 1] - block[k, 1]
     el = math.sqrt(ex * ex + ey * ey)

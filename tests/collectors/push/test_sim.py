@@ -19,9 +19,7 @@ G = 9.81
 
 @pytest.fixture()
 def cube():
-    s = PushSim(CUBE, np.array([0.11, 0.08, 0.0]), np.zeros(2), 0.35, 0.25)
-    yield s
-    s.close()
+    return PushSim(CUBE, np.array([0.11, 0.08, 0.0]), np.zeros(2), 0.35, 0.25)
 
 
 def test_an_untouched_object_does_not_creep(cube):
