@@ -7,11 +7,12 @@ labeller's source changes). GraphDLO trains on the labelled
 nodes of the train split for a fixed wall-time budget on this machine's CPU, then
 every method is scored on the same windows of the held-out episodes.
 
-    python benchmarks/graphdlo.py [--minutes 8] [--skip-no-z] [--json PATH]
+    python benchmarks/graphdlo.py [--minutes 8] [--skip-no-z] [--no-history] [--json PATH]
 
 Summary keys: ``h10_error_ratio`` and ``h1_error_ratio`` (model / best baseline,
 mean node error), ``train_minutes``, plus the per-horizon errors; the same with ``_no_z``
-for the model trained without the gripper's height (the action's z).
+for the model trained without the gripper's height (the action's z). The model sees the rope's
+motion over the last frame (``history``) unless ``--no-history`` gives it the paper's X^t alone.
 """
 
 from __future__ import annotations
@@ -87,6 +88,8 @@ def main() -> None:
                         "(by default a second model without it is trained and reported beside it)")
     parser.add_argument("--mse", action="store_true", help="train on the paper's loss (MSE + cosine embedding) "
                         "instead of the mean node distance")
+    parser.add_argument("--no-history", action="store_true", help="leave the rope's previous frame out of the inputs "
+                        "(the paper's: the model then cannot see how the rope is moving)")
     parser.add_argument("--json", metavar="PATH", help="write the summary here")
     args = parser.parse_args()
     from gripflow.models.rope.evaluate import evaluate_graphdlo
@@ -98,13 +101,14 @@ def main() -> None:
           f"{' (cached)' if build['cached'] else ''}")
     summary = {"hidden": args.hidden, "head": args.head, "opening": not args.no_opening, "lr": args.lr,
                "batch_size": args.batch_size, "dataset_label_s": build.get("label_s"),
-               "dataset_build_cached": build["cached"], "loss": "mse" if args.mse else "distance"}
+               "dataset_build_cached": build["cached"], "loss": "mse" if args.mse else "distance",
+               "history": not args.no_history}
     # the model as gripflow trains it (the action's x, y, θ, the opening and the height), then the same
     # without the height: the comparison the height must win
     for key, z in (("", True), ("_no_z", False)) if not args.skip_no_z else (("", True),):
         run = BASE / ("run" + key.replace("_", "-"))
         r = train_graphdlo(ds, run, GraphDLOConfig(horizon=10, hidden=args.hidden, head=args.head,
-                                                   opening=not args.no_opening, z=z,
+                                                   opening=not args.no_opening, z=z, history=not args.no_history,
                                                    loss="mse" if args.mse else "distance"),
                            TrainSettings(minutes=args.minutes, lr=args.lr, batch_size=args.batch_size), overwrite=True)
         ev = evaluate_graphdlo(run, ds)

@@ -186,7 +186,9 @@ class GraphDLOPlanner:
             pred = self.model(torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(grasp, dtype=torch.float32),
                               torch.as_tensor(actions, dtype=torch.float32),
                               torch.as_tensor(opening, dtype=torch.float32),
-                              torch.as_tensor(z, dtype=torch.float32) if self.model.config.z else None).numpy()
+                              torch.as_tensor(z, dtype=torch.float32) if self.model.config.z else None,
+                              # planned between moves, with the rope at rest: no motion over the last frame
+                              torch.as_tensor(x, dtype=torch.float32)).numpy()
         return pred[:, -1].astype(np.float64) * self.span + self.lo
 
     def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:

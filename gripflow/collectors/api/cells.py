@@ -292,6 +292,10 @@ class LivePush(LiveCell):
         return {**object_truth(pose, footprint_px, c.sim.contact(), c.mu_ground, c.mu_pusher, c.com),
                 "object/target_m": self.target_pose}
 
+    @property
+    def violation(self) -> str:
+        return self.cell.violation
+
     def close(self) -> None:
         self.cell.close()
 

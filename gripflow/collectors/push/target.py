@@ -9,6 +9,11 @@ caller's detector: the labeller's pose fit through a calibration) and scores the
 detected footprint's IoU with the target in the undistorted image; between pushes it
 asks the caller's *pusher* (a model-predictive one, or the straight-line heuristic) for
 the next push. The run's score is the IoU's integral over the first 120 s.
+
+The cell checks the physics as the push workcell does (:func:`~gripflow.collectors.push.workcell.check_object`):
+an object driven into a wall, jammed between the fingers and a wall, or flung off is
+recorded as the cell's :attr:`TargetCell.violation` (the first reason; the run goes on), and
+:class:`TargetRun` carries it, so a score earned through broken physics is not taken for a real one.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from gripflow.collectors import motion
 from gripflow.collectors.gripper import draw_fingers_px, finger_polygons_m
 from gripflow.collectors.imaging import Renderer, densify, sample_appearance
 from gripflow.collectors.push.sim import PushSim
-from gripflow.collectors.push.workcell import object_polygon_m
+from gripflow.collectors.push.workcell import check_object, object_polygon_m
 from gripflow.collectors.workcell import episode_rng
 from gripflow.datasets.camera import CameraModel
 from gripflow.datasets.frames import GripperState
@@ -91,6 +96,7 @@ class TargetCell:
         self.gripper = GripperState(float(start[0]), float(start[1]), self.clear_m, 0.0, 0.0)
         self.t_s = 0.0
         self._frame = 0
+        self.violation = ""  # why the physics broke a validity check (the first reason), or ""
 
     def pose(self) -> np.ndarray:
         """The object's true pose (x, y, θ), for checks; a pusher sees only what the detector finds."""
@@ -119,15 +125,25 @@ class TargetCell:
             before = motion.between(start, target, (k - 1) / frames)
             after = motion.between(start, target, k / frames)
             if collide:  # the quasi-static object moves only where the fingers push it
+                was = self.sim.pose()
                 for s in range(1, steps + 1):
                     self.sim.set_gripper(*motion.between(GripperState(*before, 0.0), GripperState(*after, 0.0),
                                                          s / steps), collide=collide)
                     self.sim.step(1)
+                self._check(was, steps * self.card.sim.dt_s)
             else:
                 self.sim.set_gripper(*after, collide=False)
             self.gripper = GripperState(*after, 0.0)
             self.t_s += duration_s / frames
             on_time(self.t_s)
+
+    def _check(self, was: np.ndarray, frame_s: float) -> None:
+        """Record the first validity check the object's state breaks (see the module's docstring)."""
+        pose = self.sim.pose()
+        why = check_object(object_polygon_m(self.footprint, pose), was, pose, self.card, frame_s,
+                           self.sim.take_deepest_m())
+        if why and not self.violation:
+            self.violation = f"{why} at {self.t_s:.1f} s"
 
     def execute(self, push: PushCommand, on_time=lambda t: None) -> None:
         """Travel above the push's start, lower, push to its end, lift: the clock runs throughout."""
@@ -170,6 +186,7 @@ class TargetRun:
     pushes: int
     final_error_mm: float
     observations: list = field(default_factory=list)  # (t_s, detected pose or None)
+    violation: str = ""  # the cell's first broken validity check, "" when the physics held
 
     @property
     def late_iou(self) -> float:
@@ -214,4 +231,4 @@ def run_to_target(cell: TargetCell, target: np.ndarray, pusher: Callable, detect
     true = cell.pose()
     t, iou = np.asarray(times), np.asarray(ious)
     return TargetRun(t, iou, iou_integral(t, iou, horizon_s=horizon_s), pushes,
-                     float(np.linalg.norm(true[:2] - target[:2]) * 1000.0), observations)
+                     float(np.linalg.norm(true[:2] - target[:2]) * 1000.0), observations, cell.violation)

@@ -9,6 +9,8 @@ A sample at frame t of an episode, all float32 and normalised as stored:
 - ``z`` (T+1,): the gripper's height each action leads to (0 on the plate, 1 lifted), when the
   dataset's action has a fourth value (gripflow's rope datasets from labeller rope/4 on)
 - ``target`` (T, N, 2): X^{t+1:t+T+1}
+- ``previous`` (N, 2): X^{t-1}, the frame before (X^t itself at an episode's start or after a flagged
+  frame: no motion seen), so a model can see how the rope is moving
 
 Windows never cross an episode's end; with ``require_ok`` a window touching a
 flagged frame is left out. Splits are by episode, deterministic.
@@ -123,6 +125,10 @@ class GraphDLODataset:
             self.nodes = np.where(ok[:, None, None], self.nodes, np.float32(np.nan))
         episode = cols["episode_index"].ravel()
         self.episode_index = episode
+        # the frame before each one, where it is usable and of the same episode (else the frame itself)
+        before = np.arange(len(episode)) - 1
+        seen = (before >= 0) & ok[np.maximum(before, 0)] & (episode[np.maximum(before, 0)] == episode)
+        self.previous_index = np.where(seen, before, np.arange(len(episode)))
         self.episodes = self._select(np.unique(episode), split, episodes, val_share, seed)
         self.starts = self._windows(episode, ok)
         if len(self.starts) == 0:
@@ -210,7 +216,8 @@ class GraphDLODataset:
             grasp[np.flatnonzero(held), g[held]] = 1.0
         out = {"nodes": torch.from_numpy(self.nodes[t]), "grasp": torch.from_numpy(grasp),
                "actions": torch.from_numpy(self.actions[t[:, None] + np.arange(T + 1)]),
-               "target": torch.from_numpy(self.nodes[steps])}
+               "target": torch.from_numpy(self.nodes[steps]),
+               "previous": torch.from_numpy(self.nodes[self.previous_index[t]])}
         if self.opening is not None:
             out["opening"] = torch.from_numpy(self.opening[t[:, None] + np.arange(T + 1)])
         if self.z is not None:

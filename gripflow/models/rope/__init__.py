@@ -23,11 +23,14 @@ MODELS = (
             Option("--mse", "mse", "flag", False,
                    "train on the paper's loss, alpha * MSE + (1 - alpha) * cosine embedding, instead of the mean "
                    "node distance the model is scored by"),
-            Option("--alpha", "alpha", "float", 0.9, "with --mse: weight of MSE against cosine embedding "
-                   "(default 0.9)", lo=0.0, hi=1.0),
+            Option("--alpha", "alpha", "float", 0.5, "with --mse: weight of MSE against cosine embedding "
+                   "(default 0.5, as GraphDLOConfig)", lo=0.0, hi=1.0),
             Option("--no-opening", "no_opening", "flag", False,
                    "leave the gripper's opening out of the actions (the paper's x, y, θ only; datasets whose "
                    "state has no opening train this way anyway)"),
+            Option("--no-history", "no_history", "flag", False,
+                   "leave the rope's motion over the last frame out of the inputs (the paper's: the rope's nodes "
+                   "now only)"),
             Option("--no-z", "no_z", "flag", False,
                    "leave the gripper's height out of the actions (datasets whose action has no z, labelled "
                    "before labeller rope/4, train this way anyway)"),

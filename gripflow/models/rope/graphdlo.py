@@ -81,6 +81,11 @@ class GraphDLOConfig:
         ... and the gripper's height it leads to (0 on the plate, 1 lifted: a closed gripper lifted
         and one lowered to push are different actions). Needs a dataset whose action has it
         (rope datasets from labeller rope/4 on). Runs saved before it load without it.
+    history : bool
+        The network also sees each node's motion over the last frame, X^t − X^(t−1) (beyond the
+        paper, whose input is X^t alone: a rope being dragged keeps moving after a frame, and a
+        single frame does not say how fast). Needs the loader's ``previous``. Runs saved before it
+        load without it.
     loss : {"distance", "mse"}
         What training minimises: the mean node distance (the default), or the paper's
         ``alpha`` · MSE + (1 − ``alpha``) · cosine embedding (``alpha`` and ``margin`` only weigh
@@ -100,6 +105,7 @@ class GraphDLOConfig:
     opening: bool = True
     z: bool = True
     loss: str = "distance"
+    history: bool = True
 
     def __post_init__(self):
         problems = [f"{name} must be at least {low}, got {getattr(self, name)}"
@@ -121,7 +127,7 @@ class GraphDLOConfig:
         if unknown:
             raise CheckpointError(f"unknown config keys {unknown} (known: {sorted(known)})")
         # runs saved before those inputs had none, and trained with the paper's loss
-        return cls(**{"opening": False, "z": False, "loss": "mse", **d})
+        return cls(**{"opening": False, "z": False, "loss": "mse", "history": False, **d})
 
 
 # the per-step inputs beyond (x, y, θ), in forward's order: config field, what it is, where a dataset has it
@@ -143,8 +149,8 @@ def normalized_adjacency(n_nodes: int) -> np.ndarray:
 class GraphDLO(nn.Module):
     """The GraphDLO network.
 
-    ``forward(nodes (B, N, 2), grasp (B, N), actions (B, T+1, 3)[, opening (B, T+1)][, z (B, T+1)])
-    -> (B, T, N, 2)``,
+    ``forward(nodes (B, N, 2), grasp (B, N), actions (B, T+1, 3)[, opening (B, T+1)][, z (B, T+1)]
+    [, previous (B, N, 2)]) -> (B, T, N, 2)``,
     all normalised to [0, 1] as the dataset stores them.
     """
 
@@ -154,10 +160,11 @@ class GraphDLO(nn.Module):
         n, t, k = config.n_nodes, config.horizon, config.k_hops
         self.register_buffer("adjacency", torch.from_numpy(normalized_adjacency(n)))
         a = self.action_dims
+        per_node = 5 if config.history else 3  # x, y, grasped (and the motion since the frame before)
         if config.head == "flat":
-            width, out = n * 3 * (k + 1) + a * (t + 1), t * n * 2
+            width, out = n * per_node * (k + 1) + a * (t + 1), t * n * 2
         else:
-            width, out = 3 * (k + 1) + a * (t + 1) + 2 * (t + 1) + 3 + 2 * n, t * 2
+            width, out = per_node * (k + 1) + a * (t + 1) + 2 * (t + 1) + 3 + 2 * n, t * 2
         self.mlp = nn.Sequential(nn.Linear(width, config.hidden), nn.ReLU(),
                                  nn.Linear(config.hidden, config.hidden), nn.ReLU(),
                                  nn.Linear(config.hidden, out))
@@ -176,23 +183,26 @@ class GraphDLO(nn.Module):
         at_grasp = torch.einsum("bn,bnc->bc", grasp, nodes) / held.clamp(min=1)
         return torch.where(held > 0, at_grasp, nodes.mean(dim=1))
 
-    def hops(self, nodes: torch.Tensor, grasp: torch.Tensor) -> torch.Tensor:
-        """(B, N, 3 (K+1)): [x, g] of every node after 0..K rounds of x ← Ã x."""
-        x = torch.cat([nodes, grasp.unsqueeze(-1)], dim=-1)  # (B, N, 3)
+    def hops(self, nodes: torch.Tensor, grasp: torch.Tensor, motion: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, N, C (K+1)): [x, g(, motion)] of every node after 0..K rounds of x ← Ã x (C = 3, or 5)."""
+        x = torch.cat([nodes, grasp.unsqueeze(-1)] + ([] if motion is None else [motion]), dim=-1)
         out = [x]
         for _ in range(self.config.k_hops):
             x = torch.einsum("ij,bjc->bic", self.adjacency, x)
             out.append(x)
         return torch.cat(out, dim=-1)
 
-    def features(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def features(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor,
+                 previous: torch.Tensor | None = None) -> torch.Tensor:
         """F^t: (B, width) for the flat head, (B, N, width) for the node head."""
         c = self.config
+        # each node's motion over the last frame, in the output's units
+        motion = (nodes - previous) / c.output_scale if c.history else None
         if c.centred:
             ref = self.reference(nodes, grasp)
             nodes = nodes - ref.unsqueeze(1)
             actions = torch.cat([actions[..., :2] - ref.unsqueeze(1), actions[..., 2:]], dim=-1)
-        h = self.hops(nodes, grasp)
+        h = self.hops(nodes, grasp, motion)
         if c.head == "flat":
             return torch.cat([h.flatten(1), actions.flatten(1)], dim=1)
         b, n = nodes.shape[:2]
@@ -206,7 +216,8 @@ class GraphDLO(nn.Module):
                           shape[:, None].expand(b, n, -1)], dim=-1)
 
     def forward(self, nodes: torch.Tensor, grasp: torch.Tensor, actions: torch.Tensor,
-                opening: torch.Tensor | None = None, z: torch.Tensor | None = None) -> torch.Tensor:
+                opening: torch.Tensor | None = None, z: torch.Tensor | None = None,
+                previous: torch.Tensor | None = None) -> torch.Tensor:
         c = self.config
         if nodes.shape[1:] != (c.n_nodes, 2) or actions.shape[1:] != (c.horizon + 1, 3):
             raise ValueError(f"model expects nodes (B, {c.n_nodes}, 2) and actions (B, {c.horizon + 1}, 3), got "
@@ -219,7 +230,10 @@ class GraphDLO(nn.Module):
                 raise ValueError(f"this model also takes the gripper's {name}, (B, {c.horizon + 1}), got {got}: "
                                  f"its dataset needs {source}")
             actions = torch.cat([actions, value.unsqueeze(-1).to(actions.dtype)], dim=-1)
-        out = self.mlp(self.features(nodes, grasp, actions))
+        if c.history and (previous is None or previous.shape != nodes.shape):
+            got = None if previous is None else tuple(previous.shape)
+            raise ValueError(f"this model also takes the rope's previous nodes X^(t-1), {tuple(nodes.shape)}, got {got}")
+        out = self.mlp(self.features(nodes, grasp, actions, previous))
         if c.head == "node":  # (B, N, T*2) → (B, T, N, 2)
             out = out.view(-1, c.n_nodes, c.horizon, 2).transpose(1, 2)
         out = out.reshape(-1, c.horizon, c.n_nodes, 2) * c.output_scale
@@ -228,7 +242,8 @@ class GraphDLO(nn.Module):
 
 def predict(model: "GraphDLO", batch: dict) -> torch.Tensor:
     """The model's (B, T, N, 2) prediction for a batch of :class:`~gripflow.loaders.GraphDLODataset` samples."""
-    return model(batch["nodes"], batch["grasp"], batch["actions"], batch.get("opening"), batch.get("z"))
+    return model(batch["nodes"], batch["grasp"], batch["actions"], batch.get("opening"), batch.get("z"),
+                 batch.get("previous"))
 
 
 def graphdlo_loss(pred: torch.Tensor, target: torch.Tensor, nodes: torch.Tensor, *, alpha: float,

@@ -95,6 +95,8 @@ def augment(batch: dict, scale_m: tuple[float, float], generator: torch.Generato
     theta = actions[..., 2] * flip.view(b, 1) + (phi / np.pi).view(b, 1)
     out = {"nodes": move(nodes), "grasp": grasp, "target": move(target),
            "actions": torch.cat([move(actions[..., :2]), theta.unsqueeze(-1)], dim=-1)}
+    if "previous" in batch:
+        out["previous"] = move(batch["previous"])
     for key in ("opening", "z"):  # neither the opening nor the height turns
         if key in batch:
             out[key] = batch[key]
@@ -216,7 +218,7 @@ def train_from_options(dataset: str | Path, run_dir: str | Path, options: dict, 
     try:
         config = GraphDLOConfig(horizon=options["horizon"], hidden=options["hidden"], k_hops=options["k_hops"],
                                 alpha=options["alpha"], opening=not options["no_opening"],
-                                z=not options.get("no_z", False),
+                                z=not options.get("no_z", False), history=not options.get("no_history", False),
                                 loss="mse" if options.get("mse") else "distance")
     except ValueError as exc:
         raise GripflowError(f"train graphdlo: {exc}") from None

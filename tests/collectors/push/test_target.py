@@ -20,10 +20,21 @@ def test_a_push_moves_the_object_along_and_the_clock_runs():
     with TargetCell(CARD, 1, 0, start) as cell:
         cell.execute(PushCommand(np.array([0.05, 0.08]), np.array([0.075, 0.08]), 0.03))
         moved = cell.pose()
+        assert cell.violation == ""
         # travel 30 mm at 0.1 m/s, lower 0.3 s, push 25 mm at 30 mm/s, lift 0.3 s
         assert cell.t_s == pytest.approx(0.3 + 0.3 + 0.025 / 0.03 + 0.3, abs=0.15)
     # the fingers' front face (6 mm ahead of their centre) ends 16 mm past the cube's face
     assert 0.013 < moved[0] - start[0] < 0.0165 and abs(moved[1] - start[1]) < 0.002
+
+
+def test_a_push_that_drives_the_object_into_a_wall_is_recorded_as_a_violation_and_the_run_goes_on():
+    start = np.array([0.19, 0.08, 0.0])  # the cube's face 15 mm from the wall at x = 0.22
+    with TargetCell(CARD, 1, 0, start) as cell:
+        cell.execute(PushCommand(np.array([0.165, 0.08]), np.array([0.21, 0.08]), 0.03))
+        first = cell.violation
+        assert "jammed" in first or "enclosure wall" in first
+        run = run_to_target(cell, start, lambda pose, tgt, obs: None, lambda img: cell.pose(), horizon_s=2.0)
+    assert run.violation == first and run.score > 0  # kept, and the run still scored
 
 
 def test_the_run_scores_the_truth_when_the_detector_is_perfect_and_the_pusher_waits():
@@ -31,7 +42,7 @@ def test_the_run_scores_the_truth_when_the_detector_is_perfect_and_the_pusher_wa
     with TargetCell(CARD, 1, 1, start) as cell:
         run = run_to_target(cell, start.copy(), lambda pose, tgt, obs: None, lambda img: cell.pose(), horizon_s=5.0)
     assert len(run.t_s) == int(5.0 / OBSERVE_S) and run.iou.min() == pytest.approx(1.0)
-    assert run.score == pytest.approx(5.0) and run.pushes == 0
+    assert run.score == pytest.approx(5.0) and run.pushes == 0 and run.violation == ""
 
 
 def test_the_straight_line_pusher_brings_the_object_near_the_target():

@@ -58,6 +58,15 @@ def test_sample_is_graphdlo_shaped_and_exact(tmp_path):
     np.testing.assert_array_equal(s["grasp"].numpy(), expected)
 
 
+def test_previous_is_the_frame_before_or_the_frame_itself_at_an_episode_start_or_after_a_flagged_frame(tmp_path):
+    ds = GraphDLODataset(_write(tmp_path / "d", bad=(35,)), horizon=3, split="all")
+    for t in (5, 30, 36):  # inside the first episode; the second's first frame; right after the flagged frame 35
+        s = ds[int(np.flatnonzero(ds.starts == t)[0])]
+        before = t if t in (30, 36) else t - 1
+        np.testing.assert_array_equal(s["previous"].numpy().ravel(), before * 100 + np.arange(2 * N))
+    assert ds.__getitems__([0, 1])["previous"].shape == (2, N, 2)
+
+
 def test_flagged_frames_are_left_out(tmp_path):
     ds = GraphDLODataset(_write(tmp_path / "d", bad=(10,)), horizon=4, split="all")
     assert not any(t <= 10 <= t + 4 for t in ds.starts)

@@ -40,30 +40,48 @@ def test_message_passing_spreads_k_hops():
 
 
 @pytest.mark.parametrize("head", ["node", "flat"])
-@pytest.mark.parametrize("opening,z", [(False, False), (True, False), (True, True)])
-def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head, opening, z):
-    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head, opening=opening, z=z)
+@pytest.mark.parametrize("opening,z,history", [(False, False, False), (True, False, False), (True, True, False),
+                                               (True, True, True)])
+def test_untrained_model_is_the_static_rope_and_shapes_are_checked(head, opening, z, history):
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, head=head, opening=opening, z=z, history=history)
     model = GraphDLO(c)
     nodes = torch.rand(5, N, 2)
     grip = torch.rand(5, 4) if opening else None
     height = torch.rand(5, 4) if z else None
-    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, height)
+    before = torch.rand(5, N, 2) if history else None
+    out = model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, height, before)
     assert out.shape == (5, 3, N, 2)
     torch.testing.assert_close(out, nodes.unsqueeze(1).expand(-1, 3, -1, -1))
     with pytest.raises(ValueError, match="actions"):
-        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3), grip, height)
+        model(nodes, torch.zeros(5, N), torch.rand(5, 3, 3), grip, height, before)
     if opening:
         with pytest.raises(ValueError, match="opening"):
-            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), None, height)
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), None, height, before)
     if z:
         with pytest.raises(ValueError, match="height"):
-            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip)
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, None, before)
+    if history:
+        with pytest.raises(ValueError, match="previous nodes"):
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, height)
+        with pytest.raises(ValueError, match="previous nodes"):
+            model(nodes, torch.zeros(5, N), torch.rand(5, 4, 3), grip, height, before[:, :-1])
+
+
+def test_the_ropes_motion_over_the_last_frame_is_an_input_the_prediction_depends_on():
+    """A rope still moving and one at rest in the same place go on differently."""
+    torch.manual_seed(0)
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16))
+    torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
+    nodes, actions, grip, z = torch.rand(2, N, 2), torch.rand(2, 4, 3), torch.zeros(2, 4), torch.zeros(2, 4)
+    at_rest = model(nodes, torch.zeros(2, N), actions, grip, z, nodes)
+    moving = model(nodes, torch.zeros(2, N), actions, grip, z, nodes - 0.01)
+    assert (at_rest - moving).abs().max() > 1e-4
 
 
 def test_the_height_is_an_input_the_prediction_depends_on():
     """A closed gripper lifted and one lowered to push are different actions to the model."""
     torch.manual_seed(0)
-    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16))
+    model = GraphDLO(GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, history=False))
     torch.nn.init.normal_(model.mlp[-1].weight, std=0.1)
     assert model.action_dims == 5
     nodes, actions, grip = torch.rand(2, N, 2), torch.rand(2, 4, 3), torch.zeros(2, 4)
@@ -73,21 +91,23 @@ def test_the_height_is_an_input_the_prediction_depends_on():
 
 
 def test_a_run_saved_before_the_opening_input_loads_as_the_paper_inputs():
-    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k not in ("opening", "z")}
-    assert GraphDLOConfig.from_dict(old).opening is False and GraphDLOConfig.from_dict(old).z is False
-    assert GraphDLOConfig().opening is True and GraphDLOConfig().z is True
+    old = {k: v for k, v in vars(GraphDLOConfig(n_nodes=N)).items() if k not in ("opening", "z", "history")}
+    back = GraphDLOConfig.from_dict(old)
+    assert back.opening is False and back.z is False and back.history is False
+    assert GraphDLOConfig().opening is True and GraphDLOConfig().z is True and GraphDLOConfig().history is True
 
 
 def test_a_run_saved_before_the_height_input_loads_and_predicts_without_it(tmp_path):
     """A checkpoint from before z (its config.json has no "z") loads as the no-z model and runs."""
-    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, z=False)
+    c = GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, z=False, history=False)
     save_checkpoint(GraphDLO(c), tmp_path / "run")
     cfg_file = tmp_path / "run" / "config.json"
     cfg = json.loads(cfg_file.read_text())
     cfg["config"].pop("z")
+    cfg["config"].pop("history")
     cfg_file.write_text(json.dumps(cfg))
     model = load_checkpoint(tmp_path / "run")
-    assert model.config.z is False and model.action_dims == 4
+    assert model.config.z is False and model.config.history is False and model.action_dims == 4
     out = model(torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4))
     assert out.shape == (2, 3, N, 2)
 
@@ -101,8 +121,9 @@ def test_centred_model_sees_the_same_motion_anywhere():
     grasp = torch.zeros(2, N)
     grasp[0, 2] = 1
     shift = torch.tensor([0.1, -0.05])
-    a = model(nodes, grasp, actions)
-    b = model(nodes + shift, grasp, torch.cat([actions[..., :2] + shift, actions[..., 2:]], -1))
+    before = nodes + 0.01 * torch.rand(2, N, 2)
+    a = model(nodes, grasp, actions, previous=before)
+    b = model(nodes + shift, grasp, torch.cat([actions[..., :2] + shift, actions[..., 2:]], -1), previous=before + shift)
     torch.testing.assert_close(b, a + shift, atol=1e-5, rtol=0)
 
 
@@ -163,7 +184,8 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
     torch.nn.init.normal_(model.mlp[-1].weight)
     save_checkpoint(model, tmp_path / "run")
     back = load_checkpoint(tmp_path / "run", expected=c)
-    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4), torch.rand(2, 4))
+    x = (torch.rand(2, N, 2), torch.zeros(2, N), torch.rand(2, 4, 3), torch.rand(2, 4), torch.rand(2, 4),
+         torch.rand(2, N, 2))
     torch.testing.assert_close(back(*x), model(*x))
     with pytest.raises(CheckpointError, match=r"hidden: checkpoint 16, expected 32"):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=32))
@@ -171,6 +193,8 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, opening=False))
     with pytest.raises(CheckpointError, match=r"z: checkpoint True, expected False"):
         load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, z=False))
+    with pytest.raises(CheckpointError, match=r"history: checkpoint True, expected False"):
+        load_checkpoint(tmp_path / "run", expected=GraphDLOConfig(n_nodes=N, horizon=3, hidden=16, history=False))
     (tmp_path / "run" / "model.pt").write_bytes(b"torn")
     with pytest.raises(CheckpointError, match="model.pt: not a readable checkpoint"):
         load_checkpoint(tmp_path / "run")
@@ -249,3 +273,34 @@ def test_the_command_lines_mse_flag_trains_on_the_papers_loss(tmp_path):
     for flag, loss in ((False, "distance"), (True, "mse")):
         train_from_options(ds, tmp_path / loss, {**base, "mse": flag})
         assert load_checkpoint(tmp_path / loss).config.loss == loss
+        assert load_checkpoint(tmp_path / loss).config.history is True
+    train_from_options(ds, tmp_path / "paper", {**base, "no_history": True})
+    assert load_checkpoint(tmp_path / "paper").config.history is False
+
+
+def test_the_command_lines_defaults_are_the_models():
+    from gripflow.models.rope import MODELS
+
+    defaults = {o.dest: o.default for o in MODELS[0].options}
+    c = GraphDLOConfig()
+    assert (defaults["horizon"], defaults["hidden"], defaults["k_hops"], defaults["alpha"]) == \
+        (c.horizon, c.hidden, c.k_hops, c.alpha)
+    assert not defaults["no_history"] and not defaults["no_z"] and not defaults["no_opening"]
+
+
+def test_augmentation_turns_the_previous_frame_with_the_rope():
+    """The motion over the last frame turns and mirrors with the window: its length in metres is kept."""
+    from gripflow.models.rope.train import augment
+
+    torch.manual_seed(0)
+    scale = (0.22, 0.16)
+    nodes = 0.4 + 0.2 * torch.rand(8, N, 2)
+    before = nodes + 0.01 * torch.randn(8, N, 2)
+    batch = {"nodes": nodes, "grasp": torch.zeros(8, N), "actions": torch.rand(8, 4, 3),
+             "target": nodes.unsqueeze(1).repeat(1, 3, 1, 1), "previous": before}
+    out = augment(batch, scale, torch.Generator().manual_seed(1))
+    m = torch.tensor(scale)
+    torch.testing.assert_close(((out["nodes"] - out["previous"]) * m).norm(dim=-1), ((nodes - before) * m).norm(dim=-1))
+    assert not torch.allclose(out["previous"], before)  # it did turn
+    still = augment({**batch, "previous": nodes}, scale, torch.Generator().manual_seed(1))
+    torch.testing.assert_close(still["previous"], still["nodes"])
