@@ -34,9 +34,8 @@ from numba import njit
 
 from gripflow.datasets.push.contact_kernel import inside_outline, nearest_on_outline
 
-__all__ = ["MAX_CONTACTS", "MARGIN_M", "quasi_static_step"]
+__all__ = ["MARGIN_M", "contact_capacity", "quasi_static_step"]
 
-MAX_CONTACTS = 64
 MARGIN_M = 0.002  # contacts are kept from this gap down
 EPS_MM = 1e-5  # the norms' smoothing, mm of displacement per step
 KAPPA_N_MM = 1e4  # the non-penetration penalty, N per mm
@@ -106,8 +105,17 @@ def _add(cs, n, px, py, ox, oy, nx, ny, gap, ux, uy, mu):
 
 
 @njit(cache=True)
+def contact_capacity(corners: int) -> int:
+    """The most contacts a step can have for an outline of ``corners`` corners, so none is ever dropped: the
+    object's corners and the block's four against each other, and every corner against each of the four walls
+    (a disc: its nearest point against the block and each wall)."""
+    return 5 * corners + 8
+
+
+@njit(cache=True)
 def _contacts(pose, foot, disc_r, b0, b1, half, pushing, walls, mu_p, mu_w, cs):
-    """Fill ``cs`` (MAX_CONTACTS, 8) with the contacts within MARGIN_M; returns (count, pusher count)."""
+    """Fill ``cs`` (:func:`contact_capacity` rows, 8) with the contacts within MARGIN_M; returns (count, pusher
+    count)."""
     ox, oy = pose[0], pose[1]
     c, s = math.cos(pose[2]), math.sin(pose[2])
     k = foot.shape[0]
@@ -313,7 +321,7 @@ def quasi_static_step(pose, foot, disc_r, sup, f, b0, b1, half, pushing, walls, 
         one slides, -1 with none), the walls' total normal force (N), and the deepest penetration left at
         any contact (m): more than a hair only where the object is squeezed (a jam against a wall).
     """
-    cs = np.empty((MAX_CONTACTS, _C_STRIDE))
+    cs = np.empty((contact_capacity(foot.shape[0]), _C_STRIDE))
     nc, pushers = _contacts(pose, foot, disc_r, b0, b1, half, pushing, walls, mu_p, mu_w, cs)
     for i in range(11):
         out[i] = 0.0

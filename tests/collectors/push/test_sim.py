@@ -184,3 +184,18 @@ def test_a_corner_of_the_fingers_at_a_corner_of_the_object_pushes_at_the_sliding
         turns.append(sim.pose()[2])
     assert np.all(np.diff(turns) > 0)  # the turn changes smoothly with where the block meets the face
     assert max(turns) - min(turns) < 0.03
+
+
+def test_an_outline_of_many_corners_along_a_wall_keeps_every_contact():
+    """A user's polygon may have many corners: each one near a wall is a contact, none dropped for room."""
+    from gripflow.collectors.push.quasistatic_kernel import _contacts, contact_capacity
+
+    xs = np.linspace(-0.02, 0.02, 41)
+    foot = np.concatenate([np.stack([xs, np.full(41, -0.005)], 1), np.stack([xs[::-1], np.full(41, 0.005)], 1)])
+    walls = np.array([0.0, 0.22, 0.0, 0.16])
+    pose = np.array([0.1, 0.0059, 0.0])  # the bottom edge 0.9 mm above the wall at y = 0
+    cs = np.empty((contact_capacity(len(foot)), 8))
+    block = np.array([0.1, 0.0059 + 0.005 + 0.006 + 0.0005, 0.0])  # the block's face 0.5 mm above the top edge
+    n, pushers = _contacts(pose, foot, 0.0, block, block, np.array([0.03, 0.006]), True, walls, 0.5, 0.5, cs)
+    assert n - pushers == 41 and pushers >= 41 and n > 64  # 64 was the old fixed room
+    assert n <= contact_capacity(len(foot))
