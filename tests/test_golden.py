@@ -22,5 +22,7 @@ def test_outputs_match_the_recorded_digests(tmp_path):
         expected = {k: v for k, v in expected.items() if "-ds/" in k}
         now = {k: v for k, v in now.items() if "-ds/" in k}
     assert set(now) == set(expected)
-    changed = sorted(k for k in expected if now[k] != expected[k])
+    # another machine type's last-bit variants of the same output (see tests/golden/digests.py)
+    alternates = golden.get("alternates", {})
+    changed = sorted(k for k in expected if now[k] != expected[k] and now[k] not in alternates.get(k, []))
     assert not changed, f"outputs changed: {changed}"

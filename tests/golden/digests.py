@@ -7,6 +7,13 @@ their parquet values (column by column), their ``meta/`` files (but the
 provenance, which names absolute paths) and their decoded video frames.
 
 Run as a program to print the digests (``python -m tests.golden.digests``; ``--write`` records them).
+
+Some outputs differ in their last bits between machine types: numpy and numba pick their SIMD
+code by the CPU (AVX-512 or AVX2, fused multiply-adds), and the simulators and solvers carry
+those ulps into the bytes. ``alternates`` records, per output, the digests seen on other machine
+types for the same code (``--add-alternates`` adds this machine's where they differ from the
+recorded ones). A code change that moves an output moves it on every machine, so it matches
+neither; ``--write`` keeps an alternate only for outputs whose recorded digest did not change.
 """
 
 from __future__ import annotations
@@ -93,11 +100,21 @@ if __name__ == "__main__":
 
     from gripflow.collectors.record import versions
 
+    old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {"digests": {}, "alternates": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        record = {"note": "Regenerate only in a commit that says which output changed and why: "
-                          "python -m tests.golden.digests --write",
-                  "versions": versions(), "digests": compute(Path(tmp))}
+        now = compute(Path(tmp))
+    alternates = {k: v for k, v in old.get("alternates", {}).items() if old["digests"].get(k) == now.get(k)}
+    digests = now
+    if "--add-alternates" in sys.argv:  # this machine's variants beside the recorded digests, which stay
+        digests, alternates = old["digests"], dict(old.get("alternates", {}))
+        for k, v in now.items():
+            if k in digests and digests[k] != v and v not in alternates.get(k, []):
+                alternates[k] = sorted({*alternates.get(k, []), v})
+    record = {"note": "Regenerate only in a commit that says which output changed and why: "
+                      "python -m tests.golden.digests --write (--add-alternates: another machine type's variants)",
+              "versions": old["versions"] if "--add-alternates" in sys.argv else versions(), "digests": digests,
+              "alternates": alternates}
     text = json.dumps(record, indent=1, sort_keys=True) + "\n"
-    if "--write" in sys.argv:
+    if "--write" in sys.argv or "--add-alternates" in sys.argv:
         GOLDEN.write_text(text)
     print(text, end="")
