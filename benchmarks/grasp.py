@@ -10,7 +10,10 @@
    ``random_urdfs`` whose name ends in 0), labelled; ``--trials`` of their grasps executed in PyBullet
    (``gripflow trial``: approach, close, lift 12.5 cm, shake, 5 mm execution error):
    ``physical_auc_robust_fc`` (target >= 0.85), ``physical_auc_ferrari_canny``,
-   ``physical_auc_force_closure`` (ROC AUC of each metric against success).
+   ``physical_auc_force_closure`` (ROC AUC of each metric against success), and
+   ``physical_width_mismatch_share``: the trials whose pads, once closed, stood more than 3 mm from the
+   label's jaw width (the label's contacts lie on the grasp line, the pads are 12 × 30 mm and meet the
+   object's widest part within them), with the success rate of each group.
 4. **Planner.** On each held-out scene's depth image, the cross-entropy planner over the GQ-CNN picks
    a grasp, and a random antipodal grasp on the same image is the baseline; both executed as
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
@@ -46,6 +49,7 @@ from gripflow.labelers.grasp.scene import label_scene  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 
 CARDS = ("grasp-primitives", "grasp-random-objects")
+WIDTH_MISMATCH_M = 0.003  # the pads closed this much wider or narrower than the label's jaw width
 
 
 def speed(tmp: Path, scenes: int, grasps: int) -> dict:
@@ -109,14 +113,22 @@ def physical(ds: Path, out: Path, trials: int) -> dict:
     t = pq.read_table(ds / "data" / "chunk-000" / "file-000.parquet")
     col = {k: np.asarray(t[k].to_pylist(), np.float64).ravel()[r] for k in (schema.ROBUST, schema.FERRARI_CANNY,
                                                                            schema.CLOSURE)}
+    # where the pads met the object against the label's jaw width: a label whose contacts are not where the
+    # jaws close describes another grasp
+    gap = np.abs(np.array([float(x["closed_width_m"]) - float(x["width_m"]) for x in rows]))
+    apart = gap > WIDTH_MISMATCH_M
     out = {"physical_trials": len(y), "physical_success_share": float(y.mean()),
+           "physical_width_mismatch_share": float(apart.mean()),
+           "physical_success_width_match": float(y[~apart].mean()) if (~apart).any() else None,
+           "physical_success_width_mismatch": float(y[apart].mean()) if apart.any() else None,
            "physical_auc_robust_fc": roc_auc(col[schema.ROBUST], y),
            "physical_auc_ferrari_canny": roc_auc(col[schema.FERRARI_CANNY], y),
            "physical_auc_force_closure": roc_auc(col[schema.CLOSURE], y),
            "physical_trial_s": (time.perf_counter() - t0) / max(len(y), 1)}
     print(f"trials: {len(y)} on held-out objects, {y.mean():.0%} held; ROC AUC robust Ferrari-Canny "
           f"{out['physical_auc_robust_fc']:.3f}, Ferrari-Canny {out['physical_auc_ferrari_canny']:.3f}, force closure "
-          f"{out['physical_auc_force_closure']}")
+          f"{out['physical_auc_force_closure']}; the pads closed more than 3 mm off the label's width in "
+          f"{out['physical_width_mismatch_share']:.0%} of the trials")
     return out
 
 

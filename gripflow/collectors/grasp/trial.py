@@ -15,7 +15,9 @@ robust metric averages over). The grasp **succeeded** when the grasped object is
 12.5 cm) and touches both jaws. The episode's frames (10 per second) carry the truth on
 ``/sim/``: ``objects/pose_m`` every frame, ``trial/phase`` (0-3 as above, 4 the pause),
 ``trial/fingers_m`` (2, 3) the jaws' centres, and on the last frame ``trial/success``,
-``trial/lift_m`` (how far the object rose) and ``trial/row`` (the grasp's row in its dataset).
+``trial/lift_m`` (how far the object rose), ``trial/closed_width_m`` (the gap between the jaws' pads
+when they had closed, before the lift: where the pads met the object, to set beside the label's
+jaw width) and ``trial/row`` (the grasp's row in its dataset).
 """
 
 from __future__ import annotations
@@ -97,6 +99,7 @@ class GraspTrialWorkcell(Workcell):
         self.scene: GraspScene | None = None
         self.success = False
         self.lift_m = 0.0
+        self.closed_width_m = math.nan  # the pads' gap once closed (m)
 
     def frames(self) -> Iterator[SimFrame]:
         t0 = time.perf_counter()
@@ -152,6 +155,9 @@ class GraspTrialWorkcell(Workcell):
                     place(closed_half, LIFT_M, 0.0, GRIP_FORCE_N)
                 p.stepSimulation(physicsClientId=cid)
                 step += 1
+                if phase == "close" and i == n - 1:
+                    tips = jaws.positions()
+                    self.closed_width_m = float(np.linalg.norm(tips[1, :2] - tips[0, :2]) - g.finger_thickness_m)
                 if step % every == 0:
                     t0 = self._clock("physics", t0)
                     yield self._frame(scene, bodies, body, z0, phase_index, last=False)
@@ -183,7 +189,8 @@ class GraspTrialWorkcell(Workcell):
             touching = all(len(p.getContactPoints(body, f, physicsClientId=cid)) > 0 for f in fingers)
             self.lift_m, self.success = float(lift), bool(lift >= SUCCESS_LIFT_M and touching)
             truth |= {"trial/success": np.array([int(self.success)], np.int64),
-                      "trial/lift_m": np.array([self.lift_m]), "trial/row": np.array([self.trial.row], np.int64)}
+                      "trial/lift_m": np.array([self.lift_m]), "trial/row": np.array([self.trial.row], np.int64),
+                      "trial/closed_width_m": np.array([self.closed_width_m])}
         self._clock("render", t0)
         return SimFrame(img, state, None, truth)
 

@@ -6,7 +6,8 @@ jaws land off the planned centre by an offset drawn per axis with ``sigma_m`` (D
 pose σ, 5 mm, by default; the scene itself is replayed exactly, so there is no object pose
 error), with their friction drawn from N(0.5, 0.1), at least 0.05. Trials go to
 ``OUT/episodes/trial_NNNNNN.mcap`` (:mod:`.trial`), and ``OUT/trials.csv`` lists each with its
-dataset row, outcome and error (``OUT/trials.json``: the run's totals). The same dataset, seed and
+dataset row, outcome and error, the label's jaw width and the pads' gap once they closed (``OUT/trials.json``:
+the run's totals). The same dataset, seed and
 count give the same trials.
 """
 
@@ -59,7 +60,7 @@ def trial_one(card_data: dict, sim: dict, trial: dict, seed: int, index: int, ou
         with GraspTrialWorkcell(card, seed, index, sim, t) as cell:
             result = record_episode(cell, path, seed=seed)
             return {"index": index, "row": t.row, "success": cell.success, "lift_m": cell.lift_m,
-                    "status": result.status, "episode": path.name}
+                    "closed_width_m": cell.closed_width_m, "status": result.status, "episode": path.name}
     except OSError as exc:
         raise OutputError(f"{path}: cannot write the trial's episode ({exc.strerror or exc})") from None
 
@@ -136,11 +137,12 @@ def run_trials(dataset: str | Path, out: str | Path, *, trials: int = 100, seed:
     tmp = out / "trials.csv.partial"
     with tmp.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["trial", "episode", "row", "success", "lift_m", "offset_x_m", "offset_y_m", "offset_z_m", "mu",
-                    "status"])
+        w.writerow(["trial", "episode", "row", "success", "lift_m", "width_m", "closed_width_m", "offset_x_m",
+                    "offset_y_m", "offset_z_m", "mu", "status"])
         for r in results:
             t = by_index[r["index"]]
             w.writerow([r["index"], r["episode"], r["row"], int(r["success"]), f"{r['lift_m']:.4f}",
+                        f"{t['width_m']:.5f}", f"{r['closed_width_m']:.5f}",
                         *(f"{v:.5f}" for v in t["offset_m"]), f"{t['mu']:.4f}", r["status"]])
     os.replace(tmp, table)
     successes = int(sum(r["success"] for r in results))

@@ -40,9 +40,13 @@ def test_a_squeeze_across_the_cube_lifts_it_and_a_miss_does_not():
     phases = [int(f.sim["trial/phase"][0]) for f in frames]
     assert phases == sorted(phases) and set(phases) == {0, 1, 2, 3, 4}
     assert frames[-1].sim["trial/success"][0] == 1
+    # the pads closed on the cube's faces, 30 mm apart
+    assert held.closed_width_m == pytest.approx(0.03, abs=0.001)
+    assert frames[-1].sim["trial/closed_width_m"][0] == held.closed_width_m
     # the jaws close 4 cm to the side of the cube: nothing between them
     missed, _ = _run(GraspTrial((0.1, 0.12, 0.015), (1.0, 0.0, 0.0), 0.03, 0, 0), _cube_scene())
-    assert not missed.success and abs(missed.lift_m) < 0.01
+    # nothing stops the pads: they close to where they are driven, 6 mm inside each planned contact
+    assert not missed.success and abs(missed.lift_m) < 0.01 and missed.closed_width_m == pytest.approx(0.018, abs=5e-4)
     # the same grasp with frictionless jaws cannot hold the weight
     slippery, _ = _run(GraspTrial((0.1, 0.08, 0.015), (1.0, 0.0, 0.0), 0.03, 0, 0, mu=0.01), _cube_scene(0.2))
     assert not slippery.success
@@ -66,6 +70,8 @@ def test_trials_are_episodes_with_outcomes_and_repeat_exactly(grasp_dataset, tmp
             assert ep.header.fps == 10 and len(frames) > 20
         last = frames[-1].sim
         assert int(last["trial/success"][0]) == int(r["success"]) and int(last["trial/row"][0]) == int(r["row"])
+        assert float(r["closed_width_m"]) == pytest.approx(float(last["trial/closed_width_m"][0]), abs=1e-5)
+        assert 0.0 < float(r["width_m"]) <= CARD.grasps.max_width_m
     again = run_trials(grasp_dataset / "ds", tmp_path / "t2", trials=4, seed=1, workers=2)
     assert open(again.table).read() == open(s.table).read()
 
