@@ -311,7 +311,8 @@ def evaluate_targets(run_dir: Path, calib_path: Path, pairs: int, model: str) ->
             state["hint"] = None
             with TargetCell(card, 40, i, start) as cell:
                 r = run_to_target(cell, target, pusher, detect)
-            row[label] = {"score": r.score, "late_iou": r.late_iou, "pushes": r.pushes, "final_mm": r.final_error_mm}
+            row[label] = {"score": r.score, "late_iou": r.late_iou, "pushes": r.pushes, "final_mm": r.final_error_mm,
+                          "violation": r.violation}
         rows.append(row)
         print(f"  pair {i:2d} {name:14s} mpc {row['mpc']['score']:6.1f} (late IoU {row['mpc']['late_iou']:.2f}, "
               f"{row['mpc']['pushes']} pushes)   baseline {row['baseline']['score']:6.1f} "
@@ -320,7 +321,10 @@ def evaluate_targets(run_dir: Path, calib_path: Path, pairs: int, model: str) ->
     return {"rgmc_score_mpc": mean("mpc", "score"), "rgmc_score_baseline": mean("baseline", "score"),
             "rgmc_late_iou_mpc": mean("mpc", "late_iou"), "rgmc_late_iou_baseline": mean("baseline", "late_iou"),
             "rgmc_score_ratio": mean("mpc", "score") / max(mean("baseline", "score"), 1e-9),
-            "rgmc_model": model, "rgmc_pairs": rows}
+            "rgmc_model": model, "rgmc_pairs": rows,
+            # runs whose cell broke a validity check (an object jammed or driven into a wall): counted, not hidden
+            "rgmc_violations_mpc": sum(bool(r["mpc"]["violation"]) for r in rows),
+            "rgmc_violations_baseline": sum(bool(r["baseline"]["violation"]) for r in rows)}
 
 
 def main(argv=None) -> int:

@@ -115,10 +115,12 @@ class GraphDLOPlanner:
     its own target (at most a step's length), and moves the node whose drag GraphDLO predicts leaves
     the rope nearest the target: one batch through the model per move. ``search="cem"`` refines each
     node's drag end by a cross-entropy search under the same score (4 rounds of 32 samples a node). On
-    the API benchmark's 20 rope targets, 6 moves each, the final node error was 1.83 mm with
-    ``"targets"`` and 1.86 mm with ``"cem"`` for GraphDLO trained on the node distance; for one trained
-    on the paper's loss, 1.78 mm against 2.00 mm, and fewer CEM samples did better than more: a wider
-    search finds the drags whose predicted end the model gets most wrong.
+    the API benchmark's 20 rope targets, 6 moves each, ``"targets"`` ends at 1.51 mm (the heuristic:
+    2.97 mm) with GraphDLO that sees the rope's motion; without that input, 1.83 mm, and 1.86 mm with
+    ``"cem"``. For a GraphDLO trained on the paper's loss, ``"targets"`` 1.78 mm against ``"cem"``'s
+    2.00 mm: fewer CEM samples did better than more, since a wider search finds the drags whose
+    predicted end the model gets most wrong. Scoring two moves ahead (each first move's predicted rope,
+    then every node's next drag from it) did worse, 1.79 mm: the model's errors compound.
 
     Parameters
     ----------

@@ -12,8 +12,9 @@ Some outputs differ in their last bits between machine types: numpy and numba pi
 code by the CPU (AVX-512 or AVX2, fused multiply-adds), and the simulators and solvers carry
 those ulps into the bytes. ``alternates`` records, per output, the digests seen on other machine
 types for the same code (``--add-alternates`` adds this machine's where they differ from the
-recorded ones). A code change that moves an output moves it on every machine, so it matches
-neither; ``--write`` keeps an alternate only for outputs whose recorded digest did not change.
+recorded ones, from committed code only). A code change that moves an output moves it on every
+machine, so it matches neither. ``--write`` keeps an output's alternates where its digest did not
+change, and keeps the recorded digest where this machine gives one of its alternates.
 """
 
 from __future__ import annotations
@@ -95,16 +96,28 @@ GOLDEN = Path(__file__).with_name("digests.json")
 
 
 if __name__ == "__main__":
+    import subprocess
     import sys
     import tempfile
 
     from gripflow.collectors.record import versions
 
     old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {"digests": {}, "alternates": {}}
+    known = old.get("alternates", {})
+    if "--add-alternates" in sys.argv:
+        # a variant is this machine's reading of the code the digests were recorded from, never of a change
+        dirty = subprocess.run(["git", "status", "--porcelain", "gripflow", "tests/golden/digests.py"],
+                               capture_output=True, text=True, cwd=GOLDEN.parents[2]).stdout.strip()
+        if dirty:
+            sys.exit(f"--add-alternates: commit the code first (changed: {dirty.splitlines()[0]} ...)")
     with tempfile.TemporaryDirectory() as tmp:
         now = compute(Path(tmp))
-    alternates = {k: v for k, v in old.get("alternates", {}).items() if old["digests"].get(k) == now.get(k)}
-    digests = now
+    digests, alternates = dict(now), {}
+    for k, v in now.items():
+        if v in known.get(k, []):  # this machine is the alternate's: the recorded digest and its variants stand
+            digests[k], alternates[k] = old["digests"][k], known[k]
+        elif old["digests"].get(k) == v and k in known:  # unchanged here: its variants from elsewhere stand
+            alternates[k] = known[k]
     if "--add-alternates" in sys.argv:  # this machine's variants beside the recorded digests, which stay
         digests, alternates = old["digests"], dict(old.get("alternates", {}))
         for k, v in now.items():
@@ -112,7 +125,7 @@ if __name__ == "__main__":
                 alternates[k] = sorted({*alternates.get(k, []), v})
     record = {"note": "Regenerate only in a commit that says which output changed and why: "
                       "python -m tests.golden.digests --write (--add-alternates: another machine type's variants)",
-              "versions": old["versions"] if "--add-alternates" in sys.argv else versions(), "digests": digests,
+              "versions": old.get("versions", versions()) if "--add-alternates" in sys.argv else versions(), "digests": digests,
               "alternates": alternates}
     text = json.dumps(record, indent=1, sort_keys=True) + "\n"
     if "--write" in sys.argv or "--add-alternates" in sys.argv:

@@ -124,17 +124,18 @@ class TargetCell:
         for k in range(1, frames + 1):
             before = motion.between(start, target, (k - 1) / frames)
             after = motion.between(start, target, k / frames)
+            was = self.sim.pose() if collide else None
             if collide:  # the quasi-static object moves only where the fingers push it
-                was = self.sim.pose()
                 for s in range(1, steps + 1):
                     self.sim.set_gripper(*motion.between(GripperState(*before, 0.0), GripperState(*after, 0.0),
                                                          s / steps), collide=collide)
                     self.sim.step(1)
-                self._check(was, steps * self.card.sim.dt_s)
             else:
                 self.sim.set_gripper(*after, collide=False)
             self.gripper = GripperState(*after, 0.0)
             self.t_s += duration_s / frames
+            if was is not None:  # the object's speed over the run's clock, which this frame advanced
+                self._check(was, duration_s / frames)
             on_time(self.t_s)
 
     def _check(self, was: np.ndarray, frame_s: float) -> None:

@@ -9,8 +9,9 @@ A sample at frame t of an episode, all float32 and normalised as stored:
 - ``z`` (T+1,): the gripper's height each action leads to (0 on the plate, 1 lifted), when the
   dataset's action has a fourth value (gripflow's rope datasets from labeller rope/4 on)
 - ``target`` (T, N, 2): X^{t+1:t+T+1}
-- ``previous`` (N, 2): X^{t-1}, the frame before (X^t itself at an episode's start or after a flagged
-  frame: no motion seen), so a model can see how the rope is moving
+- ``previous`` (N, 2): X^{t-1}, the frame before (X^t itself at an episode's start or after a frame
+  that is not usable, flagged or without nodes; with ``require_ok=False`` only the latter), so a model
+  can see how the rope is moving
 
 Windows never cross an episode's end; with ``require_ok`` a window touching a
 flagged frame is left out. Splits are by episode, deterministic.

@@ -186,6 +186,30 @@ def test_a_corner_of_the_fingers_at_a_corner_of_the_object_pushes_at_the_sliding
     assert max(turns) - min(turns) < 0.03
 
 
+def test_an_outline_of_many_corners_squeezed_against_a_wall_is_squeezed_evenly():
+    """A user's polygon may have many corners: every corner near a wall is a contact, none dropped for room.
+    Squeezed square against the wall by the fingers across its whole top, a long bar sinks evenly and does not
+    turn (a fixed buffer of 64 dropped its last wall contacts here, and it turned 0.004 rad into the wall)."""
+    from gripflow.collectors.push.quasistatic_kernel import quasi_static_step
+
+    xs = np.linspace(-0.02, 0.02, 41)
+    foot = np.concatenate([np.stack([xs, np.full(41, -0.005)], 1), np.stack([xs[::-1], np.full(41, 0.005)], 1)])
+    gx, gy = np.meshgrid(np.linspace(-0.018, 0.018, 10), np.linspace(-0.004, 0.004, 3))
+    sup = np.stack([gx.ravel(), gy.ravel()], 1)
+    limits = np.full(len(sup), 0.5 * 0.02 * 9.81 / len(sup))
+    walls = np.array([0.0, 0.22, 0.0, 0.16])
+    pose = np.array([0.1, 0.0055, 0.0])  # the bottom edge 0.5 mm above the wall at y = 0
+    top = pose[1] + 0.005 + 0.006  # the block's centre with its face on the top edge
+    b0, b1 = np.array([0.1, top + 0.0002, 0.0]), np.array([0.1, top - 0.001, 0.0])  # driven 1 mm down
+    out = np.zeros(11)
+    quasi_static_step(pose, foot, 0.0, sup, limits, b0, b1, np.array([0.03, 0.006]), True, walls, 0.5, 0.5,
+                      np.zeros(3), out)
+    after = pose + out[:3]
+    bottom = after[1] + np.sin(after[2]) * foot[:41, 0] + np.cos(after[2]) * foot[:41, 1]
+    assert out[9] > 0 and abs(out[2]) < 1e-9  # the wall holds it, and it does not turn
+    assert bottom.max() - bottom.min() < 1e-9 and bottom.min() < 0  # squeezed (a jam), evenly
+
+
 def test_an_outline_of_many_corners_along_a_wall_keeps_every_contact():
     """A user's polygon may have many corners: each one near a wall is a contact, none dropped for room."""
     from gripflow.collectors.push.quasistatic_kernel import _contacts, contact_capacity

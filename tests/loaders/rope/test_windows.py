@@ -65,6 +65,11 @@ def test_previous_is_the_frame_before_or_the_frame_itself_at_an_episode_start_or
         before = t if t in (30, 36) else t - 1
         np.testing.assert_array_equal(s["previous"].numpy().ravel(), before * 100 + np.arange(2 * N))
     assert ds.__getitems__([0, 1])["previous"].shape == (2, N, 2)
+    # training's windows keep frames whose targets are flagged (NaN there): the frame before is never one
+    part = GraphDLODataset(tmp_path / "d", horizon=3, split="all", partial_targets=True)
+    assert torch.isfinite(part.__getitems__(np.arange(len(part)))["previous"]).all()
+    s = part[int(np.flatnonzero(part.starts == 36)[0])]
+    np.testing.assert_array_equal(s["previous"].numpy().ravel(), 36 * 100 + np.arange(2 * N))
 
 
 def test_flagged_frames_are_left_out(tmp_path):
