@@ -185,12 +185,12 @@ class GraphDLOPlanner:
         grasp[np.arange(b), node] = 1.0
         x = np.repeat(self._norm(nodes_m[None, :, :2]), b, axis=0)
         with torch.no_grad():
-            pred = self.model(torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(grasp, dtype=torch.float32),
+            rope = torch.as_tensor(x, dtype=torch.float32)
+            pred = self.model(rope, torch.as_tensor(grasp, dtype=torch.float32),
                               torch.as_tensor(actions, dtype=torch.float32),
                               torch.as_tensor(opening, dtype=torch.float32),
                               torch.as_tensor(z, dtype=torch.float32) if self.model.config.z else None,
-                              # planned between moves, with the rope at rest: no motion over the last frame
-                              torch.as_tensor(x, dtype=torch.float32)).numpy()
+                              rope).numpy()  # planned between moves, the rope at rest: no motion over a frame
         return pred[:, -1].astype(np.float64) * self.span + self.lo
 
     def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:

@@ -127,9 +127,10 @@ class GraphDLODataset:
         episode = cols["episode_index"].ravel()
         self.episode_index = episode
         # the frame before each one, where it is usable and of the same episode (else the frame itself)
-        before = np.arange(len(episode)) - 1
-        seen = (before >= 0) & ok[np.maximum(before, 0)] & (episode[np.maximum(before, 0)] == episode)
-        self.previous_index = np.where(seen, before, np.arange(len(episode)))
+        here = np.arange(len(episode))
+        before = np.maximum(here - 1, 0)
+        seen = (here > 0) & ok[before] & (episode[before] == episode)
+        self.previous_index = np.where(seen, before, here)
         self.episodes = self._select(np.unique(episode), split, episodes, val_share, seed)
         self.starts = self._windows(episode, ok)
         if len(self.starts) == 0:
