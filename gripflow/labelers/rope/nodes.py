@@ -202,7 +202,8 @@ def _length(uv: np.ndarray) -> float:
 
 
 def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float] | None = None,
-                  box: tuple[int, int, int, int] | None = None, _bridge: bool = True) -> RopeNodes:
+                  box: tuple[int, int, int, int] | None = None, prior_px: np.ndarray | None = None,
+                  length_band_px: tuple[float, float] | None = None, _bridge: bool = True) -> RopeNodes:
     """Ordered, evenly spaced nodes along a binary mask of one linear object.
 
     Skeletonises the mask, builds the skeleton graph, prunes spurs shorter than
@@ -223,6 +224,12 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         The tip; node 0 is then the end nearest to it.
     box : (x, y, w, h), optional
         The mask's bounding box, when the caller knows it (saves a scan of the whole mask).
+    prior_px : (M, 2) ndarray, optional
+        The last passing label's nodes (u, v): where two stretches of the rope lie one on the other,
+        the reading nearer them is taken (:func:`~gripflow.labelers.rope.skeleton.trace_path`).
+    length_band_px : (lowest, highest), optional
+        The rope's length in the image: rules out readings of an overlap that would make it too long or
+        too short.
 
     Returns
     -------
@@ -273,11 +280,23 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
             whole = mask.copy()
             for a_rc, b_rc in bridges:
                 draw_bridge(whole, a_rc * f + 0.5 * (f - 1) + [r0, c0], b_rc * f + 0.5 * (f - 1) + [r0, c0], width)
-            bridged = mask_to_nodes(whole, n_nodes, tip_px=tip_px, _bridge=False)
+            bridged = mask_to_nodes(whole, n_nodes, tip_px=tip_px, prior_px=prior_px, length_band_px=length_band_px,
+                                    _bridge=False)
             if bridged.ok:
                 return bridged
     start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0]) / f
-    path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start)
+    limit = np.array(crop.shape) - 1
+
+    def section(rc: np.ndarray) -> np.ndarray:  # the mask's local width at skeleton pixels, in the graph's px
+        full = np.minimum(np.round(rc * f + 0.5 * (f - 1)).astype(int), limit)
+        return 2.0 * dist[full[:, 0], full[:, 1]] / f
+
+    prior = None if prior_px is None else (np.asarray(prior_px, float)[:, ::-1] - [r0, c0] - 0.5 * (f - 1)) / f
+    band = None if length_band_px is None else (length_band_px[0] / f, length_band_px[1] / f)
+    path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section, prior_rc=prior,
+                                 length_band=band,
+                                 looped=lambda: prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f),
+                                                            keep_loops=True))
     if reason:
         return bad(reason, width)
     path_rc = path_rc * f + 0.5 * (f - 1)
@@ -368,8 +387,12 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     nodes = None
     if prev is not None and prev.ok and prev.path_px is not None and has_mask:
         nodes = _follow(mask, prev, params.n_nodes, tip, box)
+    anchor, age = anchor_of(prev)
+    if anchor is not None and age > params.anchor_frames:
+        anchor, age = None, 0
     if nodes is None:
-        nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip, box=box)
+        nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip, box=box, prior_px=anchor,
+                              length_band_px=params.length_band_px)
     if nodes.ok:
         path = refine_ends(nodes.path_px, image_bgr, params.max_warm, nodes.width_px)
         nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px, path)
@@ -409,9 +432,6 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         jump = float(np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).mean())
         if jump > params.max_jump_px:
             reasons.append(f"nodes jumped {jump:.0f} px from the previous frame")
-    anchor, age = anchor_of(prev)
-    if anchor is not None and age > params.anchor_frames:
-        anchor, age = None, 0
     if nodes.ok and anchor is not None and not reasons:
         # a label from scratch after flagged frames (a crossing resolved the wrong way round, an end
         # found on another strand) moves some node farther than the rope can move in that time
