@@ -295,8 +295,8 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     band = None if length_band_px is None else (length_band_px[0] / f, length_band_px[1] / f)
     path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section, prior_rc=prior,
                                  length_band=band,
-                                 looped=lambda: prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f),
-                                                            keep_loops=True))
+                                 regraph=lambda keep: prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f),
+                                                                  keep_loops=keep))
     if reason:
         return bad(reason, width)
     path_rc = path_rc * f + 0.5 * (f - 1)

@@ -386,7 +386,7 @@ def _assemble(g: SkeletonGraph, seq: list[tuple[int, int]], sides: dict[int, tup
 def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None = None,
                section_px=None, prior_rc: np.ndarray | None = None,
                length_band: tuple[float, float] | None = None,
-               looped=None) -> tuple[np.ndarray, str]:
+               regraph=None) -> tuple[np.ndarray, str]:
     """The rope's centreline through the graph as ordered (row, col) pixels, and a reason when it fails.
 
     Junctions closer than ``_MERGE_WIDTHS`` rope widths merge into one crossing. At every
@@ -405,19 +405,15 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     them; without it, or where it does not clearly prefer one, the frame is flagged ambiguous.
     ``length_band``, the rope's (lowest, highest) length in this graph's px, rules out twice-walked
     readings that make the rope too long or too short. Without ``section_px`` such junctions are not
-    resolved. ``looped``, a callable, gives the graph as pruned with its loops kept
-    (``prune_spurs(..., keep_loops=True)``), for the reading of a loop past a shallow crossing; it is
-    called only when the plain reading fails.
+    resolved. ``regraph(keep_loops)`` gives the graph afresh (``g`` is changed by the plain reading),
+    pruned with its loops kept or not (``prune_spurs(..., keep_loops=...)``: kept, a loop past a shallow
+    crossing can be read); it is called only when the plain reading meets a junction of three.
     """
-    import copy
-
-    spare = copy.deepcopy(g) if section_px is not None else None
     path, reason = _trace(g, width_px, start_rc, None, keep_loops=False)
-    if not reason or spare is None:
+    if not reason or section_px is None or regraph is None or not reason.startswith("unresolvable crossing (a junction"):
         return path, reason
     for keep_loops in (False, True):
-        graph = looped() if keep_loops and looped is not None else copy.deepcopy(spare)
-        again, why = _trace(graph, width_px, start_rc, section_px, keep_loops=keep_loops,
+        again, why = _trace(regraph(keep_loops), width_px, start_rc, section_px, keep_loops=keep_loops,
                             prior_rc=prior_rc, length_band=length_band)
         if not why:
             return again, ""
