@@ -244,6 +244,7 @@ _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one cross
 _MAX_TURN = 1.0  # 1 + cos of the outgoing directions: a strand turning more than 90 degrees in a crossing
 _MAX_TURN_WIDE = 0.5  # ... or more than 60 degrees in a crossing merged from junctions spread wide:
 _WIDE_CROSSING = 0.8  # reaching this many rope widths from its centre (a thick rope's closed loop)
+_PRIOR_REACH = 1.5  # the farthest node's distance, in rope widths, within which the last passing label picks a reading
 
 
 def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[tuple[int, int]], int]:
@@ -383,6 +384,48 @@ def _assemble(g: SkeletonGraph, seq: list[tuple[int, int]], sides: dict[int, tup
     return path
 
 
+def _through_crossings(g: SkeletonGraph, seq: list[tuple[int, int]], pieces: list[np.ndarray], width_px: float,
+                       reach: int) -> np.ndarray:
+    """The walk's path (K, 2) with each pass through a crossing drawn as the strand runs, not as the skeleton.
+
+    Inside a wide crossing the skeleton runs to its junctions and along the short branch between
+    them, so a strand would bend in and out of it and the nodes past it would slip along the rope.
+    Within the crossing's reach (three quarters of a width past its own) the path is replaced by a
+    cubic Hermite curve from where the strand enters to where it leaves, along its directions there.
+    """
+    deg = _degrees(g)
+    path = np.vstack(pieces)
+    joins = np.cumsum([len(p) for p in pieces])[:-1] - 1  # the index of each piece's last pixel
+    out, last = [], 0
+    for (br_i, end), j in zip(seq[:-1], joins):
+        br = g.branches[br_i]
+        node = br.b if end == 0 else br.a
+        if deg.get(node, 0) != 4:
+            continue
+        r = 0.75 * width_px + g.node_radius.get(node, 0.0)
+        d = np.hypot(*(path - g.node_rc[node]).T)
+        i0, i1 = j, j
+        while i0 > last and d[i0] < r:
+            i0 -= 1
+        while i1 < len(path) - 1 and d[i1] < r:
+            i1 += 1
+        if i1 - i0 < 2 or i0 <= last:
+            continue
+        p0, p1 = path[i0], path[i1]
+        t0 = p0 - path[max(i0 - reach, last)]
+        t1 = path[min(i1 + reach, len(path) - 1)] - p1
+        span = float(np.hypot(*(p1 - p0)))
+        t0 = t0 / max(np.hypot(*t0), 1e-9) * span
+        t1 = t1 / max(np.hypot(*t1), 1e-9) * span
+        u = np.linspace(0.0, 1.0, max(int(np.ceil(span)), 2) + 1)[1:-1, None]
+        h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+        out.append(path[last:i0 + 1])
+        out.append(h00 * p0 + h10 * t0 + h01 * p1 + h11 * t1)
+        last = i1
+    out.append(path[last:])
+    return np.vstack(out)
+
+
 def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None = None,
                section_px=None, prior_rc: np.ndarray | None = None,
                length_band: tuple[float, float] | None = None,
@@ -409,7 +452,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     pruned with its loops kept or not (``prune_spurs(..., keep_loops=...)``: kept, a loop past a shallow
     crossing can be read); it is called only when the plain reading meets a junction of three.
     """
-    path, reason = _trace(g, width_px, start_rc, None, keep_loops=False)
+    path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc)
     if not reason or section_px is None or regraph is None or not reason.startswith("unresolvable crossing (a junction"):
         return path, reason
     for keep_loops in (False, True):
@@ -447,28 +490,7 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
         ends.sort(key=lambda n: tuple(g.node_rc[n]))
     reach = max(3, int(round(width_px)))
     skip = 0.75 * width_px  # the crossing blob: a strand's direction is read where it leaves it
-    readings = []  # (path, bending, sharpest turn, crossing spread, whether a stacked stretch was guessed)
-    for twice in candidates:
-        kinds = {i: _overlap_kind(section_px(g.branches[i].pixels) / width_px) for i in twice}
-        stacked = [i for i in twice if kinds[i] == "stacked"]
-        for swaps in itertools.product((False, True), repeat=len(stacked)):
-            swap = {i: kinds[i] == "crossing" for i in twice} | dict(zip(stacked, swaps))
-            walked = SkeletonGraph(g.node_rc, list(g.branches), g.node_radius)
-            doubled = {}
-            for i in twice:
-                walked.branches.append(Branch(g.branches[i].pixels, g.branches[i].a, g.branches[i].b))
-                doubled[i] = doubled[len(walked.branches) - 1] = (i, swap[i])
-            found = _best_walk(walked, ends, doubled, reach, skip, np.inf)
-            if found is None:
-                continue
-            seq, sides, cost, turn = found
-            wdeg = _degrees(walked)
-            spread = max([g.node_radius.get(n, 0.0) for n in wdeg if wdeg[n] == 4], default=0.0) / max(width_px, 1e-9)
-            path = np.vstack(_assemble(walked, seq, sides, width_px, section_px))
-            if twice and length_band is not None and not (0.9 * length_band[0] <= _path_length(path)
-                                                          <= 1.05 * length_band[1]):
-                continue  # walking this branch twice makes the rope too long or too short
-            readings.append((path, cost, turn, spread, bool(stacked)))
+    readings = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip)
     if not readings:
         if 3 ** sum(d == 4 for d in deg.values()) > _MAX_COMBINATIONS:
             return np.empty((0, 2)), f"unresolvable crossing ({sum(d == 4 for d in deg.values())} crossings in one rope)"
@@ -484,31 +506,89 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
             return np.empty((0, 2)), "ambiguous overlap (two stretches of the rope lie on each other; the last " \
                                      "passing label fits both readings)"
         readings = [readings[order[0]]]
-    best, _, best_turn, best_spread, _ = readings[0]
+    best, _, best_turn, best_spread, _, _ = readings[0]
     if best_turn > (_MAX_TURN_WIDE if best_spread > _WIDE_CROSSING else _MAX_TURN):
         # the best pairing still turns a strand sharply inside the crossing: a shallow crossing or a
         # tight loop whose skeleton does not say which way the rope runs through it
         angle = np.degrees(np.arccos(np.clip(best_turn - 1.0, -1.0, 1.0)))
-        return np.empty((0, 2)), f"ambiguous crossing (a strand turns {180 - angle:.0f} degrees through it)"
+        reason = f"ambiguous crossing (a strand turns {180 - angle:.0f} degrees through it)"
+        if prior_rc is None:
+            return np.empty((0, 2)), reason
+        # the last passing label, a few frames back, says which way the rope runs through
+        every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True)
+        picked = _nearest_reading([r[5] for r in every], prior_rc, width_px)
+        if picked is None:
+            return np.empty((0, 2)), reason + "; the last passing label fits no one pairing"
+        return picked, ""
     return best, ""
+
+
+def _nearest_reading(paths: list[np.ndarray], prior_rc: np.ndarray, width_px: float) -> np.ndarray | None:
+    """The path whose farthest node from ``prior_rc`` (both ways round) is clearly the nearest, and within
+    ``_PRIOR_REACH`` rope widths; or None. (The farthest node, not the mean: two pairings differ in one
+    stretch only.)"""
+    off = np.array([min(_node_distances(p, prior_rc).max(), _node_distances(p[::-1], prior_rc).max()) for p in paths])
+    order = np.argsort(off)
+    if off[order[0]] > _PRIOR_REACH * width_px or (len(off) > 1 and off[order[0]] > 0.5 * off[order[1]]):
+        return None
+    return paths[order[0]]
+
+
+def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], width_px: float, section_px,
+              length_band, reach: int, skip: float, every: bool = False) -> list[tuple]:
+    """The walks from end to end through the graph, each branch of a candidate set walked twice.
+
+    Each is (path (K, 2) row, col; bending; the sharpest turn in a crossing; the widest crossing's reach
+    in rope widths; whether it guesses which way strands lying on each other run; with ``every``, the
+    path drawn straight through its crossings (:func:`_through_crossings`), else None): the
+    least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing.
+    """
+    readings = []  # (path, bending, sharpest turn, crossing spread, whether a stacked stretch was guessed)
+    for twice in candidates:
+        kinds = {i: _overlap_kind(section_px(g.branches[i].pixels) / width_px) for i in twice}
+        stacked = [i for i in twice if kinds[i] == "stacked"]
+        for swaps in itertools.product((False, True), repeat=len(stacked)):
+            swap = {i: kinds[i] == "crossing" for i in twice} | dict(zip(stacked, swaps))
+            walked = SkeletonGraph(g.node_rc, list(g.branches), g.node_radius)
+            doubled = {}
+            for i in twice:
+                walked.branches.append(Branch(g.branches[i].pixels, g.branches[i].a, g.branches[i].b))
+                doubled[i] = doubled[len(walked.branches) - 1] = (i, swap[i])
+            found = _best_walk(walked, ends, doubled, reach, skip, np.inf, every)
+            for seq, sides, cost, turn in (found if every else [found] if found is not None else []):
+                wdeg = _degrees(walked)
+                spread = max([g.node_radius.get(n, 0.0) for n in wdeg if wdeg[n] == 4], default=0.0) / max(width_px, 1e-9)
+                pieces = _assemble(walked, seq, sides, width_px, section_px)
+                path = np.vstack(pieces)
+                if twice and length_band is not None and not (0.9 * length_band[0] <= _path_length(path)
+                                                              <= 1.05 * length_band[1]):
+                    continue  # walking this branch twice makes the rope too long or too short
+                readings.append((path, cost, turn, spread, bool(stacked),
+                                 _through_crossings(walked, seq, pieces, width_px, reach) if every else None))
+    return readings
 
 
 def _path_length(path: np.ndarray) -> float:
     return float(np.hypot(*np.diff(path, axis=0).T).sum())
 
 
-def _mean_node_distance(path: np.ndarray, nodes: np.ndarray) -> float:
-    """Mean distance of ``len(nodes)`` points spaced evenly along ``path`` from ``nodes`` (both (row, col))."""
+def _node_distances(path: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Distances of ``len(nodes)`` points spaced evenly along ``path`` from ``nodes`` (both (row, col))."""
     from gripflow.labelers.rope.kernels import resample
 
-    return float(np.linalg.norm(resample(np.ascontiguousarray(path, dtype=np.float64), len(nodes)) - nodes, axis=1).mean())
+    return np.linalg.norm(resample(np.ascontiguousarray(path, dtype=np.float64), len(nodes)) - nodes, axis=1)
 
 
-def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, skip: float, bound: float):
+def _mean_node_distance(path: np.ndarray, nodes: np.ndarray) -> float:
+    return float(_node_distances(path, nodes).mean())
+
+
+def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, skip: float, bound: float,
+               every: bool = False):
     """The least-bending pairing of every crossing's ports whose walk runs end to end over every branch once.
 
     Returns (walk, sides of its twice-walked stretches, bending, the sharpest turn), or None when no
-    pairing below ``bound`` does.
+    pairing below ``bound`` does; with ``every``, the list of every pairing's that does.
     """
     deg = _degrees(g)
     crossings = [n for n in range(len(g.node_rc)) if deg[n] == 4]
@@ -518,7 +598,7 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
     for n in crossings:
         ports[n] = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
                    [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
-    best = None
+    best, found = None, []
     for choice in itertools.product(range(3), repeat=len(crossings)):
         partner, cost, turn = {}, 0.0, 0.0
         for n, k in zip(crossings, choice):
@@ -532,7 +612,7 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
                 turn = max(turn, bend)
                 table[ps[i]], table[ps[j]] = ps[j], ps[i]
             partner[n] = table
-        if cost >= bound:
+        if cost >= bound and not every:
             continue
         seq, last = _walk(g, ends[0], partner)
         if last != ends[1] or len(seq) != len(g.branches):
@@ -541,4 +621,5 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
         if sides is None:
             continue
         best, bound = (seq, sides, cost, turn), cost
-    return best
+        found.append(best)
+    return found if every else best
