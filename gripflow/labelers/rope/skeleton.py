@@ -516,22 +516,22 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
             return np.empty((0, 2)), reason
         # the last passing label, a few frames back, says which way the rope runs through
         every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True)
-        picked = _nearest_reading([r[5] for r in every], prior_rc, width_px)
+        picked = _nearest_reading([r[0] for r in every], prior_rc, width_px)
         if picked is None:
             return np.empty((0, 2)), reason + "; the last passing label fits no one pairing"
-        return picked, ""
+        return every[picked][5](), ""
     return best, ""
 
 
-def _nearest_reading(paths: list[np.ndarray], prior_rc: np.ndarray, width_px: float) -> np.ndarray | None:
-    """The path whose farthest node from ``prior_rc`` (both ways round) is clearly the nearest, and within
+def _nearest_reading(paths: list[np.ndarray], prior_rc: np.ndarray, width_px: float) -> int | None:
+    """The index of the path whose farthest node from ``prior_rc`` (both ways round) is clearly the nearest, and within
     ``_PRIOR_REACH`` rope widths; or None. (The farthest node, not the mean: two pairings differ in one
     stretch only.)"""
     off = np.array([min(_node_distances(p, prior_rc).max(), _node_distances(p[::-1], prior_rc).max()) for p in paths])
     order = np.argsort(off)
     if off[order[0]] > _PRIOR_REACH * width_px or (len(off) > 1 and off[order[0]] > 0.5 * off[order[1]]):
         return None
-    return paths[order[0]]
+    return int(order[0])
 
 
 def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], width_px: float, section_px,
@@ -539,8 +539,8 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
     """The walks from end to end through the graph, each branch of a candidate set walked twice.
 
     Each is (path (K, 2) row, col; bending; the sharpest turn in a crossing; the widest crossing's reach
-    in rope widths; whether it guesses which way strands lying on each other run; with ``every``, the
-    path drawn straight through its crossings (:func:`_through_crossings`), else None): the
+    in rope widths; whether it guesses which way strands lying on each other run; a callable giving the
+    path drawn straight through its crossings, :func:`_through_crossings`): the
     least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing.
     """
     readings = []  # (path, bending, sharpest turn, crossing spread, whether a stacked stretch was guessed)
@@ -564,7 +564,7 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
                                                               <= 1.05 * length_band[1]):
                     continue  # walking this branch twice makes the rope too long or too short
                 readings.append((path, cost, turn, spread, bool(stacked),
-                                 _through_crossings(walked, seq, pieces, width_px, reach) if every else None))
+                                 lambda w=walked, q=seq, p=pieces: _through_crossings(w, q, p, width_px, reach)))
     return readings
 
 
@@ -598,16 +598,16 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
     for n in crossings:
         ports[n] = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
                    [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
+    # each port's direction, read where the strand leaves the crossing, once for all pairings
+    dirs = {n: [_port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0))
+                for b, e in ports[n]] for n in crossings}
     best, found = None, []
     for choice in itertools.product(range(3), repeat=len(crossings)):
         partner, cost, turn = {}, 0.0, 0.0
         for n, k in zip(crossings, choice):
             ps, table = ports[n], {}
             for i, j in _PAIRINGS[k]:
-                out = skip + g.node_radius.get(n, 0.0)
-                di = _port_direction(g.branches[ps[i][0]], ps[i][1], reach, g.node_rc[n], out)
-                dj = _port_direction(g.branches[ps[j][0]], ps[j][1], reach, g.node_rc[n], out)
-                bend = 1.0 + float(np.dot(di, dj))  # 0 when the rope runs straight through
+                bend = 1.0 + float(np.dot(dirs[n][i], dirs[n][j]))  # 0 when the rope runs straight through
                 cost += bend
                 turn = max(turn, bend)
                 table[ps[i]], table[ps[j]] = ps[j], ps[i]
