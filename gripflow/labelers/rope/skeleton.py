@@ -516,10 +516,11 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
             return np.empty((0, 2)), reason
         # the last passing label, a few frames back, says which way the rope runs through
         every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True)
-        picked = _nearest_reading([r[0] for r in every], prior_rc, width_px)
+        drawn = [r[5]() for r in every]  # compared as drawn: through a wide crossing the skeleton's detour
+        picked = _nearest_reading(drawn, prior_rc, width_px)  # slips the nodes past it along the rope
         if picked is None:
             return np.empty((0, 2)), reason + "; the last passing label fits no one pairing"
-        return every[picked][5](), ""
+        return drawn[picked], ""
     return best, ""
 
 
