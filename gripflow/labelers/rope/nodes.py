@@ -19,7 +19,8 @@ from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
 from gripflow.labelers.rope.segmentation import rope_mask, rope_mask_box
-from gripflow.labelers.rope.skeleton import build_graph, prune_spurs, trace_path
+from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
+from gripflow.labelers.rope.trace import trace_path
 from gripflow.labelers.rope.track import track_path
 from gripflow.labelers.rope.world import respace_in_world
 
@@ -293,10 +294,10 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
 
     prior = None if prior_px is None else (np.asarray(prior_px, float)[:, ::-1] - [r0, c0] - 0.5 * (f - 1)) / f
     band = None if length_band_px is None else (length_band_px[0] / f, length_band_px[1] / f)
+    spur_px = max(3.0, 1.2 * width / f)
     path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section, prior_rc=prior,
                                  length_band=band,
-                                 regraph=lambda keep: prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f),
-                                                                  keep_loops=keep))
+                                 regraph=lambda keep: prune_spurs(build_graph(skel), spur_px, keep_loops=keep))
     if reason:
         return bad(reason, width)
     path_rc = path_rc * f + 0.5 * (f - 1)

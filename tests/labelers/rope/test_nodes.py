@@ -149,7 +149,8 @@ def test_label_frame_puts_the_end_at_half_contrast_when_the_threshold_is_low():
 def test_a_crossing_the_rope_would_have_to_turn_sharply_through_is_flagged_ambiguous():
     """Of the pairings that run the rope end to end, the best turns a strand ~135 degrees inside
     the crossing: the skeleton does not say which way the rope runs, so the frame is flagged."""
-    from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph, trace_path
+    from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph
+    from gripflow.labelers.rope.trace import trace_path
 
     def line(a, b):
         n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1])))

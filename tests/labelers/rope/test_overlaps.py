@@ -73,7 +73,8 @@ def test_strands_side_by_side_each_keep_their_side(width):
     assert res.ok, res.reason
     # the traced line lies on the rope all the way (each strand on its own side of the touching stretch)
     gap, _ = cKDTree(resample_polyline(centre, 4000)).query(res.path_px)
-    assert np.percentile(gap, 95) < 0.2 * width + 0.5 and gap.max() < 0.5 * width + 1.5, (np.percentile(gap, 95), gap.max())
+    p95 = np.percentile(gap, 95)
+    assert p95 < 0.2 * width + 0.5 and gap.max() < 0.5 * width + 1.5, (p95, gap.max())
     assert res.length_px == pytest.approx(polyline_length(centre), rel=0.03)
     # and in the right order: the first strand's nodes run along the top row, the last ones along the lower
     nodes = resample_polyline(centre, 24)
@@ -129,7 +130,7 @@ def _loop_graph():
 
 def test_the_last_passing_label_picks_the_way_round_an_ambiguous_crossing():
     from gripflow.labelers.rope.kernels import resample
-    from gripflow.labelers.rope.skeleton import trace_path
+    from gripflow.labelers.rope.trace import trace_path
 
     start = np.array([50.0, 10.0])
     g, ways = _loop_graph()
