@@ -227,7 +227,8 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         The mask's bounding box, when the caller knows it (saves a scan of the whole mask).
     prior_px : (M, 2) ndarray, optional
         The last passing label's nodes (u, v): where two stretches of the rope lie one on the other,
-        the reading nearer them is taken (:func:`~gripflow.labelers.rope.skeleton.trace_path`).
+        the reading nearer them is taken, and at a crossing the least-bending pairing turns too sharply
+        through, the pairing nearer them (:func:`~gripflow.labelers.rope.trace.trace_path`).
     length_band_px : (lowest, highest), optional
         The rope's length in the image: rules out readings of an overlap that would make it too long or
         too short.
@@ -288,14 +289,14 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     start = None if tip_px is None else np.array([tip_px[1] - r0, tip_px[0] - c0]) / f
     limit = np.array(crop.shape) - 1
 
-    def section(rc: np.ndarray) -> np.ndarray:  # the mask's local width at skeleton pixels, in the graph's px
+    def section_at(rc: np.ndarray) -> np.ndarray:  # the mask's local width at skeleton pixels, in the graph's px
         full = np.minimum(np.round(rc * f + 0.5 * (f - 1)).astype(int), limit)
         return 2.0 * dist[full[:, 0], full[:, 1]] / f
 
     prior = None if prior_px is None else (np.asarray(prior_px, float)[:, ::-1] - [r0, c0] - 0.5 * (f - 1)) / f
     band = None if length_band_px is None else (length_band_px[0] / f, length_band_px[1] / f)
     spur_px = max(3.0, 1.2 * width / f)
-    path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section, prior_rc=prior,
+    path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section_at, prior_rc=prior,
                                  length_band=band,
                                  regraph=lambda keep: prune_spurs(build_graph(skel), spur_px, keep_loops=keep))
     if reason:

@@ -90,6 +90,8 @@ def overlap_sides(g: SkeletonGraph, seq: list[tuple[int, int]], doubled: dict[in
         orig, crossing = doubled[br_i]
         br = g.branches[br_i]
         before, after = seq[k - 1], seq[k + 1]
+        if doubled.get(before[0], (None,))[0] == orig or doubled.get(after[0], (None,))[0] == orig:
+            return None  # the walk turns back onto the stretch's other copy: no strand runs so
         # the neighbouring branch at this branch's start (a) and at its finish (b): which side of this
         # branch's line it lies on a little way out (a strand touching this one runs parallel to it there)
         at_a, at_b = (before, after) if end == 0 else (after, before)
@@ -124,9 +126,10 @@ def place_strands(g: SkeletonGraph, seq: list[tuple[int, int]], sides: dict[int,
             t = np.gradient(pts, axis=0)
             t = t / np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-9)[:, None]
             normal = np.stack([-t[:, 1], t[:, 0]], axis=1)  # the side _cross calls positive
-            wide = np.convolve(section_px(pts), np.ones(5) / 5, mode="same")
+            wide = np.convolve(np.pad(section_px(pts), 2, mode="edge"), np.ones(5) / 5, mode="valid")
             apart = np.clip(0.5 * (wide - width_px), 0.0, 0.5 * width_px)
-            side = np.where(np.arange(len(pts)) < int(np.argmin(wide[2:-2])) + 2, s_a, s_b)
+            inner = wide[2:-2] if len(wide) > 4 else wide
+            side = np.where(np.arange(len(pts)) < int(np.argmin(inner)) + (2 if len(wide) > 4 else 0), s_a, s_b)
             pts = pts + (apart * side)[:, None] * normal
         pts = pts if end == 0 else pts[::-1]
         path.append(pts if not path else pts[1:])
@@ -158,8 +161,8 @@ def through_crossings(g: SkeletonGraph, seq: list[tuple[int, int]], pieces: list
             i0 -= 1
         while i1 < len(path) - 1 and d[i1] < r:
             i1 += 1
-        if i1 - i0 < 2 or i0 <= last:
-            continue
+        if i1 - i0 < 2 or i0 <= last or i1 >= len(path) - 1:
+            continue  # (a crossing at the rope's end keeps the skeleton's end)
         p0, p1 = path[i0], path[i1]
         t0 = p0 - path[max(i0 - reach, last)]
         t1 = path[min(i1 + reach, len(path) - 1)] - p1

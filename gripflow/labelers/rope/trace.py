@@ -12,7 +12,7 @@ import itertools
 
 import numpy as np
 
-from gripflow.labelers.rope.overlaps import (mean_node_distance, nearest_reading, overlap_candidates, overlap_kind,
+from gripflow.labelers.rope.overlaps import (PRIOR_REACH, mean_node_distance, nearest_reading, overlap_candidates, overlap_kind,
                                              overlap_sides, path_length, place_strands, through_crossings)
 from gripflow.labelers.rope.skeleton import (Branch, SkeletonGraph, degrees, merge_close_junctions, merge_degree_two,
                                              port_direction)
@@ -79,7 +79,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     crossing can be read); it is called only when the plain reading meets a junction of three.
     """
     path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc)
-    if not reason.startswith("unresolvable crossing (a junction") or section_px is None or regraph is None:
+    if reason != "unresolvable crossing (a junction of 3 branches)" or section_px is None or regraph is None:
         return path, reason
     for keep_loops in (False, True):
         again, why = _trace(regraph(keep_loops), width_px, start_rc, section_px, keep_loops=keep_loops,
@@ -129,7 +129,7 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
             return np.empty((0, 2)), "ambiguous overlap (two stretches of the rope lie on each other)"
         off = [min(mean_node_distance(r[0], prior_rc), mean_node_distance(r[0][::-1], prior_rc)) for r in readings]
         order = np.argsort(off)
-        if off[order[0]] > 0.5 * off[order[1]]:
+        if off[order[0]] > PRIOR_REACH * width_px or off[order[0]] > 0.5 * off[order[1]]:
             return np.empty((0, 2)), "ambiguous overlap (two stretches of the rope lie on each other; the last " \
                                      "passing label fits both readings)"
         readings = [readings[order[0]]]
@@ -160,7 +160,7 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
     path drawn straight through its crossings, :func:`through_crossings`): the
     least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing.
     """
-    readings = []  # (path, bending, sharpest turn, crossing spread, whether a stacked stretch was guessed)
+    readings = []  # (path, bending, sharpest turn, crossing spread, stacked stretch guessed, drawn path)
     for twice in candidates:
         kinds = {i: overlap_kind(section_px(g.branches[i].pixels) / width_px) for i in twice}
         stacked = [i for i in twice if kinds[i] == "stacked"]
@@ -196,7 +196,7 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
     deg = degrees(g)
     crossings = [n for n in range(len(g.node_rc)) if deg[n] == 4]
     if 3 ** len(crossings) > _MAX_COMBINATIONS:
-        return None
+        return [] if every else None
     ports = {}
     for n in crossings:
         ports[n] = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
