@@ -16,7 +16,7 @@ from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph, degrees, port
 
 PRIOR_REACH = 1.5  # the farthest node's distance, in rope widths, within which the last passing label picks a reading
 
-__all__ = ["mean_node_distance", "nearest_reading", "node_distances", "overlap_candidates", "overlap_kind",
+__all__ = ["PRIOR_REACH", "mean_node_distance", "nearest_reading", "node_distances", "overlap_candidates", "overlap_kind",
            "overlap_sides", "path_length", "place_strands", "through_crossings"]
 
 
