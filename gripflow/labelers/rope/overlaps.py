@@ -178,11 +178,16 @@ def through_crossings(g: SkeletonGraph, seq: list[tuple[int, int]], pieces: list
     return np.vstack(out)
 
 
-def nearest_reading(paths: list[np.ndarray], prior_rc: np.ndarray, width_px: float) -> int | None:
-    """The index of the path whose farthest node from ``prior_rc`` (both ways round) is clearly the nearest, and within
-    ``PRIOR_REACH`` rope widths; or None. (The farthest node, not the mean: two pairings differ in one
-    stretch only.)"""
-    off = np.array([min(node_distances(p, prior_rc).max(), node_distances(p[::-1], prior_rc).max()) for p in paths])
+def nearest_reading(paths: list[np.ndarray], prior_rc: np.ndarray, width_px: float, *,
+                    farthest: bool = True) -> int | None:
+    """The index of the path clearly nearest ``prior_rc`` (both ways round), within ``PRIOR_REACH`` rope
+    widths and at most half as far as the next; or None.
+
+    Near by its farthest node (two pairings of a crossing differ in one stretch only, which a mean
+    blurs), or with ``farthest`` False by its mean node distance.
+    """
+    measure = (lambda p: node_distances(p, prior_rc).max()) if farthest else (lambda p: mean_node_distance(p, prior_rc))
+    off = np.array([min(measure(p), measure(p[::-1])) for p in paths])
     order = np.argsort(off)
     if off[order[0]] > PRIOR_REACH * width_px or (len(off) > 1 and off[order[0]] > 0.5 * off[order[1]]):
         return None

@@ -9,10 +9,11 @@ last passing label may pick the pairing.
 from __future__ import annotations
 
 import itertools
+from typing import Callable, NamedTuple
 
 import numpy as np
 
-from gripflow.labelers.rope.overlaps import (PRIOR_REACH, mean_node_distance, nearest_reading, overlap_candidates, overlap_kind,
+from gripflow.labelers.rope.overlaps import (nearest_reading, overlap_candidates, overlap_kind,
                                              overlap_sides, path_length, place_strands, through_crossings)
 from gripflow.labelers.rope.skeleton import (Branch, SkeletonGraph, degrees, merge_close_junctions, merge_degree_two,
                                              port_direction)
@@ -118,22 +119,21 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
     skip = 0.75 * width_px  # the crossing blob: a strand's direction is read where it leaves it
     readings = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip)
     if not readings:
-        if 3 ** sum(d == 4 for d in deg.values()) > _MAX_COMBINATIONS:
-            many = sum(d == 4 for d in deg.values())
+        many = sum(d == 4 for d in deg.values())
+        if 3 ** many > _MAX_COMBINATIONS:
             return np.empty((0, 2)), f"unresolvable crossing ({many} crossings in one rope)"
         return np.empty((0, 2)), "unresolvable crossing (no pairing runs the rope end to end)"
-    readings.sort(key=lambda r: r[1])
-    if len(readings) > 1 and any(r[4] for r in readings):
+    readings.sort(key=lambda r: r.bending)
+    if len(readings) > 1 and any(r.guessed for r in readings):
         # two stretches lie one on the other, and the mask does not show which way each runs on
         if prior_rc is None:
             return np.empty((0, 2)), "ambiguous overlap (two stretches of the rope lie on each other)"
-        off = [min(mean_node_distance(r[0], prior_rc), mean_node_distance(r[0][::-1], prior_rc)) for r in readings]
-        order = np.argsort(off)
-        if off[order[0]] > PRIOR_REACH * width_px or off[order[0]] > 0.5 * off[order[1]]:
+        picked = nearest_reading([r.path for r in readings], prior_rc, width_px, farthest=False)
+        if picked is None:
             return np.empty((0, 2)), "ambiguous overlap (two stretches of the rope lie on each other; the last " \
                                      "passing label fits both readings)"
-        readings = [readings[order[0]]]
-    best, _, best_turn, best_spread, _, _ = readings[0]
+        readings = [readings[picked]]
+    best, best_turn, best_spread = readings[0].path, readings[0].turn, readings[0].spread
     if best_turn > (_MAX_TURN_WIDE if best_spread > _WIDE_CROSSING else _MAX_TURN):
         # the best pairing still turns a strand sharply inside the crossing: a shallow crossing or a
         # tight loop whose skeleton does not say which way the rope runs through it
@@ -143,7 +143,7 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
             return np.empty((0, 2)), reason
         # the last passing label, a few frames back, says which way the rope runs through
         every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True)
-        drawn = [r[5]() for r in every]  # compared as drawn: through a wide crossing the skeleton's detour
+        drawn = [r.drawn() for r in every]  # compared as drawn: through a wide crossing the skeleton's detour
         picked = nearest_reading(drawn, prior_rc, width_px)  # slips the nodes past it along the rope
         if picked is None:
             return np.empty((0, 2)), reason + "; the last passing label fits no one pairing"
@@ -151,16 +151,22 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
     return best, ""
 
 
-def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], width_px: float, section_px,
-              length_band, reach: int, skip: float, every: bool = False) -> list[tuple]:
-    """The walks from end to end through the graph, each branch of a candidate set walked twice.
+class _Reading(NamedTuple):
+    """One walk through the graph."""
 
-    Each is (path (K, 2) row, col; bending; the sharpest turn in a crossing; the widest crossing's reach
-    in rope widths; whether it guesses which way strands lying on each other run; a callable giving the
-    path drawn straight through its crossings, :func:`through_crossings`): the
-    least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing.
-    """
-    readings = []  # (path, bending, sharpest turn, crossing spread, stacked stretch guessed, drawn path)
+    path: np.ndarray  # (K, 2) row, col
+    bending: float  # the sum over its crossings of 1 + cos between the paired ports' directions
+    turn: float  # the sharpest of those
+    spread: float  # the widest crossing's reach, rope widths
+    guessed: bool  # whether it guesses which way strands lying one on the other run
+    drawn: Callable[[], np.ndarray]  # the path drawn straight through its crossings (through_crossings)
+
+
+def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], width_px: float, section_px,
+              length_band, reach: int, skip: float, every: bool = False) -> list[_Reading]:
+    """The walks from end to end through the graph, each branch of a candidate set walked twice: the
+    least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing."""
+    readings = []
     for twice in candidates:
         kinds = {i: overlap_kind(section_px(g.branches[i].pixels) / width_px) for i in twice}
         stacked = [i for i in twice if kinds[i] == "stacked"]
@@ -172,17 +178,17 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
                 walked.branches.append(Branch(g.branches[i].pixels, g.branches[i].a, g.branches[i].b))
                 doubled[i] = doubled[len(walked.branches) - 1] = (i, swap[i])
             found = _best_walk(walked, ends, doubled, reach, skip, np.inf, every)
+            wdeg = degrees(walked)
+            reach_px = max([g.node_radius.get(n, 0.0) for n in wdeg if wdeg[n] == 4], default=0.0)
+            spread = reach_px / max(width_px, 1e-9)
             for seq, sides, cost, turn in (found if every else [found] if found is not None else []):
-                wdeg = degrees(walked)
-                reach_px = max([g.node_radius.get(n, 0.0) for n in wdeg if wdeg[n] == 4], default=0.0)
-                spread = reach_px / max(width_px, 1e-9)
                 pieces = place_strands(walked, seq, sides, width_px, section_px)
                 path = np.vstack(pieces)
                 if twice and length_band is not None and not (0.9 * length_band[0] <= path_length(path)
                                                               <= 1.05 * length_band[1]):
                     continue  # walking this branch twice makes the rope too long or too short
-                readings.append((path, cost, turn, spread, bool(stacked),
-                                 lambda w=walked, q=seq, p=pieces: through_crossings(w, q, p, width_px, reach)))
+                readings.append(_Reading(path, cost, turn, spread, bool(stacked),
+                                         lambda w=walked, q=seq, p=pieces: through_crossings(w, q, p, width_px, reach)))
     return readings
 
 

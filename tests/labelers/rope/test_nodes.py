@@ -7,18 +7,7 @@ import pytest
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, mask_to_nodes, segment
 
-from .shapes import capsule_mask, wave
-
-
-def _draw(centre: np.ndarray, width: int, shape=(480, 640)) -> np.ndarray:
-    """An anti-aliased rope mask whose capsule ends lie exactly on the centreline's ends."""
-    img = np.zeros(shape, np.uint8)
-    pts = centre.astype(float).copy()
-    for i, j in ((0, 1), (-1, -2)):
-        d = pts[j] - pts[i]
-        pts[i] += d / np.linalg.norm(d) * width / 2
-    cv2.polylines(img, [np.round(pts * 16).astype(np.int32)], False, 255, width, cv2.LINE_AA, 4)
-    return img >= 128
+from .shapes import capsule_mask, drawn_mask, square_loop_graph, wave
 
 
 def _wave(n=30):
@@ -28,7 +17,7 @@ def _wave(n=30):
 @pytest.mark.parametrize("width", [6, 12, 20])
 def test_nodes_on_a_curved_rope_are_sub_pixel(width):
     centre = _wave()
-    res = mask_to_nodes(_draw(centre, width), 16, tip_px=(100, 240))
+    res = mask_to_nodes(drawn_mask(centre, width), 16, tip_px=(100, 240))
     assert res.ok, res.reason
     err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 16), axis=1)
     assert err.mean() < 0.6 and err.max() < 3.0
@@ -38,7 +27,7 @@ def test_nodes_on_a_curved_rope_are_sub_pixel(width):
 
 def test_tip_orders_the_nodes():
     centre = _wave()
-    mask = _draw(centre, 10)
+    mask = drawn_mask(centre, 10)
     fwd = mask_to_nodes(mask, 8, tip_px=tuple(centre[0]))
     back = mask_to_nodes(mask, 8, tip_px=tuple(centre[-1]))
     np.testing.assert_allclose(fwd.nodes_px, back.nodes_px[::-1], atol=1e-6)
@@ -51,7 +40,7 @@ def test_a_self_crossing_is_passed_straight_through():
     loop = np.column_stack([320 + 90 * np.sin(t), 300 - 90 * (1 - np.cos(t))])
     centre = np.vstack([np.column_stack([np.linspace(100, 320, 20), np.full(20, 300)])[:-1], loop,
                         loop[-1] + np.outer(np.linspace(0.05, 1, 15), [-200, 60])])
-    mask = _draw(centre, 12)
+    mask = drawn_mask(centre, 12)
     res = mask_to_nodes(mask, 24, tip_px=(100, 300))
     assert res.ok, res.reason
     err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 24), axis=1)
@@ -120,7 +109,7 @@ def test_a_wide_rope_is_centred_on_its_mask_and_its_ends_found(width):
     """The skeleton of a wide rope wanders off the centre at bends and ends; the labelled line must not."""
     t = np.linspace(0, 1, 14)  # segments longer than the caps' radius, as _draw needs
     centre = np.column_stack([140 + 360 * t, 260 - 60 * np.sin(np.pi * t)])  # a gentle arch
-    res = mask_to_nodes(_draw(centre, width), 16)
+    res = mask_to_nodes(drawn_mask(centre, width), 16)
     assert res.ok, res.reason
     truth = resample_polyline(centre, 16)
     if np.linalg.norm(res.nodes_px[0] - truth[-1]) < np.linalg.norm(res.nodes_px[0] - truth[0]):
@@ -149,17 +138,9 @@ def test_label_frame_puts_the_end_at_half_contrast_when_the_threshold_is_low():
 def test_a_crossing_the_rope_would_have_to_turn_sharply_through_is_flagged_ambiguous():
     """Of the pairings that run the rope end to end, the best turns a strand ~135 degrees inside
     the crossing: the skeleton does not say which way the rope runs, so the frame is flagged."""
-    from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph
     from gripflow.labelers.rope.trace import trace_path
 
-    def line(a, b):
-        n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1])))
-        return np.round(np.linspace(a, b, n + 1)).astype(float)
-
-    g = SkeletonGraph(node_rc=[np.array([50.0, 50.0]), np.array([50.0, 10.0]), np.array([90.0, 90.0])])
-    loop = np.vstack([line((50, 50), (50, 80)), line((50, 80), (80, 80))[1:], line((80, 80), (80, 50))[1:],
-                      line((80, 50), (50, 50))[1:]])
-    g.branches = [Branch(line((50, 10), (50, 50)), 1, 0), Branch(loop, 0, 0), Branch(line((50, 50), (90, 90)), 0, 2)]
+    g, _ = square_loop_graph()
     path, reason = trace_path(g, width_px=4.0, start_rc=np.array([50.0, 10.0]))
     assert "ambiguous crossing" in reason and len(path) == 0
 

@@ -1,7 +1,6 @@
 """Stretches of a rope that overlap in the image: crossings too shallow to merge into one junction,
 strands lying side by side, and strands lying one on the other (issue 17, crossings from a single frame)."""
 
-import cv2
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -9,15 +8,11 @@ from scipy.spatial import cKDTree
 from gripflow.datasets.geometry import polyline_length, resample_polyline
 from gripflow.labelers.rope.nodes import mask_to_nodes
 
+from .shapes import drawn_mask, square_loop_graph
 
-def _draw(centre: np.ndarray, width: int, shape=(320, 420)) -> np.ndarray:
-    img = np.zeros(shape, np.uint8)
-    pts = centre.astype(float).copy()
-    for i, j in ((0, 1), (-1, -2)):
-        d = pts[j] - pts[i]
-        pts[i] += d / np.linalg.norm(d) * width / 2
-    cv2.polylines(img, [np.round(pts * 16).astype(np.int32)], False, 255, width, cv2.LINE_AA, 4)
-    return img >= 128
+
+def _draw(centre: np.ndarray, width: int) -> np.ndarray:
+    return drawn_mask(centre, width, shape=(320, 420))
 
 
 def _seg(p, q, n=30):
@@ -111,39 +106,22 @@ def test_strands_lying_one_on_the_other_are_flagged_unless_the_last_label_says_w
     assert not far.ok and "ambiguous overlap" in far.reason
 
 
-def _loop_graph():
-    """A stem into a junction, a square loop back to it, and a strand out at 45 degrees: which way
-    round the loop the rope runs, the skeleton does not say (the best pairing turns ~135 degrees)."""
-    from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph
-
-    def line(a, b):
-        n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1])))
-        return np.round(np.linspace(a, b, n + 1)).astype(float)
-
-    g = SkeletonGraph(node_rc=[np.array([50.0, 50.0]), np.array([50.0, 10.0]), np.array([90.0, 90.0])])
-    loop = np.vstack([line((50, 50), (50, 80)), line((50, 80), (80, 80))[1:], line((80, 80), (80, 50))[1:],
-                      line((80, 50), (50, 50))[1:]])
-    stem, out = line((50, 10), (50, 50)), line((50, 50), (90, 90))
-    g.branches = [Branch(stem, 1, 0), Branch(loop, 0, 0), Branch(out, 0, 2)]
-    return g, [np.vstack([stem, lp[1:], out[1:]]) for lp in (loop, loop[::-1])]
-
-
 def test_the_last_passing_label_picks_the_way_round_an_ambiguous_crossing():
     from gripflow.labelers.rope.kernels import resample
     from gripflow.labelers.rope.trace import trace_path
 
     start = np.array([50.0, 10.0])
-    g, ways = _loop_graph()
+    g, ways = square_loop_graph()
     path, reason = trace_path(g, width_px=4.0, start_rc=start)
     assert "ambiguous crossing" in reason and len(path) == 0
     for way in ways:
         prior = resample(np.ascontiguousarray(way), 16) + 0.7  # a frame ago, a little off
-        g, _ = _loop_graph()
+        g, _ = square_loop_graph()
         path, reason = trace_path(g, width_px=4.0, start_rc=start, prior_rc=prior)
         assert reason == "" and len(path)
         nodes = resample(np.ascontiguousarray(path, dtype=np.float64), 16)
         assert np.linalg.norm(nodes - resample(np.ascontiguousarray(way), 16), axis=1).max() < 3.0
     # a label that fits both ways alike (or neither) leaves the frame flagged
-    g, _ = _loop_graph()
+    g, _ = square_loop_graph()
     path, reason = trace_path(g, width_px=4.0, start_rc=start, prior_rc=np.tile([65.0, 65.0], (16, 1)))
     assert "ambiguous crossing" in reason and "fits no one pairing" in reason and len(path) == 0
