@@ -6,11 +6,18 @@
 2. **GQ-CNN.** ``--train-scenes`` scenes of ``grasp-random-objects`` (the train objects) labelled by
    ``gripflow label``; a GQ-CNN trained object-wise for ``--train-minutes``:
    ``gqcnn_val_accuracy_objectwise`` (target >= 0.90), beside the majority label's accuracy.
+   **Label noise.** ``--noise-grasps`` of those grasps scored 40 times over, each time with the
+   robust metric's 25 draws (:mod:`gripflow.labelers.grasp.label_noise`): how often two labellings
+   agree (``robust_label_self_agreement``), the best accuracy any predictor of these labels can
+   expect (``robust_label_accuracy_ceiling``, one that knows the mesh and the pose exactly), and the
+   positive share at 25 draws against 1,000 (``robust_label_positive_share``,
+   ``robust_label_expected_positive_share``).
 3. **Physical trials on held-out objects.** ``--test-scenes`` scenes of the test objects (the
    ``random_urdfs`` whose name ends in 0), labelled; ``--trials`` of their grasps executed in PyBullet
    (``gripflow trial``: approach, close, lift 12.5 cm, shake, 5 mm execution error):
    ``physical_auc_robust_fc`` (target >= 0.85), ``physical_auc_ferrari_canny``,
-   ``physical_auc_force_closure`` (ROC AUC of each metric against success), and
+   ``physical_auc_force_closure`` (ROC AUC of each metric against success),
+   ``physical_auc_robust_fc_expected`` (the same for the robust metric's expectation, 400 draws), and
    ``physical_width_mismatch_share``: the trials whose pads, once closed, stood more than 3 mm from the
    label's jaw width (the label's contacts lie on the grasp line, the pads are 12 × 30 mm and meet the
    object's widest part within them), with the success rate of each group.
@@ -19,8 +26,8 @@
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
    planner must reach 1.3 times it: ``planner_over_baseline``).
 
-    python benchmarks/grasp.py [--scenes 6] [--grasps 50] [--train-scenes 60] [--train-minutes 10]
-                               [--test-scenes 20] [--trials 200] [--json PATH]
+    python benchmarks/grasp.py [--scenes 6] [--grasps 50] [--train-scenes 300] [--train-minutes 10]
+                               [--noise-grasps 400] [--test-scenes 20] [--trials 200] [--json PATH]
 """
 
 from __future__ import annotations
@@ -99,6 +106,43 @@ def labelled(tmp: Path, name: str, split: str, scenes: int, grasps: int, seed: i
     return tmp / f"{name}-ds"
 
 
+def _scene_mesh(episodes: list, e: int, obj: int, cache: dict):
+    from gripflow.labelers.grasp.scene import scene_meshes
+
+    if e not in cache:
+        with open_episode(episodes[e]) as ep:
+            cache[e] = scene_meshes(dict(next(iter(ep.frames())).sim))[0]
+    return cache[e][obj]
+
+
+def repeatability(ds: Path, rows: np.ndarray, groups: int, seed: int) -> tuple[dict, np.ndarray]:
+    """The robust label's own repeatability on ``rows`` of ``ds`` (their grasps scored ``groups`` times over, each
+    with the card's 25 draws), and each row's robust metric over all ``groups`` x 25 draws (its expectation)."""
+    from dataclasses import asdict
+
+    from gripflow.datasets.lerobot_reader import read_columns
+    from gripflow.datasets.side_files import read_provenance
+    from gripflow.labelers.grasp.label_noise import label_draws, label_noise
+    from gripflow.labelers.grasp.robust import GraspNoise
+    from gripflow.labelers.grasp.sampling import Grasp
+
+    card = load_card("grasp-random-objects")
+    g = card.grasps
+    gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
+                      finger_width_m=g.finger_width_m, mu=g.mu)
+    noise = GraspNoise(grasp_sigma_m=g.grasp_sigma_m, object_sigma_m=g.object_sigma_m)
+    episodes = read_provenance(ds)["episodes"]
+    cols = read_columns(ds, [schema.POSE, schema.OBJECT, "episode_index"])
+    rng, cache, draws = np.random.default_rng(seed), {}, []
+    for r in rows:
+        pose = cols[schema.POSE][r].astype(np.float64)
+        mesh = _scene_mesh(episodes, int(cols["episode_index"][r, 0]), int(cols[schema.OBJECT][r, 0]), cache)
+        grasp = Grasp(pose[:3], pose[3:6], float(pose[6]), np.zeros((2, 3)), np.zeros((2, 3)))
+        draws.append(label_draws(mesh, grasp, gripper, rng, com_m=mesh.centre_of_mass(), noise=noise, groups=groups))
+    draws = np.stack(draws)
+    return asdict(label_noise(draws, samples=noise.samples)), draws.mean(axis=1)
+
+
 def physical(ds: Path, out: Path, trials: int) -> dict:
     import pyarrow.parquet as pq
 
@@ -125,10 +169,14 @@ def physical(ds: Path, out: Path, trials: int) -> dict:
            "physical_auc_ferrari_canny": roc_auc(col[schema.FERRARI_CANNY], y),
            "physical_auc_force_closure": roc_auc(col[schema.CLOSURE], y),
            "physical_trial_s": (time.perf_counter() - t0) / max(len(y), 1)}
+    # the metric's expectation on the same grasps: is it the metric, or its 25 draws' noise, that misses?
+    _, expected = repeatability(ds, r, groups=16, seed=5)
+    out["physical_auc_robust_fc_expected"] = roc_auc(expected, y)
     print(f"trials: {len(y)} on held-out objects, {y.mean():.0%} held; ROC AUC robust Ferrari-Canny "
           f"{out['physical_auc_robust_fc']:.3f}, Ferrari-Canny {out['physical_auc_ferrari_canny']:.3f}, force closure "
           f"{out['physical_auc_force_closure']}; the pads closed more than 3 mm off the label's width in "
-          f"{out['physical_width_mismatch_share']:.0%} of the trials")
+          f"{out['physical_width_mismatch_share']:.0%} of the trials; the robust metric's expectation (400 draws) "
+          f"against success: ROC AUC {out['physical_auc_robust_fc_expected']:.3f}")
     return out
 
 
@@ -174,11 +222,20 @@ def planning(model, col: Path, scenes: int) -> dict:
             "planner_scenes": len(hits["planner"])}
 
 
+def _rows(ds: Path) -> int:
+    import json as _json
+
+    return int(_json.loads((ds / "meta" / "info.json").read_text())["total_frames"])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=6, help="scenes per card for the speed (default 6)")
     parser.add_argument("--grasps", type=int, default=50, help="grasps sampled per scene (default 50)")
-    parser.add_argument("--train-scenes", type=int, default=60, help="train-object scenes for the GQ-CNN (default 60)")
+    parser.add_argument("--train-scenes", type=int, default=300,
+                        help="train-object scenes for the GQ-CNN (default 300: about 10,000 datapoints)")
+    parser.add_argument("--noise-grasps", type=int, default=400,
+                        help="train grasps whose robust label is measured for repeatability (default 400)")
     parser.add_argument("--train-minutes", type=float, default=10.0, help="GQ-CNN budget (default 10; issue: <= 15)")
     parser.add_argument("--test-scenes", type=int, default=20, help="held-out-object scenes (default 20)")
     parser.add_argument("--trials", type=int, default=200, help="physical trials of held-out grasps (default 200)")
@@ -193,6 +250,13 @@ def main(argv=None) -> int:
         from gripflow.models.grasp.train import train_gqcnn_run
 
         train_ds = labelled(tmp, "train", "train", args.train_scenes, args.grasps, seed=1)
+        rows = np.random.default_rng(4).choice(_rows(train_ds), min(args.noise_grasps, _rows(train_ds)), replace=False)
+        noise, _ = repeatability(train_ds, np.sort(rows), groups=40, seed=6)
+        summary |= {f"robust_label_{k}": v for k, v in noise.items()}
+        print(f"robust labels of {noise['grasps']} train grasps, labelled 40 times over: two labellings agree on "
+              f"{noise['self_agreement']:.1%}; no predictor can expect more than {noise['accuracy_ceiling']:.1%} "
+              f"accuracy (majority {noise['majority_accuracy']:.1%}); positive {noise['positive_share']:.1%} at 25 "
+              f"draws, {noise['expected_positive_share']:.1%} at 1,000")
         r = train_gqcnn_run(train_ds, tmp / "run", GQCNNSettings(minutes=args.train_minutes, epochs=1000))
         summary |= {"gqcnn_val_accuracy_objectwise": r.val["accuracy"], "gqcnn_val_roc_auc": r.val["roc_auc"],
                     "gqcnn_val_positive_share": r.val["positive_share"],

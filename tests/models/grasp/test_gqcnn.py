@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from gripflow.loaders.grasp.tensors import GQCNNDataset
-from gripflow.models.grasp.gqcnn import GQCNN, GQCNNSettings, classification_metrics, predict, roc_auc, train_gqcnn
+from gripflow.models.grasp.gqcnn import GQCNN, ChannelLRN, GQCNNSettings, classification_metrics, predict, roc_auc, train_gqcnn
 from tests.loaders.grasp.test_tensors import synthetic_tensors
 
 
@@ -19,6 +19,20 @@ def test_layers_and_shapes():
     assert model.pose[0].out_features == 16 and model.head[0].out_features == 1024
     out = model(torch.zeros(3, 1, 32, 32), torch.zeros(3, 1))
     assert tuple(out.shape) == (3, 2)
+
+
+@pytest.mark.parametrize("size", [1, 4, 5, 9])
+def test_the_running_sum_normalisation_is_torchs(size):
+    """ChannelLRN gives torch's LocalResponseNorm, forward and backward, at the channel edges too."""
+    torch.manual_seed(size)
+    x = (torch.randn(3, 7, 5, 6, dtype=torch.float64) * 30).requires_grad_()
+    ref, ours = torch.nn.LocalResponseNorm(size, 1e-4, 0.75, 2.0), ChannelLRN(size, 1e-4, 0.75, 2.0)
+    a, b = ref(x), ours(x)
+    torch.testing.assert_close(b, a, rtol=1e-12, atol=0)
+    ga, = torch.autograd.grad((a * a.detach().sin()).sum(), x)
+    gb, = torch.autograd.grad((b * a.detach().sin()).sum(), x)
+    torch.testing.assert_close(gb, ga, rtol=1e-10, atol=1e-14)
+    assert not torch.equal(b, x)  # it normalises: the inputs are large against k
 
 
 def test_roc_auc_and_metrics():
