@@ -2,7 +2,8 @@
 
 1. **Speed.** Scenes of both grasp cards; ``label_scene`` (antipodal sampling, the jaws' collision
    check, force closure, Ferrari–Canny, robust Ferrari–Canny, the force SOCP and the depth crop of
-   every grasp) timed on one core: ``datapoints_per_s_per_core`` (target >= 200).
+   every grasp) timed on one core after one untimed scene (a worker's start: the compiled kernels load
+   from their cache): ``datapoints_per_s_per_core`` (target >= 200).
 2. **GQ-CNN.** ``--train-scenes`` scenes of ``grasp-random-objects`` (the train objects) labelled by
    ``gripflow label``; a GQ-CNN trained object-wise for ``--train-minutes``:
    ``gqcnn_val_accuracy_objectwise`` (target >= 0.90), beside the majority label's accuracy.
@@ -75,6 +76,9 @@ def speed(tmp: Path, scenes: int, grasps: int) -> dict:
             with open_episode(path) as ep:
                 cam = ep.header.cameras["depth"]
                 frame = next(iter(ep.frames()))
+            if k == 0:  # a worker's start, untimed: the compiled kernels load from their cache on first use
+                label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper, np.random.default_rng(10**6),
+                            per_scene=grasps)
             t0 = time.perf_counter()
             res = label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper,
                               np.random.default_rng(k), per_scene=grasps)
