@@ -2,8 +2,8 @@
 
 1. **Speed.** Scenes of both grasp cards; ``label_scene`` (antipodal sampling, the jaws' collision
    check, force closure, Ferrari–Canny, robust Ferrari–Canny, the force SOCP and the depth crop of
-   every grasp) timed on one core after one untimed scene (a worker's start: the compiled kernels load
-   from their cache): ``datapoints_per_s_per_core`` (target >= 200).
+   every grasp) timed on one core, after one more scene labelled untimed (a worker's start: the compiled
+   kernels load from their cache): ``datapoints_per_s_per_core`` (target >= 200).
 2. **GQ-CNN.** ``--train-scenes`` scenes of ``grasp-random-objects`` (the train objects) labelled by
    ``gripflow label``; a GQ-CNN trained object-wise for ``--train-minutes``:
    ``gqcnn_val_accuracy_objectwise`` (target >= 0.90), beside the majority label's accuracy.
@@ -67,7 +67,7 @@ def speed(tmp: Path, scenes: int, grasps: int) -> dict:
                                schema.MAX_FORCE: []}
     for name in CARDS:
         card = load_card(name)
-        collect(card, tmp / name, episodes=scenes, seed=0)
+        collect(card, tmp / name, episodes=scenes + 1, seed=0)  # the first one warms up, untimed
         g = card.grasps
         gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
                           finger_width_m=g.finger_width_m, mu=g.mu)
@@ -77,8 +77,9 @@ def speed(tmp: Path, scenes: int, grasps: int) -> dict:
                 cam = ep.header.cameras["depth"]
                 frame = next(iter(ep.frames()))
             if k == 0:  # a worker's start, untimed: the compiled kernels load from their cache on first use
-                label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper, np.random.default_rng(10**6),
+                label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper, np.random.default_rng(k),
                             per_scene=grasps)
+                continue
             t0 = time.perf_counter()
             res = label_scene(dict(frame.sim), frame.images["depth"].decode(), cam, gripper,
                               np.random.default_rng(k), per_scene=grasps)

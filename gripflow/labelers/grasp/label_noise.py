@@ -9,10 +9,10 @@ threshold. Then no predictor, however good, can match the labels better than the
 
 - ``positive_p``: per grasp, the chance that one labelling is positive (the share of the groups);
 - ``self_agreement``: the chance that two independent labellings of a grasp agree,
-  ``p² + (1 − p)²``, averaged;
+  ``p² + (1 − p)²``, averaged (estimated without bias from K groups: ``1 − 2K/(K − 1)·p̂(1 − p̂)``);
 - ``accuracy_ceiling``: the best accuracy that any predictor of the labels can expect, even one
   that knows each grasp's exact mesh and pose, ``max(p, 1 − p)`` averaged (it predicts the likelier
-  label);
+  label; from K groups this runs slightly high, the safe side for a ceiling);
 - ``expected_positive_share``: the share of grasps whose mean over all ``groups × samples`` draws
   (the metric's expectation, nearly) passes the threshold.
 """
@@ -60,10 +60,11 @@ def label_noise(draws: np.ndarray, *, samples: int, threshold: float = POSITIVE_
     if draws.ndim != 2 or draws.shape[0] < 1 or draws.shape[1] < 2:
         raise ValueError(f"draws must be (grasps, groups) with 2 or more groups, got shape {draws.shape}")
     p = (draws > threshold).mean(axis=1)
+    k = draws.shape[1]
     share = float(p.mean())
     return LabelNoise(grasps=int(draws.shape[0]), samples=int(samples), groups=int(draws.shape[1]),
                       positive_share=share,
                       expected_positive_share=float((draws.mean(axis=1) > threshold).mean()),
-                      self_agreement=float((p ** 2 + (1 - p) ** 2).mean()),
+                      self_agreement=float((1 - 2 * k / (k - 1) * p * (1 - p)).mean()),
                       accuracy_ceiling=float(np.maximum(p, 1 - p).mean()),
                       majority_accuracy=max(share, 1 - share))

@@ -15,13 +15,14 @@ def test_the_measures_of_known_coins():
     sure = np.array([[0.003] * 4, [0.001] * 4])           # always positive, always negative
     n = label_noise(sure, samples=25)
     assert (n.self_agreement, n.accuracy_ceiling, n.positive_share, n.expected_positive_share) == (1.0, 1.0, 0.5, 0.5)
-    coin = np.array([[0.003, 0.001] * 2])                 # positive in half the labellings
+    coin = np.array([[0.003, 0.001] * 50])                # positive in half the labellings
     n = label_noise(coin, samples=25)
-    assert n.self_agreement == 0.5 and n.accuracy_ceiling == 0.5 and n.positive_share == 0.5
+    # two labellings agree half the time (estimated without bias: 1 - 2K/(K-1) p(1-p), K = 100 groups)
+    assert n.self_agreement == pytest.approx(0.5 - 0.5 / 99) and n.accuracy_ceiling == 0.5 and n.positive_share == 0.5
     assert n.expected_positive_share == 0.0               # its mean, 0.002, does not pass "> 0.002"
-    tilted = np.array([[0.003, 0.003, 0.003, 0.001]])      # p = 3/4
+    tilted = np.array([[0.003, 0.003, 0.003, 0.001]])      # p = 3/4 from 4 groups
     n = label_noise(tilted, samples=25)
-    assert n.self_agreement == pytest.approx(0.625) and n.accuracy_ceiling == 0.75
+    assert n.self_agreement == pytest.approx(1 - 8 / 3 * 0.75 * 0.25) and n.accuracy_ceiling == 0.75
     with pytest.raises(ValueError, match="groups"):
         label_noise(np.zeros((3, 1)), samples=25)
 

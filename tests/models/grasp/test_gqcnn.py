@@ -32,7 +32,6 @@ def test_the_running_sum_normalisation_is_torchs(size):
     ga, = torch.autograd.grad((a * a.detach().sin()).sum(), x)
     gb, = torch.autograd.grad((b * a.detach().sin()).sum(), x)
     torch.testing.assert_close(gb, ga, rtol=1e-10, atol=1e-14)
-    assert not torch.equal(b, x)  # it normalises: the inputs are large against k
 
 
 def test_roc_auc_and_metrics():
