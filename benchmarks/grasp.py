@@ -27,7 +27,7 @@
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
    planner must reach 1.3 times it: ``planner_over_baseline``).
 
-    python benchmarks/grasp.py [--scenes 6] [--grasps 50] [--train-scenes 300] [--train-minutes 10]
+    python benchmarks/grasp.py [--scenes 20] [--grasps 50] [--train-scenes 300] [--train-minutes 10]
                                [--noise-grasps 400] [--test-scenes 20] [--trials 200] [--json PATH]
 """
 
@@ -235,7 +235,8 @@ def _rows(ds: Path) -> int:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenes", type=int, default=6, help="scenes per card for the speed (default 6)")
+    parser.add_argument("--scenes", type=int, default=20,
+                        help="scenes per card for the speed (default 20; 6 timed only about 1.5 s a card, too short to read)")
     parser.add_argument("--grasps", type=int, default=50, help="grasps sampled per scene (default 50)")
     parser.add_argument("--train-scenes", type=int, default=300,
                         help="train-object scenes for the GQ-CNN (default 300: about 10,000 datapoints)")
