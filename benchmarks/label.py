@@ -12,7 +12,7 @@ encoding); the faster one is the baseline.
 A set of masks with defects drawn over the simulator's (gripflow.labelers.rope.defects: holes,
 specks, ragged edges, cuts, each at three strengths) gives the yield and error per defect.
 
-    python benchmarks/label.py [--episodes 1] [--e2e-episodes 4] [--defect-every 2] [--json PATH]
+    python benchmarks/label.py [--episodes 3] [--e2e-episodes 4] [--defect-every 2] [--json PATH]
 """
 
 from __future__ import annotations
@@ -257,7 +257,8 @@ def calibration_error(calib, cam) -> tuple[float, float]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=1, help="episodes per rope card")
+    parser.add_argument("--episodes", type=int, default=3,
+                        help="episodes per rope card (default 3; one alone hid a loop read the wrong way round on others)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--rows", metavar="PATH", help="also write every frame's errors and flags here (CSV)")
     parser.add_argument("--defect-every", type=int, default=2,
