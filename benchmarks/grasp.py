@@ -52,7 +52,7 @@ from gripflow.collectors.run import collect  # noqa: E402
 from gripflow.datasets import load_card, open_episode  # noqa: E402
 from gripflow.datasets.grasp import schema  # noqa: E402
 from gripflow.datasets.grasp.dexnet import POSITIVE_THRESHOLD  # noqa: E402
-from gripflow.labelers.grasp.sampling import Gripper  # noqa: E402
+from gripflow.labelers.grasp.episode import GraspParams  # noqa: E402
 from gripflow.labelers.grasp.scene import label_scene  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 
@@ -68,9 +68,7 @@ def speed(tmp: Path, scenes: int, grasps: int) -> dict:
     for name in CARDS:
         card = load_card(name)
         collect(card, tmp / name, episodes=scenes + 1, seed=0)  # the first one warms up, untimed
-        g = card.grasps
-        gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
-                          finger_width_m=g.finger_width_m, mu=g.mu)
+        gripper = GraspParams.from_card(card).gripper
         n_card, s_card = 0, 0.0
         for k, path in enumerate(sorted((tmp / name / "episodes").glob("*.mcap"))):
             with open_episode(path) as ep:
@@ -128,14 +126,10 @@ def repeatability(ds: Path, rows: np.ndarray, groups: int, seed: int) -> tuple[d
     from gripflow.datasets.lerobot_reader import read_columns
     from gripflow.datasets.side_files import read_provenance
     from gripflow.labelers.grasp.label_noise import label_draws, label_noise
-    from gripflow.labelers.grasp.robust import GraspNoise
     from gripflow.labelers.grasp.sampling import Grasp
 
-    card = load_card("grasp-random-objects")
-    g = card.grasps
-    gripper = Gripper(max_width_m=g.max_width_m, finger_thickness_m=g.finger_thickness_m,
-                      finger_width_m=g.finger_width_m, mu=g.mu)
-    noise = GraspNoise(grasp_sigma_m=g.grasp_sigma_m, object_sigma_m=g.object_sigma_m)
+    params = GraspParams.from_card(load_card("grasp-random-objects"))  # the labeller's gripper and noise
+    gripper, noise = params.gripper, params.noise
     episodes = read_provenance(ds)["episodes"]
     cols = read_columns(ds, [schema.POSE, schema.OBJECT, "episode_index"])
     rng, cache, draws = np.random.default_rng(seed), {}, []
@@ -227,16 +221,11 @@ def planning(model, col: Path, scenes: int) -> dict:
             "planner_scenes": len(hits["planner"])}
 
 
-def _rows(ds: Path) -> int:
-    import json as _json
-
-    return int(_json.loads((ds / "meta" / "info.json").read_text())["total_frames"])
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=20,
-                        help="scenes per card for the speed (default 20; 6 timed only about 1.5 s a card, too short to read)")
+                        help="scenes per card for the speed (default 20; 6 timed only about 1.5 s a card, too short "
+                             "to read)")
     parser.add_argument("--grasps", type=int, default=50, help="grasps sampled per scene (default 50)")
     parser.add_argument("--train-scenes", type=int, default=300,
                         help="train-object scenes for the GQ-CNN (default 300: about 10,000 datapoints)")
@@ -256,13 +245,17 @@ def main(argv=None) -> int:
         from gripflow.models.grasp.train import train_gqcnn_run
 
         train_ds = labelled(tmp, "train", "train", args.train_scenes, args.grasps, seed=1)
-        rows = np.random.default_rng(4).choice(_rows(train_ds), min(args.noise_grasps, _rows(train_ds)), replace=False)
+        from gripflow.datasets.lerobot_reader import read_info
+
+        n_train = int(read_info(train_ds)["total_frames"])
+        rows = np.random.default_rng(4).choice(n_train, min(args.noise_grasps, n_train), replace=False)
         noise, _ = repeatability(train_ds, np.sort(rows), groups=40, seed=6)
         summary |= {f"robust_label_{k}": v for k, v in noise.items()}
-        print(f"robust labels of {noise['grasps']} train grasps, labelled 40 times over: two labellings agree on "
-              f"{noise['self_agreement']:.1%}; no predictor can expect more than {noise['accuracy_ceiling']:.1%} "
-              f"accuracy (majority {noise['majority_accuracy']:.1%}); positive {noise['positive_share']:.1%} at 25 "
-              f"draws, {noise['expected_positive_share']:.1%} at 1,000")
+        print(f"robust labels of {noise['grasps']} train grasps, labelled {noise['groups']} times over: two labellings "
+              f"agree on {noise['self_agreement']:.1%}; no predictor can expect more than "
+              f"{noise['accuracy_ceiling']:.1%} accuracy (majority {noise['majority_accuracy']:.1%}); positive "
+              f"{noise['positive_share']:.1%} at {noise['samples']} draws, {noise['expected_positive_share']:.1%} at "
+              f"{noise['groups'] * noise['samples']:,}")
         r = train_gqcnn_run(train_ds, tmp / "run", GQCNNSettings(minutes=args.train_minutes, epochs=1000))
         summary |= {"gqcnn_val_accuracy_objectwise": r.val["accuracy"], "gqcnn_val_roc_auc": r.val["roc_auc"],
                     "gqcnn_val_positive_share": r.val["positive_share"],

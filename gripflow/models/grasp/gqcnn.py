@@ -26,8 +26,8 @@ class ChannelLRN(nn.LocalResponseNorm):
     """torch's local response normalisation across channels, computed with a running sum over the channels.
 
     The same maths as :class:`torch.nn.LocalResponseNorm` (``b_c = a_c / (k + alpha/n * sum of a^2 over the
-    n channels around c, zero-padded)^beta``), which pools a padded 3-D volume instead: there it took 36 % of a
-    GQ-CNN training step on the CPU.
+    n channels around c, zero-padded)^beta``), which pools a padded 3-D volume instead and is twice as slow on the
+    CPU (a GQ-CNN training step is 3-7 % faster with this one).
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
