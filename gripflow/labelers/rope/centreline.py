@@ -98,23 +98,32 @@ def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray
     return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
 
 
-def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: float) -> np.ndarray:
+def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: float,
+               ends: tuple[bool, bool] = (True, True)) -> np.ndarray:
     """Carry a centred centreline's (K, 2) ends out to the mask's edge (:func:`extend_end`) and
     onto their round caps (:func:`cap_end`), whose last stretch the path bends with.
 
     ``inside`` is the mask as float32 0/1, ``mask_u8`` as uint8; ``width`` the rope's, px.
+    ``ends`` says which of the first and last ends to close: an end touching another stretch of the
+    rope has no edge or cap of its own there (the mask runs on into that stretch).
     """
     reach = max(3.0, 0.75 * width)
-    uv = extend_end(extend_end(uv[::-1], inside, reach)[::-1], inside, reach)
+    if ends[0]:
+        uv = extend_end(uv[::-1], inside, reach)[::-1]
+    if ends[1]:
+        uv = extend_end(uv, inside, reach)
     contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if contours:
         boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
-        uv[0] = cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
-        uv[-1] = cap_end(uv[-1], uv[-1] - uv[max(len(uv) - 1 - int(reach), 0)], boundary, 0.5 * width)
+        if ends[0]:
+            uv[0] = cap_end(uv[0], uv[0] - uv[min(int(reach), len(uv) - 1)], boundary, 0.5 * width)
+        if ends[1]:
+            uv[-1] = cap_end(uv[-1], uv[-1] - uv[max(len(uv) - 1 - int(reach), 0)], boundary, 0.5 * width)
     return uv
 
 
-def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width: float) -> np.ndarray:
+def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width: float,
+                ends: tuple[bool, bool] = (True, True)) -> np.ndarray:
     """Move both ends of a centreline (K, 2) to where the image itself says the rope ends.
 
     A colour threshold set for every shade of a rope cuts its edge below half contrast, so a
@@ -123,11 +132,14 @@ def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width:
     3 px wide band, 0.1 px steps) and the end put where it crosses halfway between the rope
     just inside the mask's end and the background just beyond it; the move is bounded to
     [-2.5, +1] px, and an end with no clear edge (contrast below a quarter of the
-    rope's own) keeps the mask's answer.
+    rope's own) keeps the mask's answer. ``ends`` says which of the first and last ends to move (an
+    end touching another stretch of the rope has no edge of its own).
     """
     out = path.copy()
     s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
     for end in (0, -1):
+        if not ends[end]:
+            continue
         p = path if end == -1 else path[::-1]
         tail = np.ascontiguousarray(p[-4 * int(width + 4):])
         arc = arc_lengths(tail)

@@ -20,7 +20,8 @@ from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.pixel_kernels import red_pixels
 from gripflow.labelers.rope.segmentation import rope_mask, rope_mask_box
 from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
-from gripflow.labelers.rope.trace import trace_path
+from gripflow.labelers.rope.trace import trace_path, trace_touching
+from gripflow.labelers.rope.touching import carry_touching_ends
 from gripflow.labelers.rope.track import track_path
 from gripflow.labelers.rope.world import respace_in_world
 
@@ -109,6 +110,9 @@ class RopeNodes:
         The rope's width estimated from the distance transform.
     path_px : (K, 2) float ndarray
         The dense sub-pixel centreline the nodes were placed on (1 px spacing).
+    touching : (bool, bool)
+        Whether the first and the last end touch another stretch of the rope (where they stop is
+        then not seen: :func:`label_frame` places them by the rope's length).
     """
 
     nodes_px: np.ndarray
@@ -117,6 +121,7 @@ class RopeNodes:
     reason: str = ""
     width_px: float = 0.0
     path_px: np.ndarray | None = None
+    touching: tuple[bool, bool] = (False, False)
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,7 @@ class RopeLabel:
     width_px: float = 0.0
     anchor_nodes_px: np.ndarray | None = None  # the latest passing label's nodes before this frame ...
     anchor_age: int = 0  # ... and how many frames before it
+    touching: tuple[bool, bool] = (False, False)  # whether the first / last end touches the rope (RopeNodes)
 
 
 def anchor_of(prev: "RopeLabel | None") -> tuple[np.ndarray | None, int]:
@@ -299,6 +305,16 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     path_rc, reason = trace_path(graph, width_px=width / f, start_rc=start, section_px=section_at, prior_rc=prior,
                                  length_band=band,
                                  regraph=lambda keep: prune_spurs(build_graph(skel), spur_px, keep_loops=keep))
+    touching = (False, False)
+    if reason.startswith("unresolvable crossing (a junction of 3") or (not reason and graph.loops_read_as_ends):
+        # an end of the rope may butt against another stretch of it (a T, not a crossing); a loop read as
+        # a P-shaped end was walked round whichever way its pixels ran: read which way from the T
+        again, why, ends_touch = trace_touching(lambda keep: prune_spurs(build_graph(skel), spur_px, keep_loops=keep),
+                                                width_px=width / f, start_rc=start, prior_rc=prior, length_band=band)
+        if not why:
+            path_rc, reason, touching = again, "", ends_touch
+        elif why.startswith("ambiguous"):
+            reason = why
     if reason:
         return bad(reason, width)
     path_rc = path_rc * f + 0.5 * (f - 1)
@@ -316,11 +332,11 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         uv, section = centre_on_mask(uv, inside, width)
     uv = resample(uv, max(3, int(round(_length(uv))) + 1))
     width = section
-    uv = close_ends(uv, inside, crop8, width)
+    uv = close_ends(uv, inside, crop8, width, ends=(not touching[0], not touching[1]))
     uv = uv + [c0, r0]
     if tip_px is not None and _tip_is_at_far_end(uv, np.asarray(tip_px, float), width):
-        uv = uv[::-1].copy()
-    return RopeNodes(resample(uv, n_nodes), _length(uv), True, "", width, uv)
+        uv, touching = uv[::-1].copy(), touching[::-1]
+    return RopeNodes(resample(uv, n_nodes), _length(uv), True, "", width, uv, tuple(touching))
 
 
 def _tip_is_at_far_end(path: np.ndarray, tip: np.ndarray, width: float) -> bool:
@@ -387,7 +403,8 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         reasons.append(f"{len(large)} large components")
     tip = find_tip(image_bgr, mask, params, box=box) if has_mask else None
     nodes = None
-    if prev is not None and prev.ok and prev.path_px is not None and has_mask:
+    if prev is not None and prev.ok and prev.path_px is not None and has_mask and not any(prev.touching):
+        # (a rope end touching the rope is found again from scratch: following cannot tell when it frees)
         nodes = _follow(mask, prev, params.n_nodes, tip, box)
     anchor, age = anchor_of(prev)
     if anchor is not None and age > params.anchor_frames:
@@ -396,8 +413,17 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         nodes = mask_to_nodes(mask, params.n_nodes, tip_px=tip, box=box, prior_px=anchor,
                               length_band_px=params.length_band_px)
     if nodes.ok:
-        path = refine_ends(nodes.path_px, image_bgr, params.max_warm, nodes.width_px)
-        nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px, path)
+        touching = nodes.touching
+        path = refine_ends(nodes.path_px, image_bgr, params.max_warm, nodes.width_px,
+                           ends=(not touching[0], not touching[1]))
+        hidden = None
+        if any(touching) and calibration is not None and params.length_m:
+            path, hidden = _place_touching_ends(path, touching, nodes.width_px, params.length_m, calibration)
+        if hidden:
+            nodes = RopeNodes(np.full_like(nodes.nodes_px, np.nan), nodes.length_px, False, hidden, nodes.width_px)
+        else:
+            nodes = RopeNodes(resample(path, params.n_nodes), float(arc_lengths(path)[-1]), True, "", nodes.width_px,
+                              path, touching)
     if not nodes.ok:
         reasons.append(nodes.reason)
     elif calibration is not None:
@@ -405,7 +431,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
         if spaced is None:
             reasons.append("rope outside the calibrated region")
         else:
-            nodes = RopeNodes(spaced[0], nodes.length_px, True, "", nodes.width_px, nodes.path_px)
+            nodes = RopeNodes(spaced[0], nodes.length_px, True, "", nodes.width_px, nodes.path_px, nodes.touching)
             world_length_m = spaced[1]
     if tip is not None and nodes.ok and nodes.path_px is not None:
         head, tail = _tip_distances(nodes.path_px, np.asarray(tip, float), nodes.width_px)
@@ -424,7 +450,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             flip = np.linalg.norm(nodes.nodes_px[::-1] - prev.nodes_px, axis=1).sum()
             if flip < keep:
                 nodes = RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason,
-                                  nodes.width_px, nodes.path_px[::-1].copy())
+                                  nodes.width_px, nodes.path_px[::-1].copy(), nodes.touching[::-1])
     if nodes.ok and calibration is not None and params.length_m and world_length_m is not None:
         ratio = world_length_m / params.length_m
         lo_w, hi_w = params.world_length_band
@@ -452,4 +478,27 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
     return RopeLabel(nodes.nodes_px, nodes.length_px, ok, "; ".join(reasons), tip,
                      int(np.count_nonzero(mask[y:y + h, x:x + w])),
                      nodes.path_px if ok else None, nodes.width_px if ok else 0.0,
-                     None if ok else anchor, 0 if ok else age)
+                     None if ok else anchor, 0 if ok else age, nodes.touching if ok else (False, False))
+
+
+MAX_TOUCHING_CARRY_WIDTHS = 1.5  # the farthest a touching end is carried on over the rope it touches
+
+
+def _place_touching_ends(path: np.ndarray, touching: tuple[bool, bool], width_px: float, length_m: float,
+                         calibration) -> tuple[np.ndarray, str]:
+    """Carry the path's touching ends on over the stretch they touch until the rope has its length.
+
+    An end that touches another stretch of the rope often lies over it, where the mask cannot show
+    it stop; the calibrated length of the rest says how far it runs. Returns the path and "", or the
+    path unchanged and why, when the rope is more than ``MAX_TOUCHING_CARRY_WIDTHS`` widths too short
+    or too long (the end lies hidden along the rope, not across it: where, the mask does not show).
+    """
+    got = respace_in_world(path, 2, calibration)
+    if got is None or got[1] <= 0:
+        return path, ""
+    length_px = float(arc_lengths(np.ascontiguousarray(path))[-1])
+    extra_px = (length_m - got[1]) * length_px / got[1]
+    if abs(extra_px) > MAX_TOUCHING_CARRY_WIDTHS * width_px:
+        return path, (f"a rope end touching the rope is hidden along it: the rest is {abs(extra_px):.0f} px too "
+                      f"{'short' if extra_px > 0 else 'long'}")
+    return carry_touching_ends(path, touching, extra_px, width_px), ""

@@ -59,7 +59,12 @@ def overlap_kind(width: np.ndarray) -> str:
          ((0.15, 0.3), (0.4, 0.6), (0.7, 0.85))]
     if q[1] < 1.3 and min(q[0], q[2]) > q[1] + 0.25:
         return "crossing"
-    return "side" if q[1] >= 1.5 else "stacked"
+    if q[1] < 1.5:
+        return "stacked"
+    ends = [float(np.median(width[:max(int(k * 0.15), 1)])), float(np.median(width[int(k * 0.85):]))]
+    # strands side by side that close in to one width at an end may cross there: the side each
+    # leaves by is then not seen
+    return "stacked" if min(ends) < 1.25 else "side"
 
 
 def _point_out(br: Branch, end: int, arc_px: float) -> np.ndarray:

@@ -41,6 +41,7 @@ class SkeletonGraph:
     node_rc: list[np.ndarray] = field(default_factory=list)  # (row, col) of each node
     branches: list[Branch] = field(default_factory=list)
     node_radius: dict[int, float] = field(default_factory=dict)  # a merged crossing's reach from its centre, px
+    loops_read_as_ends: int = 0  # loops joined to the one branch at their junction (merge_degree_two)
 
     def degree(self, node: int) -> int:
         return sum((br.a == node) + (br.b == node) for br in self.branches)
@@ -169,6 +170,8 @@ def merge_degree_two(g: SkeletonGraph, *, keep_loops: bool = False) -> None:
             return
         node = min(twos)
         i1, i2 = inc[node]
+        if any(g.branches[i].a == g.branches[i].b for i in (i1, i2)):
+            g.loops_read_as_ends += 1  # which way round the loop runs is then the pixels' order, not the rope's
         b1, b2 = g.branches[i1], g.branches[i2]
         p1 = b1.pixels if b1.b == node else b1.pixels[::-1]
         p2 = b2.pixels if b2.a == node else b2.pixels[::-1]

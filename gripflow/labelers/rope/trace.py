@@ -17,8 +17,9 @@ from gripflow.labelers.rope.overlaps import (nearest_reading, overlap_candidates
                                              overlap_sides, path_length, place_strands, through_crossings)
 from gripflow.labelers.rope.skeleton import (Branch, SkeletonGraph, degrees, merge_close_junctions, merge_degree_two,
                                              port_direction)
+from gripflow.labelers.rope.touching import pick, touching_readings, trim_touching_ends
 
-__all__ = ["trace_path"]
+__all__ = ["trace_path", "trace_touching"]
 
 _PAIRINGS = (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2)))
 _MAX_COMBINATIONS = 729  # 3 ** 6 crossings
@@ -26,6 +27,7 @@ _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one cross
 _MAX_TURN = 1.0  # 1 + cos of the outgoing directions: a strand turning more than 90 degrees in a crossing
 _MAX_TURN_WIDE = 0.5  # ... or more than 60 degrees in a crossing merged from junctions spread wide:
 _WIDE_CROSSING = 0.8  # reaching this many rope widths from its centre (a thick rope's closed loop)
+_TOUCH_MARGIN = 0.5  # a reading of a touching end this close in bending to the best is a rival (1 + cos: 60 degrees)
 
 
 def _walk(g: SkeletonGraph, start: int, partner: dict) -> tuple[list[tuple[int, int]], int]:
@@ -79,11 +81,11 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     pruned with its loops kept or not (``prune_spurs(..., keep_loops=...)``: kept, a loop past a shallow
     crossing can be read); it is called only when the plain reading meets a junction of three.
     """
-    path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc)
+    path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc, waist_px=section_px)
     if reason != "unresolvable crossing (a junction of 3 branches)" or section_px is None or regraph is None:
         return path, reason
     for keep_loops in (False, True):
-        again, why = _trace(regraph(keep_loops), width_px, start_rc, section_px, keep_loops=keep_loops,
+        again, why = _trace(regraph(keep_loops), width_px, start_rc, section_px, keep_loops=keep_loops, waist_px=section_px,
                             prior_rc=prior_rc, length_band=length_band)
         if not why:
             return again, ""
@@ -93,7 +95,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
 
 
 def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loops: bool,
-           prior_rc: np.ndarray | None = None, length_band=None) -> tuple[np.ndarray, str]:
+           prior_rc: np.ndarray | None = None, length_band=None, waist_px=None) -> tuple[np.ndarray, str]:
     """:func:`trace_path` on one reading of the graph: twice-walked stretches only with ``section_px``."""
     merge_close_junctions(g, max_gap_px=_MERGE_WIDTHS * width_px)
     merge_degree_two(g, keep_loops=keep_loops)
@@ -117,7 +119,8 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
         ends.sort(key=lambda n: tuple(g.node_rc[n]))
     reach = max(3, int(round(width_px)))
     skip = 0.75 * width_px  # the crossing blob: a strand's direction is read where it leaves it
-    readings = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip)
+    kiss = touching_strands(g, width_px, waist_px, reach, skip) if waist_px is not None else {}
+    readings = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, kiss=kiss)
     if not readings:
         many = sum(d == 4 for d in deg.values())
         if 3 ** many > _MAX_COMBINATIONS:
@@ -142,7 +145,7 @@ def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loop
         if prior_rc is None:
             return np.empty((0, 2)), reason
         # the last passing label, a few frames back, says which way the rope runs through
-        every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True)
+        every = _readings(g, ends, candidates, width_px, section_px, length_band, reach, skip, every=True, kiss=kiss)
         drawn = [r.drawn() for r in every]  # compared as drawn: through a wide crossing the skeleton's detour
         picked = nearest_reading(drawn, prior_rc, width_px)  # slips the nodes past it along the rope
         if picked is None:
@@ -163,7 +166,7 @@ class _Reading(NamedTuple):
 
 
 def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], width_px: float, section_px,
-              length_band, reach: int, skip: float, every: bool = False) -> list[_Reading]:
+              length_band, reach: int, skip: float, every: bool = False, kiss=None) -> list[_Reading]:
     """The walks from end to end through the graph, each branch of a candidate set walked twice: the
     least-bending walk of each reading of the overlaps, or with ``every`` the walk of every pairing."""
     readings = []
@@ -177,7 +180,7 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
             for i in twice:
                 walked.branches.append(Branch(g.branches[i].pixels, g.branches[i].a, g.branches[i].b))
                 doubled[i] = doubled[len(walked.branches) - 1] = (i, swap[i])
-            found = _best_walk(walked, ends, doubled, reach, skip, np.inf, every)
+            found = _best_walk(walked, ends, doubled, reach, skip, np.inf, every, kiss=kiss)
             wdeg = degrees(walked)
             reach_px = max([g.node_radius.get(n, 0.0) for n in wdeg if wdeg[n] == 4], default=0.0)
             spread = reach_px / max(width_px, 1e-9)
@@ -193,7 +196,7 @@ def _readings(g: SkeletonGraph, ends: list[int], candidates: list[list[int]], wi
 
 
 def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, skip: float, bound: float,
-               every: bool = False):
+               every: bool = False, kiss: dict | None = None):
     """The least-bending pairing of every crossing's ports whose walk runs end to end over every branch once.
 
     Returns (walk, sides of its twice-walked stretches, bending, the sharpest turn), or None when no
@@ -211,7 +214,10 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
     dirs = {n: [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0))
                 for b, e in ports[n]] for n in crossings}
     best, found = None, []
+    kiss = kiss or {}
     for choice in itertools.product(range(3), repeat=len(crossings)):
+        if any(kiss.get(n, k) != k for n, k in zip(crossings, choice)):
+            continue  # strands lying side by side at this junction touch there, they do not cross
         partner, cost, turn = {}, 0.0, 0.0
         for n, k in zip(crossings, choice):
             ps, table = ports[n], {}
@@ -232,3 +238,102 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
         best, bound = (seq, sides, cost, turn), cost
         found.append(best)
     return found if every else best
+
+
+def trace_touching(regraph, *, width_px: float, start_rc: np.ndarray | None = None, prior_rc: np.ndarray | None = None,
+                   length_band: tuple[float, float] | None = None) -> tuple[np.ndarray, str, tuple[bool, bool]]:
+    """The centreline of a rope whose end (or both ends) touches another stretch of it, making a T.
+
+    The reading for frames where :func:`trace_path` meets junctions of three and finds a free end too
+    few: each such junction is read as an end butting against a stretch that runs straight through
+    (:func:`~gripflow.labelers.rope.touching.touching_readings`). Of the readings that run end to end
+    over every branch once, with a length in ``length_band`` (as in :func:`trace_path`), the one
+    that bends least at its crossings and T's is taken; where a distinct reading bends within
+    ``_TOUCH_MARGIN`` of it, the last passing label ``prior_rc`` picks one, and without it the frame
+    is flagged ambiguous. A touching end is cut back half a width from the junction, to the edge of
+    the stretch it touches.
+
+    Parameters
+    ----------
+    regraph : callable(keep_loops) -> SkeletonGraph
+        The pruned graph afresh; its loops are kept (a loop at a T is the rope's, not a P-shaped end).
+    width_px, start_rc, prior_rc, length_band
+        As in :func:`trace_path`, in the graph's px.
+
+    Returns
+    -------
+    path : (K, 2) ndarray
+        (row, col), empty when it fails.
+    reason : str
+        "" or why not.
+    touching : (bool, bool)
+        Whether the path's first and last ends touch the rope (they are not carried to the mask's edge).
+    """
+    fail = np.empty((0, 2)), "unresolvable crossing (a junction of 3 branches)", (False, False)
+    g = regraph(True)
+    merge_close_junctions(g, max_gap_px=_MERGE_WIDTHS * width_px)
+    merge_degree_two(g, keep_loops=True)
+    reach = max(3, int(round(width_px)))
+    skip = 0.75 * width_px
+    paths, costs, turns, cuts = [], [], [], []
+    for reading in touching_readings(g, width_px, reach, skip):
+        cut = reading.graph
+        merge_degree_two(cut, keep_loops=True)
+        ends = list(reading.ends)
+        if start_rc is not None:
+            ends.sort(key=lambda n: float(np.hypot(*(cut.node_rc[n] - start_rc))))
+        else:
+            ends.sort(key=lambda n: tuple(cut.node_rc[n]))
+        found = _best_walk(cut, ends, {}, reach, skip, np.inf)
+        if found is None:
+            continue
+        seq, _, bending, turn = found
+        path = np.vstack(place_strands(cut, seq, {}, width_px, None))
+        if length_band is not None and not 0.9 * length_band[0] <= path_length(path) <= 1.05 * length_band[1]:
+            continue
+        paths.append(path)
+        costs.append(bending + reading.tee)
+        turns.append(max(turn, reading.tee))
+        cuts.append((ends[0] in reading.touching, ends[1] in reading.touching))
+    if not paths:
+        return fail
+    k, why = pick(paths, costs, _TOUCH_MARGIN, width_px, prior_rc)
+    if k is None:
+        return np.empty((0, 2)), why, (False, False)
+    if turns[k] > _MAX_TURN:
+        angle = np.degrees(np.arccos(np.clip(turns[k] - 1.0, -1.0, 1.0)))
+        return np.empty((0, 2)), f"ambiguous end (the rope turns {180 - angle:.0f} degrees where an end touches it)", \
+            (False, False)
+    path, touching = trim_touching_ends(paths[k], cuts[k], width_px)
+    return path, "", touching
+
+
+_KISS_WAIST = 1.7  # a junction this many rope widths wide at its centre is two strands touching side by side
+
+
+def touching_strands(g: SkeletonGraph, width_px: float, waist_px, reach: int, skip: float) -> dict[int, int]:
+    """Crossings of ``g`` that are two strands touching side by side, each with the one pairing they allow.
+
+    Where two stretches of the rope cross, the mask at the crossing's centre is about one width
+    across (a little more at a steep angle); where they only touch, side by side, it is two. There
+    the two ports on each side of the junction's axis belong to one strand, which bounces off the
+    other instead of crossing it. ``waist_px`` gives the mask's width at (K, 2) graph pixels.
+    Returns crossing node -> the index into ``_PAIRINGS`` of its ports (in ``_best_walk``'s order).
+    """
+    deg = degrees(g)
+    out = {}
+    for n in (n for n in range(len(g.node_rc)) if deg.get(n, 0) == 4):
+        if float(waist_px(np.asarray(g.node_rc[n], float)[None])[0]) < _KISS_WAIST * width_px:
+            continue
+        ports = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
+                [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
+        dirs = [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0)) for b, e in ports]
+        doubled = sum(complex(d[1], d[0]) ** 2 / max(abs(complex(d[1], d[0])) ** 2, 1e-12) for d in dirs)
+        if abs(doubled) < 1e-9:
+            continue
+        axis = np.exp(1j * np.angle(doubled) / 2)
+        side = [np.sign(axis.real * d[0] - axis.imag * d[1]) for d in dirs]  # cross of the axis and each port (x=col)
+        for k, pairs in enumerate(_PAIRINGS):
+            if all(side[i] == side[j] != 0 for i, j in pairs):
+                out[n] = k
+    return out
