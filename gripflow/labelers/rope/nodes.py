@@ -442,7 +442,11 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             nodes = RopeNodes(np.full_like(nodes.nodes_px, np.nan), nodes.length_px, False, reasons[-1],
                               nodes.width_px)
         elif max(head, tail) < 1.5 * nodes.width_px:
-            reasons.append("both rope ends lie at the tape: the order is a guess")
+            order = _order_by_anchor(nodes, anchor)
+            if order is None:
+                reasons.append("both rope ends lie at the tape: the order is a guess")
+            else:
+                nodes = order  # the last passing label, a few frames back, says which end is the tip
     if tip is None:
         reasons.append("no visible tip")
         if nodes.ok and prev is not None and np.all(np.isfinite(prev.nodes_px)):
@@ -479,6 +483,21 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
                      int(np.count_nonzero(mask[y:y + h, x:x + w])),
                      nodes.path_px if ok else None, nodes.width_px if ok else 0.0,
                      None if ok else anchor, 0 if ok else age, nodes.touching if ok else (False, False))
+
+
+def _order_by_anchor(nodes: RopeNodes, anchor: np.ndarray | None) -> RopeNodes | None:
+    """``nodes`` in the order of the last passing label's nodes ``anchor``, where that order is clearly
+    the nearer (mean node distance at most half the other's); None when there is no such label."""
+    if anchor is None or not np.all(np.isfinite(anchor)):
+        return None
+    keep = float(np.linalg.norm(nodes.nodes_px - anchor, axis=1).mean())
+    flip = float(np.linalg.norm(nodes.nodes_px[::-1] - anchor, axis=1).mean())
+    if min(keep, flip) > 0.5 * max(keep, flip):
+        return None
+    if keep <= flip:
+        return nodes
+    return RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason, nodes.width_px,
+                     nodes.path_px[::-1].copy(), nodes.touching[::-1])
 
 
 MAX_TOUCHING_CARRY_WIDTHS = 1.5  # the farthest a touching end is carried on over the rope it touches

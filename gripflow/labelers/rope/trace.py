@@ -216,7 +216,7 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
     best, found = None, []
     kiss = kiss or {}
     for choice in itertools.product(range(3), repeat=len(crossings)):
-        if any(kiss.get(n, k) != k for n, k in zip(crossings, choice)):
+        if any(kiss.get(n) == k for n, k in zip(crossings, choice)):
             continue  # strands lying side by side at this junction touch there, they do not cross
         partner, cost, turn = {}, 0.0, 0.0
         for n, k in zip(crossings, choice):
@@ -312,13 +312,14 @@ _KISS_WAIST = 1.7  # a junction this many rope widths wide at its centre is two 
 
 
 def touching_strands(g: SkeletonGraph, width_px: float, waist_px, reach: int, skip: float) -> dict[int, int]:
-    """Crossings of ``g`` that are two strands touching side by side, each with the one pairing they allow.
+    """Crossings of ``g`` that are two strands touching side by side, each with the pairing they rule out.
 
     Where two stretches of the rope cross, the mask at the crossing's centre is about one width
     across (a little more at a steep angle); where they only touch, side by side, it is two. There
-    the two ports on each side of the junction's axis belong to one strand, which bounces off the
-    other instead of crossing it. ``waist_px`` gives the mask's width at (K, 2) graph pixels.
-    Returns crossing node -> the index into ``_PAIRINGS`` of its ports (in ``_best_walk``'s order).
+    the strands bounce off each other: each pairs two ports next to each other around the junction,
+    and the pairing that joins opposite ports (a crossing) is ruled out; the least bending of the other
+    two is then read as usual. ``waist_px`` gives the mask's width at (K, 2) graph pixels. Returns
+    crossing node -> the index into ``_PAIRINGS`` of the ruled-out pairing (ports in ``_best_walk``'s order).
     """
     deg = degrees(g)
     out = {}
@@ -328,12 +329,9 @@ def touching_strands(g: SkeletonGraph, width_px: float, waist_px, reach: int, sk
         ports = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
                 [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
         dirs = [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0)) for b, e in ports]
-        doubled = sum(complex(d[1], d[0]) ** 2 / max(abs(complex(d[1], d[0])) ** 2, 1e-12) for d in dirs)
-        if abs(doubled) < 1e-9:
-            continue
-        axis = np.exp(1j * np.angle(doubled) / 2)
-        side = [np.sign(axis.real * d[0] - axis.imag * d[1]) for d in dirs]  # cross of the axis and each port (x=col)
+        order = np.argsort([np.arctan2(d[0], d[1]) for d in dirs])
+        across = {frozenset((int(order[0]), int(order[2]))), frozenset((int(order[1]), int(order[3])))}
         for k, pairs in enumerate(_PAIRINGS):
-            if all(side[i] == side[j] != 0 for i, j in pairs):
+            if {frozenset(p) for p in pairs} == across:
                 out[n] = k
     return out

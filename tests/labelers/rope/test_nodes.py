@@ -263,3 +263,19 @@ def test_a_node_that_moved_farther_than_the_rope_can_since_the_last_passing_labe
     for _ in range(params.anchor_frames):
         late = label_frame(_photo(centre, tape=False), params, prev=late)
     assert label_frame(_photo(centre + [0, 70]), params, prev=late).ok  # too long ago to say
+
+
+def test_when_both_ends_lie_at_the_tape_the_last_passing_label_says_which_is_the_tip():
+    from gripflow.labelers.rope.nodes import RopeNodes, _order_by_anchor
+
+    path = np.column_stack([np.linspace(10.0, 200.0, 191), np.full(191, 50.0)])
+    nodes = RopeNodes(path[::19][:10], 190.0, True, "", 8.0, path, (False, True))
+    assert _order_by_anchor(nodes, None) is None
+    kept = _order_by_anchor(nodes, nodes.nodes_px + 2.0)
+    assert kept is nodes
+    flipped = _order_by_anchor(nodes, nodes.nodes_px[::-1] + 2.0)
+    assert np.array_equal(flipped.nodes_px, nodes.nodes_px[::-1]) and flipped.touching == (True, False)
+    assert np.array_equal(flipped.path_px[0], path[-1])
+    # a last label about as near either way round (the rope folded in two) decides nothing
+    folded = np.tile(nodes.nodes_px.mean(axis=0), (10, 1))
+    assert _order_by_anchor(nodes, folded) is None

@@ -96,9 +96,23 @@ def _bounce(width: float) -> np.ndarray:
     return np.vstack([v_in, v_flat[1:], v_out[1:], around[1:], l_in[1:], l_flat[1:], l_out[1:]])
 
 
+def _nudge(width: float) -> np.ndarray:
+    """Straight down, round, and back as a '<' that touches the straight stretch's side and leaves it."""
+    flat, a, arm = 0.75 * width, np.radians(55), 110.0
+    x = 150 + width  # the '<' runs one width beside the straight stretch
+    down = _seg((150, 40), (150, 330), 80)
+    across = _arc((190, 330), 40, np.pi, 0.0, 60)[1:]  # round the bottom, below, to (230, 330)
+    up = _seg((230, 330), (x + arm * np.cos(a), 200 + flat + arm * np.sin(a)))[1:]
+    touch_in = _seg(up[-1], (x, 200 + flat))[1:]
+    touch = _seg((x, 200 + flat), (x, 200 - flat), 12)[1:]
+    leave = _seg((x, 200 - flat), (x + arm * np.cos(a), 200 - flat - arm * np.sin(a)))[1:]
+    return np.vstack([down, across, up, touch_in, touch, leave])
+
+
 @pytest.mark.parametrize("width", [8, 12])
-def test_strands_that_touch_side_by_side_and_part_bounce_rather_than_cross(width):
-    centre = _bounce(width)
+@pytest.mark.parametrize("shape", [_bounce, _nudge])
+def test_strands_that_touch_side_by_side_and_part_bounce_rather_than_cross(width, shape):
+    centre = shape(width)
     mask = drawn_mask(centre, width, shape=(420, 520))
     res = mask_to_nodes(mask, 32, tip_px=tuple(centre[0]), length_band_px=_band(centre))
     assert res.ok, res.reason
