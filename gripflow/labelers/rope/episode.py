@@ -102,7 +102,8 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             if label.ok and outside:
                 anchor, age = anchor_of(prev)
                 label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region",
-                                path_px=None, width_px=0.0, anchor_nodes_px=anchor, anchor_age=age)
+                                path_px=None, width_px=0.0, anchor_nodes_px=anchor, anchor_age=age,
+                                touching=(False, False))
             prev = label  # flagged here too: the next frame does not follow it
             g = frame.gripper
             held = _grasp_node(g, world, held)

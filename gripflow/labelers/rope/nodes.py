@@ -239,11 +239,14 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         The rope's length in the image: rules out readings of an overlap that would make it too long or
         too short.
 
+    An end that butts against another stretch of the rope (a T in the skeleton) is read as such
+    (:func:`~gripflow.labelers.rope.trace.trace_touching`), and ``touching`` says which.
+
     Returns
     -------
     RopeNodes
         ``ok`` False with a reason for an empty mask, an unresolvable crossing,
-        an ambiguous crossing, more or fewer than two ends, or branches off the
+        an ambiguous crossing or end, more or fewer than two ends, or branches off the
         path; ``nodes_px`` is then NaN.
     """
     from skimage.morphology import skeletonize
@@ -310,7 +313,8 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         # an end of the rope may butt against another stretch of it (a T, not a crossing); a loop read as
         # a P-shaped end was walked round whichever way its pixels ran: read which way from the T
         again, why, ends_touch = trace_touching(lambda keep: prune_spurs(build_graph(skel), spur_px, keep_loops=keep),
-                                                width_px=width / f, start_rc=start, prior_rc=prior, length_band=band)
+                                                width_px=width / f, start_rc=start, prior_rc=prior, length_band=band,
+                                                waist_px=section_at)
         if not why:
             path_rc, reason, touching = again, "", ends_touch
         elif why.startswith("ambiguous"):
@@ -517,6 +521,8 @@ def _place_touching_ends(path: np.ndarray, touching: tuple[bool, bool], width_px
         return path, ""
     length_px = float(arc_lengths(np.ascontiguousarray(path))[-1])
     extra_px = (length_m - got[1]) * length_px / got[1]
+    if not np.isfinite(extra_px):
+        return path, ""
     if abs(extra_px) > MAX_TOUCHING_CARRY_WIDTHS * width_px:
         return path, (f"a rope end touching the rope is hidden along it: the rest is {abs(extra_px):.0f} px too "
                       f"{'short' if extra_px > 0 else 'long'}")

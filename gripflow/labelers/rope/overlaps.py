@@ -50,7 +50,8 @@ def overlap_kind(width: np.ndarray) -> str:
     ``"crossing"``: two strands crossing at a shallow angle make an overlap that narrows to about one
     width at the crossing and widens steadily from there to both ends. ``"side"``: strands lying side
     by side keep about two widths, and each keeps its side. ``"stacked"``: one lies on the other, about
-    one width throughout, and the mask does not show which strand leaves by which end.
+    one width throughout, and the mask does not show which strand leaves by which end; so too strands
+    side by side that close in below 1.25 widths at an end (its last 15 %), where they may cross.
     """
     k = len(width)
     if k < 8:

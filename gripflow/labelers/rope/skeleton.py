@@ -41,7 +41,8 @@ class SkeletonGraph:
     node_rc: list[np.ndarray] = field(default_factory=list)  # (row, col) of each node
     branches: list[Branch] = field(default_factory=list)
     node_radius: dict[int, float] = field(default_factory=dict)  # a merged crossing's reach from its centre, px
-    loops_read_as_ends: int = 0  # loops joined to the one branch at their junction (merge_degree_two)
+    loops_read_as_ends: int = 0  # loops joined to the one branch at their junction (merge_degree_two; trace_path
+    # zeroes it when the reading it returns is not this graph's)
 
     def degree(self, node: int) -> int:
         return sum((br.a == node) + (br.b == node) for br in self.branches)

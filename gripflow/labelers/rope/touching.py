@@ -28,6 +28,7 @@ class TouchingReading(NamedTuple):
     graph: SkeletonGraph  # the graph with those ports cut off their junctions
     ends: list[int]  # its two rope ends, the new ones included
     tee: float  # the sum over the cut junctions of 1 + cos between the two ports left: 0 straight through
+    tee_max: float  # the largest of those: the sharpest turn of a touched stretch
     touching: frozenset[int]  # the new end nodes: the rope's ends that touch it
 
 
@@ -50,7 +51,7 @@ def cut_ports(g: SkeletonGraph, cuts: list[tuple[int, int, int]]) -> tuple[Skele
     return out, new
 
 
-def touching_readings(g: SkeletonGraph, width_px: float, reach: int, skip: float) -> list[TouchingReading]:
+def touching_readings(g: SkeletonGraph, reach: int, skip: float) -> list[TouchingReading]:
     """Every way of reading ``g``'s junctions of three as rope ends touching the rope.
 
     Only when that can give the rope its two ends: as many junctions of three as ends are missing
@@ -70,14 +71,14 @@ def touching_readings(g: SkeletonGraph, width_px: float, reach: int, skip: float
                 for b, e in ports[n]] for n in odd}
     out = []
     for choice in itertools.product(range(3), repeat=need):
-        cuts, tee = [], 0.0
+        cuts, tees = [], []
         for n, k in zip(odd, choice):
             b, e = ports[n][k]
             cuts.append((n, b, e))
             i, j = (x for x in range(3) if x != k)
-            tee += 1.0 + float(np.dot(dirs[n][i], dirs[n][j]))
+            tees.append(1.0 + float(np.dot(dirs[n][i], dirs[n][j])))
         cut, new = cut_ports(g, cuts)
-        out.append(TouchingReading(cut, ends + new, tee, frozenset(new)))
+        out.append(TouchingReading(cut, ends + new, sum(tees), max(tees), frozenset(new)))
     return out
 
 
@@ -126,7 +127,7 @@ def trim_touching_ends(path: np.ndarray, flags: tuple[bool, bool], width_px: flo
         near = np.flatnonzero(s < 3.0 * width_px)
         rest = path[s > 4.0 * width_px]
         if len(rest) == 0 or len(near) < 3:
-            return path, (False, False)
+            continue  # too short to say where the touched stretch's edge is: the end stays at the junction
         d = np.min(np.hypot(*(path[near][:, None, :] - rest[None, :, :]).transpose(2, 0, 1)), axis=1)
         order = np.argsort(s[near])  # from the end inwards
         out = np.flatnonzero(d[order] >= 0.5 * width_px)
@@ -136,7 +137,7 @@ def trim_touching_ends(path: np.ndarray, flags: tuple[bool, bool], width_px: flo
         else:
             hi = int(cut) + 1
     if hi - lo < 3:
-        return path, (False, False)
+        return path, (flags[0], flags[1])
     return path[lo:hi], (flags[0], flags[1])
 
 
@@ -151,7 +152,7 @@ def carry_touching_ends(path_uv: np.ndarray, touching: tuple[bool, bool], extra_
     from gripflow.labelers.rope.kernels import arc_lengths
 
     n = sum(touching)
-    if n == 0 or extra_px == 0:
+    if n == 0 or extra_px == 0 or not np.isfinite(extra_px):
         return path_uv
     share = extra_px / n
     out = np.ascontiguousarray(path_uv, dtype=np.float64)

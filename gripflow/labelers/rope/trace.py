@@ -76,7 +76,8 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     label's nodes (N, 2) from the tip, this graph's (row, col), picks the reading that lies nearer
     them; without it, or where it does not clearly prefer one, the frame is flagged ambiguous.
     ``length_band``, the rope's (lowest, highest) length in this graph's px, rules out twice-walked
-    readings that make the rope too long or too short. Without ``section_px`` such junctions are not
+    readings that make the rope too long or too short. At a junction of four whose mask is two widths
+    wide at its centre (``section_px``), strands touch rather than cross (:func:`touching_strands`). Without ``section_px`` such junctions are not
     resolved. ``regraph(keep_loops)`` gives the graph afresh (``g`` is changed by the plain reading),
     pruned with its loops kept or not (``prune_spurs(..., keep_loops=...)``: kept, a loop past a shallow
     crossing can be read); it is called only when the plain reading meets a junction of three.
@@ -88,6 +89,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
         again, why = _trace(regraph(keep_loops), width_px, start_rc, section_px, keep_loops=keep_loops, waist_px=section_px,
                             prior_rc=prior_rc, length_band=length_band)
         if not why:
+            g.loops_read_as_ends = 0  # the reading returned is this one, whose loops are its own
             return again, ""
         if why.startswith("ambiguous overlap"):
             reason = why  # the frame shows an overlap that it cannot resolve: say so
@@ -241,7 +243,8 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
 
 
 def trace_touching(regraph, *, width_px: float, start_rc: np.ndarray | None = None, prior_rc: np.ndarray | None = None,
-                   length_band: tuple[float, float] | None = None) -> tuple[np.ndarray, str, tuple[bool, bool]]:
+                   length_band: tuple[float, float] | None = None,
+                   waist_px=None) -> tuple[np.ndarray, str, tuple[bool, bool]]:
     """The centreline of a rope whose end (or both ends) touches another stretch of it, making a T.
 
     The reading for frames where :func:`trace_path` meets junctions of three and finds a free end too
@@ -259,6 +262,9 @@ def trace_touching(regraph, *, width_px: float, start_rc: np.ndarray | None = No
         The pruned graph afresh; its loops are kept (a loop at a T is the rope's, not a P-shaped end).
     width_px, start_rc, prior_rc, length_band
         As in :func:`trace_path`, in the graph's px.
+    waist_px : callable, optional
+        The mask's width at (K, 2) graph pixels: junctions two widths wide are strands touching,
+        not crossing (:func:`touching_strands`).
 
     Returns
     -------
@@ -276,15 +282,16 @@ def trace_touching(regraph, *, width_px: float, start_rc: np.ndarray | None = No
     reach = max(3, int(round(width_px)))
     skip = 0.75 * width_px
     paths, costs, turns, cuts = [], [], [], []
-    for reading in touching_readings(g, width_px, reach, skip):
+    for reading in touching_readings(g, reach, skip):
         cut = reading.graph
         merge_degree_two(cut, keep_loops=True)
+        kiss = touching_strands(cut, width_px, waist_px, reach, skip) if waist_px is not None else {}
         ends = list(reading.ends)
         if start_rc is not None:
             ends.sort(key=lambda n: float(np.hypot(*(cut.node_rc[n] - start_rc))))
         else:
             ends.sort(key=lambda n: tuple(cut.node_rc[n]))
-        found = _best_walk(cut, ends, {}, reach, skip, np.inf)
+        found = _best_walk(cut, ends, {}, reach, skip, np.inf, kiss=kiss)
         if found is None:
             continue
         seq, _, bending, turn = found
@@ -293,7 +300,7 @@ def trace_touching(regraph, *, width_px: float, start_rc: np.ndarray | None = No
             continue
         paths.append(path)
         costs.append(bending + reading.tee)
-        turns.append(max(turn, reading.tee))
+        turns.append(max(turn, reading.tee_max))
         cuts.append((ends[0] in reading.touching, ends[1] in reading.touching))
     if not paths:
         return fail

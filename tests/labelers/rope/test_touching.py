@@ -55,6 +55,27 @@ def test_an_end_butting_against_the_rope_is_read_as_a_tee_the_right_way_round(wi
     assert np.linalg.norm(end - true_end) < 2.0, (end, true_end)
 
 
+def _both_ends_touch(width: float) -> np.ndarray:
+    """Both ends butt against one straight bar, one from each side, farther apart than a crossing's
+    junctions merge: in at the right, round, up the bar, round the left, and in."""
+    half = width / 2 + 1
+    last = -3 * np.pi / 2 + np.arcsin(half / 70)  # the left loop stops as its cap meets the bar
+    return np.vstack([_seg((150 + half, 130), (250, 130))[:-1], _arc((250, 195), 65, -np.pi / 2, np.pi / 2)[:-1],
+                      _seg((250, 260), (150, 260))[:-1], _seg((150, 260), (150, 60))[:-1],
+                      _arc((150, 130), 70, -np.pi / 2, last)])
+
+
+@pytest.mark.parametrize("width", [8, 12])
+def test_both_ends_touching_one_stretch_are_both_read_as_tees(width):
+    centre = _both_ends_touch(width)
+    mask = drawn_mask(centre, width, shape=(320, 360))
+    res = mask_to_nodes(mask, 24, tip_px=tuple(centre[0]), length_band_px=_band(centre))
+    assert res.ok, res.reason
+    assert res.touching == (True, True)
+    err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 24), axis=1)
+    assert err.mean() < 2.5 and err.max() < width, err.round(1)
+
+
 def _balloon(width: float) -> np.ndarray:
     """Up a straight string into a round balloon, round it, and back to where the string meets it."""
     string = _seg((200, 330), (200, 220))
@@ -72,12 +93,15 @@ def test_an_end_touching_where_either_way_round_fits_is_flagged_unless_the_last_
     truth = resample_polyline(centre, 24)
     alone = mask_to_nodes(mask, 24, tip_px=tuple(centre[0]), length_band_px=_band(centre))
     assert not alone.ok and "ambiguous end" in alone.reason, alone.reason
-    for way in (centre, np.column_stack([400 - centre[:, 0], centre[:, 1]])):
+    mirrored = np.column_stack([400 - centre[:, 0], centre[:, 1]])  # the other way round the balloon
+    for way in (centre, mirrored):
         prior = resample_polyline(way, 24) + 1.0  # a frame ago, a little off
         picked = mask_to_nodes(mask, 24, tip_px=tuple(centre[0]), length_band_px=_band(centre), prior_px=prior)
         assert picked.ok, picked.reason
+        assert picked.touching == (False, True)
         assert np.linalg.norm(picked.nodes_px - resample_polyline(way, 24), axis=1).mean() < 3.0
-    assert np.linalg.norm(truth - resample_polyline(centre, 24)).max() < 1e-9
+    # the two ways round are far apart: picking one is a real choice
+    assert np.linalg.norm(truth - resample_polyline(mirrored, 24), axis=1).mean() > 4 * width
 
 
 def _bounce(width: float) -> np.ndarray:
