@@ -162,3 +162,28 @@ def test_touching_ends_are_carried_on_straight_or_cut_back_by_the_length_asked()
     shorter = carry_touching_ends(path, (True, False), -7.0, 8.0)
     assert polyline_length(shorter) == pytest.approx(93.0, abs=1.0) and np.allclose(shorter[-1], path[-1])
     assert carry_touching_ends(path, (False, False), 5.0, 8.0) is path
+
+
+class _Scale:
+    """A calibration that maps pixels onto the plate at a fixed 1 mm a pixel (what respace_in_world reads)."""
+
+    spacing_px = 20.0
+
+    def pixel_to_world(self, uv, extrapolate_px=0.0):
+        return np.asarray(uv, float) * 1e-3
+
+
+def test_a_touching_end_is_carried_on_by_the_calibrated_length_or_flagged_hidden_along_the_rope():
+    from gripflow.labelers.rope.nodes import MAX_TOUCHING_CARRY_WIDTHS, _place_touching_ends
+
+    path = _seg((0.0, 0.0), (200.0, 0.0), 201)  # 200 px = 0.200 m at 1 mm a pixel
+    width = 10.0
+    carried, why = _place_touching_ends(path, (False, True), width, 0.208, _Scale())
+    assert why == "" and polyline_length(carried) == pytest.approx(208.0, abs=0.5)
+    assert np.allclose(carried[0], path[0]) and carried[-1][0] == pytest.approx(208.0, abs=0.5)
+    # an end lying over the rope for more than 1.5 widths is not placed: where it runs is not seen
+    short = 0.200 + (MAX_TOUCHING_CARRY_WIDTHS * width + 5.0) * 1e-3
+    kept, why = _place_touching_ends(path, (True, False), width, short, _Scale())
+    assert kept is path and "hidden along it" in why and "too short" in why
+    long_, why = _place_touching_ends(path, (True, False), width, 0.180, _Scale())
+    assert long_ is path and "too long" in why
