@@ -58,6 +58,12 @@ class RopeNodes:
     path_px: np.ndarray | None = None
     touching: tuple[bool, bool] = (False, False)
 
+    def reversed(self) -> "RopeNodes":
+        """The same nodes the other way round (node 0 at the other end)."""
+        path = None if self.path_px is None else self.path_px[::-1].copy()
+        return RopeNodes(self.nodes_px[::-1].copy(), self.length_px, self.ok, self.reason, self.width_px, path,
+                         self.touching[::-1])
+
 
 @dataclass(frozen=True)
 class RopeLabel:
@@ -392,8 +398,7 @@ def label_frame(image_bgr: np.ndarray, params: RopeParams, *, prev: RopeLabel | 
             keep = np.linalg.norm(nodes.nodes_px - prev.nodes_px, axis=1).sum()
             flip = np.linalg.norm(nodes.nodes_px[::-1] - prev.nodes_px, axis=1).sum()
             if flip < keep:
-                nodes = RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason,
-                                  nodes.width_px, nodes.path_px[::-1].copy(), nodes.touching[::-1])
+                nodes = nodes.reversed()
     if nodes.ok and calibration is not None and params.length_m and world_length_m is not None:
         ratio = world_length_m / params.length_m
         lo_w, hi_w = params.world_length_band
@@ -435,8 +440,7 @@ def _order_by_anchor(nodes: RopeNodes, anchor: np.ndarray | None) -> RopeNodes |
         return None
     if keep <= flip:
         return nodes
-    return RopeNodes(nodes.nodes_px[::-1].copy(), nodes.length_px, nodes.ok, nodes.reason, nodes.width_px,
-                     nodes.path_px[::-1].copy(), nodes.touching[::-1])
+    return nodes.reversed()
 
 
 MAX_TOUCHING_CARRY_WIDTHS = 1.5  # the farthest a touching end is carried on over the rope it touches

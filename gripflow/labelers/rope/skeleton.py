@@ -17,7 +17,7 @@ import numpy as np
 from gripflow.labelers.rope.graph_kernel import skeleton_graph
 
 __all__ = ["Branch", "SkeletonGraph", "build_graph", "degrees", "merge_close_junctions", "merge_degree_two",
-           "port_direction", "prune_spurs"]
+           "port_direction", "ports_at", "prune_spurs"]
 
 
 @dataclass
@@ -221,6 +221,13 @@ def merge_close_junctions(g: SkeletonGraph, max_gap_px: float) -> None:
                 other.a = keep
             if other.b == gone:
                 other.b = keep
+
+
+def ports_at(g: SkeletonGraph, node: int) -> list[tuple[int, int]]:
+    """The branch ends at ``node`` as (branch, end: 0 its start, 1 its finish): starts first, in branch order
+    (a loop gives two)."""
+    return [(i, 0) for i, br in enumerate(g.branches) if br.a == node] + \
+           [(i, 1) for i, br in enumerate(g.branches) if br.b == node]
 
 
 def port_direction(br: Branch, end: int, reach: int, centre: np.ndarray | None = None, skip: float = 0.0) -> np.ndarray:

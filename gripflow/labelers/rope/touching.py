@@ -15,7 +15,8 @@ from typing import NamedTuple
 import numpy as np
 
 from gripflow.labelers.rope.overlaps import mean_node_distance, nearest_reading
-from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph, degrees, port_direction
+from gripflow.labelers.rope.kernels import arc_lengths, resample
+from gripflow.labelers.rope.skeleton import Branch, SkeletonGraph, degrees, port_direction, ports_at
 
 __all__ = ["TouchingReading", "carry_touching_ends", "cut_ports", "distinct", "pick", "touching_readings", "trim_touching_ends"]
 
@@ -65,8 +66,7 @@ def touching_readings(g: SkeletonGraph, reach: int, skip: float) -> list[Touchin
     need = 2 - len(ends)
     if need not in (1, 2) or len(odd) != need or any(deg[n] != 3 for n in odd):
         return []
-    ports = {n: [(i, 0) for i, br in enumerate(g.branches) if br.a == n] +
-                [(i, 1) for i, br in enumerate(g.branches) if br.b == n] for n in odd}
+    ports = {n: ports_at(g, n) for n in odd}
     dirs = {n: [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0))
                 for b, e in ports[n]] for n in odd}
     out = []
@@ -84,8 +84,6 @@ def touching_readings(g: SkeletonGraph, reach: int, skip: float) -> list[Touchin
 
 def distinct(a: np.ndarray, b: np.ndarray, width_px: float) -> bool:
     """Whether two paths (row, col) are different readings, not one reading drawn twice."""
-    from gripflow.labelers.rope.kernels import resample
-
     nodes = resample(np.ascontiguousarray(b, dtype=np.float64), NODES)
     return min(mean_node_distance(a, nodes), mean_node_distance(a[::-1], nodes)) > 0.5 * width_px
 
@@ -118,7 +116,7 @@ def trim_touching_ends(path: np.ndarray, flags: tuple[bool, bool], width_px: flo
     from the rest of the rope (the touched stretch passes through the junction). Returns the path
     and which of its ends touch.
     """
-    arc = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T))]
+    arc = arc_lengths(np.ascontiguousarray(path, dtype=np.float64))
     lo, hi = 0, len(path)
     for end, flag in enumerate(flags):
         if not flag:
@@ -149,8 +147,6 @@ def carry_touching_ends(path_uv: np.ndarray, touching: tuple[bool, bool], extra_
     where it stops; the rope's known length can. Each touching end goes straight on along its last
     width's direction (or back along the path, for a negative ``extra_px``) at 1 px spacing.
     """
-    from gripflow.labelers.rope.kernels import arc_lengths
-
     n = sum(touching)
     if n == 0 or extra_px == 0 or not np.isfinite(extra_px):
         return path_uv
@@ -169,8 +165,8 @@ def carry_touching_ends(path_uv: np.ndarray, touching: tuple[bool, bool], extra_
             j = min(max(int(np.searchsorted(arc, arc[-1] - max(3.0, width_px))), 0), len(p) - 2)
             d = p[-1] - p[j]
             d = d / max(float(np.hypot(*d)), 1e-9)
-            steps = np.arange(1, int(np.floor(share)) + 1, dtype=float)
-            if share > steps[-1] if len(steps) else share > 0:
+            steps = np.arange(1, int(np.floor(share)) + 1, dtype=float)  # 1 px apart, then to the length asked
+            if share > (steps[-1] if len(steps) else 0.0):
                 steps = np.r_[steps, share]
             p = np.vstack([p, p[-1] + steps[:, None] * d])
         out = np.ascontiguousarray(p if end == 1 else p[::-1])

@@ -16,7 +16,7 @@ import numpy as np
 from gripflow.labelers.rope.overlaps import (nearest_reading, overlap_candidates, overlap_kind,
                                              overlap_sides, path_length, place_strands, through_crossings)
 from gripflow.labelers.rope.skeleton import (Branch, SkeletonGraph, degrees, merge_close_junctions, merge_degree_two,
-                                             port_direction)
+                                             port_direction, ports_at)
 from gripflow.labelers.rope.touching import pick, touching_readings, trim_touching_ends
 
 __all__ = ["trace_path", "trace_touching"]
@@ -210,8 +210,7 @@ def _best_walk(g: SkeletonGraph, ends: list[int], doubled: dict, reach: int, ski
         return [] if every else None
     ports = {}
     for n in crossings:
-        ports[n] = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
-                   [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
+        ports[n] = ports_at(g, n)
     # each port's direction, read where the strand leaves the crossing, once for all pairings
     dirs = {n: [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0))
                 for b, e in ports[n]] for n in crossings}
@@ -333,8 +332,7 @@ def touching_strands(g: SkeletonGraph, width_px: float, waist_px, reach: int, sk
     for n in (n for n in range(len(g.node_rc)) if deg.get(n, 0) == 4):
         if float(waist_px(np.asarray(g.node_rc[n], float)[None])[0]) < _KISS_WAIST * width_px:
             continue
-        ports = [(i, 0) for i, br in enumerate(g.branches) if br.a == n] + \
-                [(i, 1) for i, br in enumerate(g.branches) if br.b == n]
+        ports = ports_at(g, n)
         dirs = [port_direction(g.branches[b], e, reach, g.node_rc[n], skip + g.node_radius.get(n, 0.0)) for b, e in ports]
         order = np.argsort([np.arctan2(d[0], d[1]) for d in dirs])
         across = {frozenset((int(order[0]), int(order[2]))), frozenset((int(order[1]), int(order[3])))}
