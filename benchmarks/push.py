@@ -5,9 +5,10 @@
   HSV mask in the undistorted image, largest contour, the footprint as a template
   at 5° steps, ECC refinement).
 * Models: the learned and the hybrid push models trained on the cards' labelled datasets (their
-  train episodes), rolled out over the held-out episodes' windows beside the analytic model with
-  the card's nominal parameters (it never sees an episode's friction or centre of mass); and the
-  same trained on two shapes, tested on the third (each shape in turn).
+  train episodes), and the physics model (each episode's centre of mass and pusher friction
+  learned from its earlier contact steps), rolled out over the held-out episodes' windows beside
+  the analytic model with the card's nominal parameters (it never sees an episode's friction or
+  centre of mass); and the same trained on two shapes, tested on the third (each shape in turn).
 * Pace: robot time (as for the rope: ``real_pose_period_s`` per recorded pose) per
   second of wall time, one core, collecting the same episodes.
 
@@ -48,11 +49,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def collector_tag() -> str:
-    """A digest of the push collector's sources: its episodes are cached under it."""
+    """A digest of the push collector's sources and the physics it steps (its kernel and mechanics, in
+    ``datasets/push/``): its episodes are cached under it."""
     import hashlib
 
     h = hashlib.sha256()
-    for f in sorted((ROOT / "gripflow" / "collectors" / "push").glob("*.py")):
+    physics = [ROOT / "gripflow" / "datasets" / "push" / f for f in ("quasistatic_kernel.py", "contact_kernel.py",
+                                                                     "mechanics.py")]
+    for f in sorted((ROOT / "gripflow" / "collectors" / "push").glob("*.py")) + physics:
         h.update(f.name.encode() + f.read_bytes())
     return h.hexdigest()[:10]
 
@@ -259,9 +263,11 @@ def evaluate_models(datasets: list[Path], root: Path, minutes: float) -> dict:
     ev = evaluate_push(root / "run-all", datasets, data=data)
     out = {"train_steps": r.train_steps, "train_minutes": train_min, "heldout_windows": ev.windows,
            "analytic_h10_error_mm": ev.errors["mm"]["analytic"][9], "learned_h10_error_mm": ev.errors["mm"]["learned"][9],
-           "hybrid_h10_error_mm": ev.errors["mm"]["hybrid"][9], "static_h10_error_mm": ev.errors["mm"]["static"][9],
+           "hybrid_h10_error_mm": ev.errors["mm"]["hybrid"][9], "physics_h10_error_mm": ev.errors["mm"]["physics"][9],
+           "static_h10_error_mm": ev.errors["mm"]["static"][9],
            "analytic_h10_error_deg": ev.errors["deg"]["analytic"][9], "learned_h10_error_deg": ev.errors["deg"]["learned"][9],
-           "hybrid_h10_error_deg": ev.errors["deg"]["hybrid"][9],
+           "hybrid_h10_error_deg": ev.errors["deg"]["hybrid"][9], "physics_h10_error_deg": ev.errors["deg"]["physics"][9],
+           "best_model": ev.best(10),
            "nmse_h10": {m: ev.errors["nmse"][m][9] for m in ev.errors["nmse"]},
            "best_model_h10_ratio": ev.ratio(10), "table": ev.table()}
     folds = {}
@@ -271,7 +277,8 @@ def evaluate_models(datasets: list[Path], root: Path, minutes: float) -> dict:
                    cards=kept)
         e = evaluate_push(root / f"run-no-{held}", datasets, split="all", cards=[held], data=data)
         folds[held] = {"ratio": e.ratio(10), "analytic_mm": e.errors["mm"]["analytic"][9],
-                       "learned_mm": e.errors["mm"]["learned"][9], "hybrid_mm": e.errors["mm"]["hybrid"][9]}
+                       "learned_mm": e.errors["mm"]["learned"][9], "hybrid_mm": e.errors["mm"]["hybrid"][9],
+                       "physics_mm": e.errors["mm"]["physics"][9], "best": e.best(10)}
     out["heldout_shape_h10_ratio"] = float(np.mean([f["ratio"] for f in folds.values()]))
     out["heldout_shape_by_card"] = folds
     return out
@@ -375,8 +382,9 @@ def main(argv=None) -> int:
           f"({summary['baseline_exact_camera_pose_error_mm_mean']:.3f} mm given the simulator's exact camera)")
     print(f"labelling {summary['label_frames_per_s_per_core']:.0f} frames/s per core")
     print(models["table"])
-    print(f"h10: learned {models['learned_h10_error_mm']:.2f} mm, hybrid {models['hybrid_h10_error_mm']:.2f}, analytic "
-          f"{models['analytic_h10_error_mm']:.2f}, static {models['static_h10_error_mm']:.2f}; best / analytic "
+    print(f"h10: learned {models['learned_h10_error_mm']:.2f} mm, hybrid {models['hybrid_h10_error_mm']:.2f}, physics "
+          f"{models['physics_h10_error_mm']:.2f}, analytic {models['analytic_h10_error_mm']:.2f}, static "
+          f"{models['static_h10_error_mm']:.2f}; best ({models['best_model']}) / analytic "
           f"{models['best_model_h10_ratio']:.3f} (target <= 0.5; trained {models['train_minutes']:.1f} min on "
           f"{models['train_steps']} steps)")
     print(f"held-out shape: best / analytic {models['heldout_shape_h10_ratio']:.3f} (target <= 0.8): "

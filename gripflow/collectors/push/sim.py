@@ -3,7 +3,7 @@
 The object lies on the plate and moves only where the closed fingers (one block) or a wall
 press on it: pushes are slow (10-50 mm/s) and the object light, so its inertia is left out and
 every step solves the quasi-static balance of
-:mod:`~gripflow.collectors.push.quasistatic_kernel`. The plate's friction is that of
+:mod:`~gripflow.datasets.push.quasistatic_kernel`. The plate's friction is that of
 ``support_points`` points spread over the footprint (uniform pressure) or along its outline
 (rim), each carrying the share of the weight a pressure linear in position gives when it
 balances the centre of mass: the limit surface of that pressure distribution, in the object's
@@ -26,24 +26,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripflow.collectors.push.quasistatic_kernel import quasi_static_step
+from gripflow.datasets.push.quasistatic_kernel import quasi_static_step
 from gripflow.datasets.card_specs import Card
-from gripflow.datasets.geometry import inside_polygon
 from gripflow.datasets.push.card import footprint_m
-from gripflow.datasets.push.mechanics import support_weights
+from gripflow.datasets.push.contact import block_half_m
+from gripflow.datasets.push.mechanics import support_points, support_weights
 
-__all__ = ["MU_WALL", "ObjectContact", "PushSim", "block_half_m", "block_m", "plate_wrench", "support_points_m",
+__all__ = ["MU_WALL", "ObjectContact", "PushSim", "block_m", "plate_wrench", "support_points_m",
            "support_weights"]
 
 MU_WALL = 0.5  # PLA against the enclosure's walls
-_BLOCK_EXTRA_M = 0.0005  # the closed fingers' block is 1 mm wider than the two fingers drawn
-
-
-def block_half_m(gripper) -> np.ndarray:
-    """(2,) the closed fingers' block's half length (along the gripper's x) and half width, m."""
-    return np.array([gripper.finger_length_m / 2, gripper.finger_width_m + _BLOCK_EXTRA_M])
-
-
 def block_m(gripper, x: float, y: float, theta: float) -> np.ndarray:
     """(4, 2) the closed fingers' block on the plate, counter-clockwise, m."""
     a, b = block_half_m(gripper)
@@ -78,32 +70,10 @@ def plate_wrench(support_m: np.ndarray, limits_n: np.ndarray, theta: float, twis
 
 
 def support_points_m(card: Card) -> np.ndarray:
-    """(n, 2) support points in the object's frame: the centres of the coarsest grid of square cells with at
-    least ``support_points`` of them on the footprint (uniform pressure), or ``support_points`` points along
-    its outline (rim)."""
+    """(n, 2) the card's support points in the object's frame: :func:`~gripflow.datasets.push.mechanics.support_points`
+    of its footprint, pressure and ``support_points``."""
     obj = card.push_object
-    poly = footprint_m(obj)
-    n = obj.support_points
-    if obj.pressure == "rim":
-        edge = np.roll(poly, -1, axis=0) - poly
-        length = np.linalg.norm(edge, axis=1)
-        s = (np.arange(n) + 0.5) / n * length.sum()
-        k = np.searchsorted(np.cumsum(length), s)
-        start = np.concatenate([[0.0], np.cumsum(length)])[k]
-        pts = poly[k] + edge[k] * ((s - start) / length[k])[:, None]
-        centre = poly.mean(axis=0)
-        inward = centre - pts
-        return pts + inward / np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9) * 0.001
-    lo, hi = poly.min(axis=0), poly.max(axis=0)
-    for k in range(2, 200):  # the coarsest grid of square cells whose centres inside number at least n
-        cell = float((hi - lo).max()) / k
-        xs = lo[0] + (np.arange(int(np.ceil((hi[0] - lo[0]) / cell))) + 0.5) * cell
-        ys = lo[1] + (np.arange(int(np.ceil((hi[1] - lo[1]) / cell))) + 0.5) * cell
-        grid = np.array([[x, y] for y in ys for x in xs])
-        inside = grid[inside_polygon(poly, grid)]
-        if len(inside) >= n:
-            return inside  # each stands for one cell's share of the face: a uniform pressure
-    raise ValueError("no support grid fits the footprint")
+    return support_points(footprint_m(obj), obj.pressure, obj.support_points)
 
 
 @dataclass(frozen=True)

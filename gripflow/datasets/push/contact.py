@@ -1,7 +1,8 @@
 """Where the closed fingers touch the labelled object: the contact point and its normal, in the object's frame.
 
 The closed fingers are one block (``finger_length_m`` along the gripper's θ, two
-``finger_width_m`` across), known from the gripper's own state; the object's
+``finger_width_m`` across; the block the cell collides is :data:`BLOCK_EXTRA_M` wider on each
+side, :func:`block_half_m`), known from the gripper's own state; the object's
 footprint is where its labelled pose puts it. They touch when the gripper is below
 the object's top and the two outlines come within :data:`TOUCH_M`. The normal is
 that of the object's edge at the contact, or, where an object corner meets the
@@ -16,9 +17,10 @@ import numpy as np
 
 from gripflow.datasets.push.mechanics import rotate
 
-__all__ = ["CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "contact_features", "find_contact",
-           "pusher_polygon_m"]
+__all__ = ["BLOCK_EXTRA_M", "CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "contact_features", "find_contact",
+           "block_half_m", "pusher_polygon_m"]
 
+BLOCK_EXTRA_M = 0.0005  # the closed fingers' block is 1 mm wider than the two fingers drawn
 TOUCH_M = 0.0006  # the outlines this close (the pose's error is a fifth of it) are touching
 CORNER_M = 0.001  # a contact this close to an object corner is the corner's
 FLAT_RAD = math.radians(3.0)
@@ -26,9 +28,16 @@ NO_CORNER_M = 0.015  # a disc's contact features: no corner nearer than this
 PRESSED_M = 0.006  # a block face this far inside an object's face still lies on it  # a block face this near parallel to an object face lies flat on it
 
 
+def block_half_m(gripper) -> np.ndarray:
+    """(2,) the closed fingers' block's half length (along the gripper's x) and half width, m: what touches a
+    pushed object."""
+    return np.array([gripper.finger_length_m / 2, gripper.finger_width_m + BLOCK_EXTRA_M])
+
+
 def pusher_polygon_m(gripper_spec, x_m: float, y_m: float, theta_rad: float) -> np.ndarray:
     """(4, 2) the closed fingers' block on the plate, counter-clockwise (``gripper_spec``: the card's gripper,
-    or (length, width) of the block in metres)."""
+    its two fingers as drawn, which the labeller's contact test uses; or (length, width) of a block in metres,
+    e.g. a dataset's recorded collision block, :func:`block_half_m`, which the models roll out against)."""
     if isinstance(gripper_spec, tuple):
         half_along, half_across = gripper_spec[0] / 2, gripper_spec[1] / 2
     else:

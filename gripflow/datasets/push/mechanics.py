@@ -28,7 +28,7 @@ import numpy as np
 from gripflow.datasets.geometry import inside_polygon
 
 __all__ = ["Pushed", "limit_surface_c", "motion_cone", "pressure_grid", "pushed_twist", "quasi_static_twist",
-           "support_weights",
+           "support_points", "support_weights",
            "STICKING", "SLIDING", "NO_CONTACT", "rotate", "twist_at", "wrap_angle"]
 
 NO_CONTACT, STICKING, SLIDING = 0, 1, 2
@@ -62,6 +62,36 @@ def pressure_grid(footprint_m: np.ndarray, *, cells: int = 60) -> np.ndarray:
     ys = np.arange(lo[1] + step / 2, hi[1], step)
     grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     return grid[inside_polygon(poly, grid)]
+
+
+def support_points(footprint_m: np.ndarray, pressure: str, n: int) -> np.ndarray:
+    """(m, 2) support points in the object's frame (m) for a pressure over the footprint (K, 2).
+
+    ``"uniform"``: the centres of the coarsest grid of square cells with at least ``n`` of them on the
+    footprint (each stands for one cell's share of the face); ``"rim"``: ``n`` points along its outline,
+    1 mm inside it.
+    """
+    poly = np.asarray(footprint_m, np.float64)
+    if pressure == "rim":
+        edge = np.roll(poly, -1, axis=0) - poly
+        length = np.linalg.norm(edge, axis=1)
+        s = (np.arange(n) + 0.5) / n * length.sum()
+        k = np.searchsorted(np.cumsum(length), s)
+        start = np.concatenate([[0.0], np.cumsum(length)])[k]
+        pts = poly[k] + edge[k] * ((s - start) / length[k])[:, None]
+        centre = poly.mean(axis=0)
+        inward = centre - pts
+        return pts + inward / np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9) * 0.001
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    for k in range(2, 200):  # the coarsest grid of square cells whose centres inside number at least n
+        cell = float((hi - lo).max()) / k
+        xs = lo[0] + (np.arange(int(np.ceil((hi[0] - lo[0]) / cell))) + 0.5) * cell
+        ys = lo[1] + (np.arange(int(np.ceil((hi[1] - lo[1]) / cell))) + 0.5) * cell
+        grid = np.array([[x, y] for y in ys for x in xs])
+        inside = grid[inside_polygon(poly, grid)]
+        if len(inside) >= n:
+            return inside  # each stands for one cell's share of the face: a uniform pressure
+    raise ValueError("no support grid fits the footprint")
 
 
 def limit_surface_c(footprint_m: np.ndarray, com_m, *, pressure: str = "uniform") -> float:

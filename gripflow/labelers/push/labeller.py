@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gripflow.datasets.push import schema
+from gripflow.datasets.push.contact import block_half_m
 from gripflow.datasets.side_files import normaliser_entry
 from gripflow.labelers.labeller import Labeller
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
@@ -64,5 +65,5 @@ class PushLabeller(Labeller):
             "footprint_m": [list(p) for p in params.footprint_m], "disc_radius_m": params.disc_radius_m,
             "symmetry_order": params.order, "limit_surface_c_m": params.c_m, "com_nominal_m": list(params.com_m),
             "mu_pusher_nominal": params.mu_pusher, "mu_ground_nominal": card.push_object.mu_ground,
-            "mass_kg": card.push_object.mass_kg, "fps": card.fps, "height_m": card.push_object.height_m,
-            "pusher_m": {"length": card.gripper.finger_length_m, "width": 2 * card.gripper.finger_width_m}}}
+            "mass_kg": card.push_object.mass_kg, "pressure": card.push_object.pressure, "fps": card.fps, "height_m": card.push_object.height_m,
+            "pusher_m": {"length": card.gripper.finger_length_m, "width": 2 * float(block_half_m(card.gripper)[1])}}}

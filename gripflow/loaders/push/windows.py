@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.push import schema
-from gripflow.datasets.push.contact import contact_features, find_contact, pusher_polygon_m
+from gripflow.datasets.push.contact import block_half_m, contact_features, find_contact, pusher_polygon_m
 from gripflow.datasets.push.mechanics import pushed_twist
 from gripflow.datasets.push.mechanics import rotate
 from gripflow.errors import DatasetError
@@ -54,6 +54,7 @@ class PushMeta:
     fps: int
     height_m: float
     order: int  # the footprint's symmetry: its turn is known modulo 2π / order (0: a disc, unobservable)
+    pressure: str = "uniform"  # the support's nominal pressure: "uniform" over the footprint or "rim"
 
     @classmethod
     def from_card(cls, card) -> "PushMeta":
@@ -67,8 +68,8 @@ class PushMeta:
         disc = obj.shape == "disc"
         return cls(fp, obj.radius_m if disc else None, limit_surface_c(fp, obj.com_m, pressure=obj.pressure),
                    np.asarray(obj.com_m, np.float64), obj.mu_pusher,
-                   (card.gripper.finger_length_m, 2 * card.gripper.finger_width_m), card.fps, obj.height_m,
-                   0 if disc else symmetry_order(fp))
+                   (card.gripper.finger_length_m, 2 * float(block_half_m(card.gripper)[1])), card.fps, obj.height_m,
+                   0 if disc else symmetry_order(fp), obj.pressure)
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,7 @@ def _meta(prov: dict, root: Path) -> PushMeta:
         return PushMeta(np.asarray(p["footprint_m"], np.float64), p.get("disc_radius_m"), float(p["limit_surface_c_m"]),
                         np.asarray(p["com_nominal_m"], np.float64), float(p["mu_pusher_nominal"]),
                         (float(p["pusher_m"]["length"]), float(p["pusher_m"]["width"])), int(p["fps"]),
-                        float(p["height_m"]), int(p["symmetry_order"]))
+                        float(p["height_m"]), int(p["symmetry_order"]), str(p.get("pressure", "uniform")))
     except (KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"{root / 'meta' / 'gripflow.json'}: no usable push entry ({exc}); push models read "
                            "datasets written by `gripflow label` from push episodes") from None

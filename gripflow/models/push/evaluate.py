@@ -21,11 +21,13 @@ from gripflow.datasets.push.mechanics import pushed_twist, wrap_angle
 from gripflow.errors import CheckpointError
 from gripflow.loaders.push.windows import PushWindows, load_push_data
 from gripflow.models.push.nets import HybridTwist, LearnedTwist, NetConfig
+from gripflow.models.push.physics import physics_rollout
 from gripflow.models.push.rollout import rollout, static_rollout
 
-__all__ = ["METHODS", "PushEvalResult", "analytic_twist_fn", "evaluate_push", "load_push_run", "net_twist_fn"]
+__all__ = ["METHODS", "MODELS", "PushEvalResult", "analytic_twist_fn", "evaluate_push", "load_push_run", "net_twist_fn"]
 
-METHODS = ("learned", "hybrid", "analytic", "static")
+METHODS = ("learned", "hybrid", "physics", "analytic", "static")
+MODELS = ("learned", "hybrid", "physics")  # the models the analytic one is measured against
 
 
 @dataclass(frozen=True)
@@ -41,9 +43,13 @@ class PushEvalResult:
     errors: dict = field(default_factory=dict)
 
     def ratio(self, k: int, measure: str = "mm") -> float:
-        """The better of the learned and hybrid models' error at horizon k over the analytic model's."""
+        """The best of the learned, hybrid and physics models' error at horizon k over the analytic model's."""
         e = self.errors[measure]
-        return min(e["learned"][k - 1], e["hybrid"][k - 1]) / e["analytic"][k - 1]
+        return min(e[m][k - 1] for m in MODELS) / e["analytic"][k - 1]
+
+    def best(self, k: int, measure: str = "mm") -> str:
+        """The name of the model with the least error at horizon k."""
+        return min(MODELS, key=lambda m: self.errors[measure][m][k - 1])
 
     def to_dict(self) -> dict:
         k = min(10, self.horizon)
@@ -55,15 +61,14 @@ class PushEvalResult:
         k = min(10, self.horizon)
         return [f"{self.run} on {self.dataset} ({self.split}: {len(self.episodes)} episodes, {self.windows} windows): "
                 "object pose error per horizon", self.table(),
-                f"best model / analytic at h{k}: {self.ratio(k):.3f} (mm), nmse learned "
-                f"{self.errors['nmse']['learned'][k - 1]:.3f}, hybrid {self.errors['nmse']['hybrid'][k - 1]:.3f}, "
-                f"analytic {self.errors['nmse']['analytic'][k - 1]:.3f}"]
+                f"best model ({self.best(k)}) / analytic at h{k}: {self.ratio(k):.3f} (mm), nmse "
+                + ", ".join(f"{m} {self.errors['nmse'][m][k - 1]:.3f}" for m in (*MODELS, "analytic"))]
 
     def table(self) -> str:
-        head = "k " + "".join(f" {m + ' ' + u:>14s}" for u in ("mm", "deg") for m in METHODS)
+        head = "k " + "".join(f" {m + ' ' + u:>12s}" for u in ("mm", "deg") for m in METHODS)
         rows = [head]
         for k in range(self.horizon):
-            rows.append(f"{k + 1:<2d}" + "".join(f" {self.errors[u][m][k]:14.3f}" for u in ("mm", "deg")
+            rows.append(f"{k + 1:<2d}" + "".join(f" {self.errors[u][m][k]:12.3f}" for u in ("mm", "deg")
                                                  for m in METHODS))
         return "\n".join(rows)
 
@@ -165,6 +170,7 @@ def evaluate_push(run_dir: str | Path, dataset, *, split: str = "auto", horizon:
     periods = np.array([2 * math.pi / max(meta[c].order, 1) for c in windows.card])
     preds = {"learned": rollout(windows, meta, net_twist_fn(learned, windows, meta)),
              "hybrid": rollout(windows, meta, net_twist_fn(hybrid, windows, meta)),
+             "physics": physics_rollout(windows, data),
              "analytic": rollout(windows, meta, analytic_twist_fn(windows, meta)),
              "static": static_rollout(windows)}
     per = {m: horizon_errors(p, windows.target, periods) for m, p in preds.items()}

@@ -190,7 +190,7 @@ def test_an_outline_of_many_corners_squeezed_against_a_wall_is_squeezed_evenly()
     """A user's polygon may have many corners: every corner near a wall is a contact, none dropped for room.
     Squeezed square against the wall by the fingers across its whole top, a long bar sinks evenly and does not
     turn (a fixed buffer of 64 dropped its last wall contacts here, and it turned 0.004 rad into the wall)."""
-    from gripflow.collectors.push.quasistatic_kernel import quasi_static_step
+    from gripflow.datasets.push.quasistatic_kernel import quasi_static_step
 
     xs = np.linspace(-0.02, 0.02, 41)
     foot = np.concatenate([np.stack([xs, np.full(41, -0.005)], 1), np.stack([xs[::-1], np.full(41, 0.005)], 1)])
@@ -212,7 +212,7 @@ def test_an_outline_of_many_corners_squeezed_against_a_wall_is_squeezed_evenly()
 
 def test_an_outline_of_many_corners_along_a_wall_keeps_every_contact():
     """A user's polygon may have many corners: each one near a wall is a contact, none dropped for room."""
-    from gripflow.collectors.push.quasistatic_kernel import _contacts, contact_capacity
+    from gripflow.datasets.push.quasistatic_kernel import _contacts, contact_capacity
 
     xs = np.linspace(-0.02, 0.02, 41)
     foot = np.concatenate([np.stack([xs, np.full(41, -0.005)], 1), np.stack([xs[::-1], np.full(41, 0.005)], 1)])
