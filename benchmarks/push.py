@@ -261,13 +261,13 @@ def evaluate_models(datasets: list[Path], root: Path, minutes: float) -> dict:
     r = train_push(datasets, root / "run-all", settings=PushTrainSettings(minutes=minutes), overwrite=True)
     train_min = (time.perf_counter() - t0) / 60
     ev = evaluate_push(root / "run-all", datasets, data=data)
+    mm, deg = ev.errors["mm"], ev.errors["deg"]
     out = {"train_steps": r.train_steps, "train_minutes": train_min, "heldout_windows": ev.windows,
-           "analytic_h10_error_mm": ev.errors["mm"]["analytic"][9], "learned_h10_error_mm": ev.errors["mm"]["learned"][9],
-           "hybrid_h10_error_mm": ev.errors["mm"]["hybrid"][9], "physics_h10_error_mm": ev.errors["mm"]["physics"][9],
-           "static_h10_error_mm": ev.errors["mm"]["static"][9],
-           "analytic_h10_error_deg": ev.errors["deg"]["analytic"][9], "learned_h10_error_deg": ev.errors["deg"]["learned"][9],
-           "hybrid_h10_error_deg": ev.errors["deg"]["hybrid"][9], "physics_h10_error_deg": ev.errors["deg"]["physics"][9],
+           **{f"{m}_h10_error_mm": mm[m][9] for m in ("analytic", "learned", "hybrid", "physics", "static")},
+           **{f"{m}_h10_error_deg": deg[m][9] for m in ("analytic", "learned", "hybrid", "physics")},
            "best_model": ev.best(10),
+           # the trained networks alone (the physics model needs no training run), for comparison with before
+           "networks_h10_ratio": ev.networks_ratio(10),
            "nmse_h10": {m: ev.errors["nmse"][m][9] for m in ev.errors["nmse"]},
            "best_model_h10_ratio": ev.ratio(10), "table": ev.table()}
     folds = {}
@@ -276,9 +276,8 @@ def evaluate_models(datasets: list[Path], root: Path, minutes: float) -> dict:
         train_push(datasets, root / f"run-no-{held}", settings=PushTrainSettings(minutes=minutes / 2), overwrite=True,
                    cards=kept)
         e = evaluate_push(root / f"run-no-{held}", datasets, split="all", cards=[held], data=data)
-        folds[held] = {"ratio": e.ratio(10), "analytic_mm": e.errors["mm"]["analytic"][9],
-                       "learned_mm": e.errors["mm"]["learned"][9], "hybrid_mm": e.errors["mm"]["hybrid"][9],
-                       "physics_mm": e.errors["mm"]["physics"][9], "best": e.best(10)}
+        folds[held] = {"ratio": e.ratio(10), "networks_ratio": e.networks_ratio(10), "best": e.best(10),
+                       **{f"{m}_mm": e.errors["mm"][m][9] for m in ("analytic", "learned", "hybrid", "physics")}}
     out["heldout_shape_h10_ratio"] = float(np.mean([f["ratio"] for f in folds.values()]))
     out["heldout_shape_by_card"] = folds
     return out
@@ -388,7 +387,8 @@ def main(argv=None) -> int:
           f"{models['best_model_h10_ratio']:.3f} (target <= 0.5; trained {models['train_minutes']:.1f} min on "
           f"{models['train_steps']} steps)")
     print(f"held-out shape: best / analytic {models['heldout_shape_h10_ratio']:.3f} (target <= 0.8): "
-          + ", ".join(f"{c} {f['ratio']:.2f}" for c, f in models["heldout_shape_by_card"].items()))
+          + ", ".join(f"{c} {f['ratio']:.2f} ({f['best']})" for c, f in models["heldout_shape_by_card"].items()))
+    print(f"the trained networks alone: best / analytic {models['networks_h10_ratio']:.3f}")
     print(f"push to target ({args.pairs} pairs, {targets['rgmc_model']} model): MPC {targets['rgmc_score_mpc']:.1f}, "
           f"straight line {targets['rgmc_score_baseline']:.1f} (ratio {targets['rgmc_score_ratio']:.2f}, target >= 1.5); "
           f"mean IoU over the last 60 s: MPC {targets['rgmc_late_iou_mpc']:.2f} (target >= 0.8), "

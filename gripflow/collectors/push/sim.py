@@ -36,6 +36,8 @@ __all__ = ["MU_WALL", "ObjectContact", "PushSim", "block_m", "plate_wrench", "su
            "support_weights"]
 
 MU_WALL = 0.5  # PLA against the enclosure's walls
+
+
 def block_m(gripper, x: float, y: float, theta: float) -> np.ndarray:
     """(4, 2) the closed fingers' block on the plate, counter-clockwise, m."""
     a, b = block_half_m(gripper)

@@ -17,8 +17,8 @@ import numpy as np
 
 from gripflow.datasets.push.mechanics import rotate
 
-__all__ = ["BLOCK_EXTRA_M", "CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "contact_features", "find_contact",
-           "block_half_m", "pusher_polygon_m"]
+__all__ = ["BLOCK_EXTRA_M", "CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "block_half_m",
+           "contact_features", "find_contact", "pusher_polygon_m"]
 
 BLOCK_EXTRA_M = 0.0005  # the closed fingers' block is 1 mm wider than the two fingers drawn
 TOUCH_M = 0.0006  # the outlines this close (the pose's error is a fifth of it) are touching

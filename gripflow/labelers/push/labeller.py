@@ -65,5 +65,8 @@ class PushLabeller(Labeller):
             "footprint_m": [list(p) for p in params.footprint_m], "disc_radius_m": params.disc_radius_m,
             "symmetry_order": params.order, "limit_surface_c_m": params.c_m, "com_nominal_m": list(params.com_m),
             "mu_pusher_nominal": params.mu_pusher, "mu_ground_nominal": card.push_object.mu_ground,
-            "mass_kg": card.push_object.mass_kg, "pressure": card.push_object.pressure, "fps": card.fps, "height_m": card.push_object.height_m,
-            "pusher_m": {"length": card.gripper.finger_length_m, "width": 2 * float(block_half_m(card.gripper)[1])}}}
+            "mass_kg": card.push_object.mass_kg, "pressure": card.push_object.pressure, "fps": card.fps,
+            "height_m": card.push_object.height_m,
+            # the block the cell collides, not the fingers as drawn: what the models roll out against
+            "pusher_m": {"length": card.gripper.finger_length_m,
+                         "width": 2 * float(block_half_m(card.gripper)[1])}}}

@@ -24,10 +24,10 @@ from gripflow.models.push.nets import HybridTwist, LearnedTwist, NetConfig
 from gripflow.models.push.physics import physics_rollout
 from gripflow.models.push.rollout import rollout, static_rollout
 
-__all__ = ["METHODS", "MODELS", "PushEvalResult", "analytic_twist_fn", "evaluate_push", "load_push_run", "net_twist_fn"]
+__all__ = ["METHODS", "SCORED", "PushEvalResult", "analytic_twist_fn", "evaluate_push", "load_push_run", "net_twist_fn"]
 
 METHODS = ("learned", "hybrid", "physics", "analytic", "static")
-MODELS = ("learned", "hybrid", "physics")  # the models the analytic one is measured against
+SCORED = ("learned", "hybrid", "physics")  # the models the analytic one is measured against
 
 
 @dataclass(frozen=True)
@@ -45,11 +45,16 @@ class PushEvalResult:
     def ratio(self, k: int, measure: str = "mm") -> float:
         """The best of the learned, hybrid and physics models' error at horizon k over the analytic model's."""
         e = self.errors[measure]
-        return min(e[m][k - 1] for m in MODELS) / e["analytic"][k - 1]
+        return min(e[m][k - 1] for m in SCORED) / e["analytic"][k - 1]
+
+    def networks_ratio(self, k: int, measure: str = "mm") -> float:
+        """The better of the two trained networks (learned, hybrid) at horizon k over the analytic model."""
+        e = self.errors[measure]
+        return min(e["learned"][k - 1], e["hybrid"][k - 1]) / e["analytic"][k - 1]
 
     def best(self, k: int, measure: str = "mm") -> str:
         """The name of the model with the least error at horizon k."""
-        return min(MODELS, key=lambda m: self.errors[measure][m][k - 1])
+        return min(SCORED, key=lambda m: self.errors[measure][m][k - 1])
 
     def to_dict(self) -> dict:
         k = min(10, self.horizon)
@@ -62,7 +67,7 @@ class PushEvalResult:
         return [f"{self.run} on {self.dataset} ({self.split}: {len(self.episodes)} episodes, {self.windows} windows): "
                 "object pose error per horizon", self.table(),
                 f"best model ({self.best(k)}) / analytic at h{k}: {self.ratio(k):.3f} (mm), nmse "
-                + ", ".join(f"{m} {self.errors['nmse'][m][k - 1]:.3f}" for m in (*MODELS, "analytic"))]
+                + ", ".join(f"{m} {self.errors['nmse'][m][k - 1]:.3f}" for m in (*SCORED, "analytic"))]
 
     def table(self) -> str:
         head = "k " + "".join(f" {m + ' ' + u:>12s}" for u in ("mm", "deg") for m in METHODS)

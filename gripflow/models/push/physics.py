@@ -32,10 +32,11 @@ from numba import njit
 from gripflow.datasets.push.mechanics import support_points, support_weights, wrap_angle
 from gripflow.datasets.push.quasistatic_kernel import quasi_static_step
 
-__all__ = ["PhysicsConfig", "PhysicsModel", "identify_episodes", "physics_rollout"]
+__all__ = ["EpisodeEstimates", "PhysicsConfig", "PhysicsModel", "identify_episodes", "physics_rollout"]
 
-_FAR_WALLS = np.array([-1e3, 1e3, -1e3, 1e3])  # no walls: windows are in the object's frame, away from them
-_WEIGHT_N = 0.03  # the plate's total friction (about a 10 g object's): quasi-static motion does not depend on it
+# no walls: the collector keeps its pushes 10 mm from them, and a window's frame is the object's, not the plate's
+_FAR_WALLS = np.array([-1e3, 1e3, -1e3, 1e3])
+_WEIGHT_N = 0.03  # the plate's total friction (N); quasi-static motion does not depend on it
 
 
 @dataclass(frozen=True)
@@ -102,8 +103,9 @@ class PhysicsModel:
     Parameters
     ----------
     meta : PushMeta
-        The dataset's nominal object and pusher.
+        The dataset's nominal object and pusher (its footprint, pressure and collision block).
     config : PhysicsConfig
+        The support grid's size and the steps a frame.
     """
 
     def __init__(self, meta, config: PhysicsConfig = PhysicsConfig()):
@@ -157,7 +159,8 @@ class EpisodeEstimates:
     prior: tuple
 
     def at(self, t0: int) -> tuple[np.ndarray, float, float]:
-        """(com_m, mu_pusher, turn_rad) known at frame t₀: after the steps whose motion ends by t₀."""
+        """(com_m (2,) m, mu_pusher, turn_rad) known at frame t₀ (an index into the dataset's frames): after
+        the steps whose motion ends by t₀, else the prior."""
         i = int(np.searchsorted(self.frame, t0, side="left")) - 1  # steps t < t₀ end at t + 1 <= t₀
         if i < 0:
             return self.prior
@@ -165,7 +168,11 @@ class EpisodeEstimates:
 
 
 def _filter_episode(model: PhysicsModel, data, frames: np.ndarray) -> EpisodeEstimates:
-    """Run the extended Kalman filter over one episode's contact steps ``frames`` (in time order)."""
+    """Run the extended Kalman filter over one episode's contact steps ``frames`` (in time order).
+
+    A step whose poses or fingers are not all finite, or whose observation lies beyond the filter's
+    99.9 % gate (a bad pose fit, a wall), leaves the estimates as they were.
+    """
     cfg, meta = model.config, model.meta
     disc = model.disc_r > 0
     x = np.array([meta.com_m[0], meta.com_m[1], meta.mu_pusher], np.float64)
@@ -174,38 +181,46 @@ def _filter_episode(model: PhysicsModel, data, frames: np.ndarray) -> EpisodeEst
     prior = (x[:2].copy(), float(x[2]), 0.0)
     h = np.array([2e-4, 2e-4, 0.02 * meta.mu_pusher])  # finite-difference steps
     out_c, out_mu, out_turn = [], [], []
-    seen_turn = not disc and meta.order != 0
-    r_diag = np.array([cfg.noise_mm ** 2, cfg.noise_mm ** 2] + ([cfg.noise_rad ** 2] if seen_turn else []))
-    lo_c = np.asarray(meta.footprint_m).min(axis=0)
-    hi_c = np.asarray(meta.footprint_m).max(axis=0)
+    n_obs = 2 if disc else 3  # a disc's turn is not in its labels
+    R = np.diag([cfg.noise_mm ** 2, cfg.noise_mm ** 2, cfg.noise_rad ** 2][:n_obs])
+    gate = (13.8, 16.3)[n_obs - 2]  # χ² at 99.9 %, 2 and 3 degrees of freedom
+    # the centre of mass stays well inside the footprint's box (where the linear pressure still balances it)
+    foot = np.asarray(meta.footprint_m)
+    mid, half = (foot.min(axis=0) + foot.max(axis=0)) / 2, (foot.max(axis=0) - foot.min(axis=0)) / 2
+    lo_c, hi_c = mid - 0.6 * half, mid + 0.6 * half
+    period = 2 * np.pi / meta.order if not disc else 2 * np.pi
     for t in frames:
-        pose = data.pose[t].copy()
+        pose, nxt = data.pose[t].copy(), data.pose[t + 1]
+        pusher = data.pusher[t:t + 2]
         pose[2] = turn if disc else pose[2]
-        rows = np.repeat(x[None], 4, axis=0)
-        rows[1:, :] += np.diag(h)
-        pusher = np.repeat(data.pusher[t:t + 2][None], 4, axis=0)
-        pushing = np.ones((4, 1), bool)
-        end = model.replay(np.repeat(pose[None], 4, axis=0), pusher, pushing, rows[:, :2], rows[:, 2])[:, 0]
-        move = end - pose  # (4, 3) the predicted motion over the frame
-        z_hat = np.concatenate([move[:, :2] * 1e3, move[:, 2:3]], axis=1)  # mm, mm, rad
-        nxt = data.pose[t + 1]
-        turned = float(wrap_angle(nxt[2] - data.pose[t][2], 2 * np.pi / max(meta.order, 1))) if seen_turn else 0.0
-        z = np.array([(nxt[0] - data.pose[t][0]) * 1e3, (nxt[1] - data.pose[t][1]) * 1e3, turned])
-        J = (z_hat[1:] - z_hat[0]).T / h  # (3 obs, 3 params)
-        obs = slice(0, 3) if seen_turn else slice(0, 2)
-        H = J[obs]
-        S = H @ P @ H.T + np.diag(r_diag)
-        K = P @ H.T @ np.linalg.inv(S)
-        dx = K @ (z[obs] - z_hat[0, obs])
-        x_new = x + dx
-        x_new[:2] = np.clip(x_new[:2], lo_c, hi_c)
-        x_new[2] = np.clip(x_new[2], 0.02, 1.5)
-        P = (np.eye(3) - K @ H) @ P
-        if disc:  # the disc turns as the model says, with the parameters as now estimated
-            turn += float(z_hat[0, 2] + J[2] @ (x_new - x))
-            # the carried turn drifts, and the centre of mass's place with it
-            P = P + np.diag([(cfg.turn_noise_rad * cfg.com_prior_m) ** 2] * 2 + [0.0])
-        x = x_new
+        if np.isfinite(pose).all() and np.isfinite(pusher).all() and np.isfinite(nxt[:n_obs]).all():
+            rows = np.repeat(x[None], 4, axis=0)
+            rows[1:, :] += np.diag(h)
+            pushing = np.full((4, 1), bool(data.lowered[t] and data.lowered[t + 1]))
+            end = model.replay(np.repeat(pose[None], 4, axis=0), np.repeat(pusher[None], 4, axis=0), pushing,
+                               rows[:, :2], rows[:, 2])[:, 0]
+            move = end - pose  # (4, 3) the predicted motion over the frame
+            z_hat = np.concatenate([move[:, :2] * 1e3, move[:, 2:3]], axis=1)  # mm, mm, rad
+            z = np.array([(nxt[0] - pose[0]) * 1e3, (nxt[1] - pose[1]) * 1e3,
+                          0.0 if disc else float(wrap_angle(nxt[2] - pose[2], period))])
+            J = (z_hat[1:] - z_hat[0]).T / h  # (3 observations, 3 parameters)
+            H = J[:n_obs]
+            S = H @ P @ H.T + R
+            nu = z[:n_obs] - z_hat[0, :n_obs]
+            if np.isfinite(S).all() and np.isfinite(nu).all() and float(nu @ np.linalg.solve(S, nu)) <= gate:
+                K = np.linalg.solve(S, H @ P).T
+                x_new = x + K @ nu
+                x_new[:2] = np.clip(x_new[:2], lo_c, hi_c)
+                x_new[2] = np.clip(x_new[2], 0.02, 1.5)
+                A = np.eye(3) - K @ H
+                P = A @ P @ A.T + K @ R @ K.T  # Joseph's form: stays symmetric and positive
+                P = (P + P.T) / 2
+                if disc:  # the disc turns as the model says, with the parameters as now estimated
+                    turn += float(z_hat[0, 2] + J[2] @ (x_new - x))
+                    # the carried turn drifts, and the centre of mass's place with it
+                    off = max(float(np.linalg.norm(x_new[:2] - meta.com_m)), 0.001)
+                    P[:2, :2] += np.eye(2) * (cfg.turn_noise_rad * off) ** 2
+                x = x_new
         out_c.append(x[:2].copy())
         out_mu.append(float(x[2]))
         out_turn.append(turn)
@@ -215,8 +230,22 @@ def _filter_episode(model: PhysicsModel, data, frames: np.ndarray) -> EpisodeEst
 
 
 def identify_episodes(data, episodes, config: PhysicsConfig = PhysicsConfig()) -> dict:
-    """{episode: :class:`EpisodeEstimates`} for ``episodes`` of :class:`~gripflow.loaders.push.windows.PushData`:
-    the filter run over each episode's labelled contact steps, in time order."""
+    """Each episode's centre of mass and pusher friction, learned from its labelled contact steps.
+
+    Parameters
+    ----------
+    data : PushData
+        A push dataset's frames (:func:`~gripflow.loaders.push.windows.load_push_data`).
+    episodes : array of int
+        The episodes to run the filter over.
+    config : PhysicsConfig
+
+    Returns
+    -------
+    dict
+        {episode: :class:`EpisodeEstimates`}, the estimates after each of its contact steps (an episode
+        without one is left out: its windows get the nominal values).
+    """
     models: dict = {}
     out = {}
     frames = data.steps["frame"]
@@ -225,14 +254,32 @@ def identify_episodes(data, episodes, config: PhysicsConfig = PhysicsConfig()) -
         if not len(f):
             continue
         card = data.card[f[0]]
-        model = models.setdefault(card, PhysicsModel(data.meta[card], config))
-        out[ep] = _filter_episode(model, data, f)
+        if card not in models:
+            models[card] = PhysicsModel(data.meta[card], config)
+        out[ep] = _filter_episode(models[card], data, f)
     return out
 
 
-def physics_rollout(windows, data, config: PhysicsConfig = PhysicsConfig(), estimates: dict | None = None) -> np.ndarray:
-    """(W, H, 3) the physics model's poses over each window (t₀'s object frame, as
-    :func:`~gripflow.models.push.rollout.rollout`), each with its episode's parameters as known at t₀."""
+def physics_rollout(windows, data, config: PhysicsConfig = PhysicsConfig(),
+                    estimates: dict | None = None) -> np.ndarray:
+    """The physics model rolled out over push windows, each with its episode's parameters as known at t₀.
+
+    Parameters
+    ----------
+    windows : PushWindows
+        Windows of ``data`` (their fingers' path in t₀'s object frame).
+    data : PushData
+        The dataset they come from (its episodes' earlier contact steps teach the parameters).
+    config : PhysicsConfig
+    estimates : dict, optional
+        :func:`identify_episodes`' result, when already at hand.
+
+    Returns
+    -------
+    (W, H, 3) ndarray
+        The object's poses over t₀+1..t₀+H in t₀'s object frame (m, rad), as
+        :func:`~gripflow.models.push.rollout.rollout` gives them.
+    """
     eps = np.unique(data.episode[windows.start])
     estimates = estimates if estimates is not None else identify_episodes(data, eps, config)
     w_n, h = len(windows), windows.horizon

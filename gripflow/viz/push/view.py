@@ -99,12 +99,13 @@ class PushView(ViewLayer):
         return entities
 
     def predictions(self, rr, rec, root, episode: int, run: str, t, cols, lo, hi, units) -> list[str]:
-        """The run's learned and hybrid models and the analytic model, each rolled out 5 frames from every
-        contact frame of the episode: the predicted positions on the plate (mm), drawn at the start frame,
-        beside where the object really was 5 frames later."""
+        """The run's learned and hybrid models, the physics model and the analytic model, each rolled out 5
+        frames from every contact frame of the episode: the predicted positions on the plate (mm), drawn at
+        the start frame, beside where the object really was 5 frames later."""
         from gripflow.errors import ViewError
         from gripflow.loaders.push.windows import PushWindows, load_push_data
         from gripflow.models.push.evaluate import analytic_twist_fn, load_push_run, net_twist_fn
+        from gripflow.models.push.physics import physics_rollout
         from gripflow.models.push.rollout import rollout
 
         _, learned, hybrid = load_push_run(run)
@@ -120,10 +121,12 @@ class PushView(ViewLayer):
         frames = w.start - first
         theta0 = np.nan_to_num(w.pose0[:, 2])
         out = []
-        for name, fn, colour in (("learned", net_twist_fn(learned, w, data.meta), [90, 160, 255]),
-                                 ("hybrid", net_twist_fn(hybrid, w, data.meta), [60, 220, 90]),
-                                 ("analytic", analytic_twist_fn(w, data.meta), [255, 230, 80])):
-            pred = rollout(w, data.meta, fn)[:, -1]
+        preds = (("learned", rollout(w, data.meta, net_twist_fn(learned, w, data.meta)), [90, 160, 255]),
+                 ("hybrid", rollout(w, data.meta, net_twist_fn(hybrid, w, data.meta)), [60, 220, 90]),
+                 ("physics", physics_rollout(w, data), [240, 120, 240]),
+                 ("analytic", rollout(w, data.meta, analytic_twist_fn(w, data.meta)), [255, 230, 80]))
+        for name, rolled, colour in preds:
+            pred = rolled[:, -1]
             at = rotate(pred[:, :2], theta0) + w.pose0[:, :2]
             full = np.full((len(t), 1, 2), np.nan)
             full[frames, 0] = at * 1000

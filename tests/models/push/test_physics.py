@@ -117,3 +117,21 @@ def test_a_disc_whose_turn_is_unseen_still_gets_its_centre_of_mass():
     # the offset's size is seen whatever the carried turn's error; the turn itself tracks the simulator's
     assert abs(np.linalg.norm(learned_com) - np.linalg.norm(com)) < 0.0008
     assert abs(turn - (poses[-1, 2] - poses[0, 2])) < math.radians(25)
+
+
+def test_a_lost_or_wild_pose_does_not_derail_the_filter():
+    card = load_card(CARD)
+    com, mu = np.array([0.0022, -0.0018]), 0.33
+    poses, pusher, lowered = _pushes(card, com, mu)
+    clean = identify_episodes(_data(card, poses, pusher, lowered, noise_m=0.00005), [0])[0]
+    data = _data(card, poses, pusher, lowered, noise_m=0.00005)
+    steps = data.steps["frame"]
+    data.pose[steps[5]] = np.nan  # a frame the labeller could not fit
+    data.pose[steps[20], :2] += 0.005  # a fit 5 mm off
+    est = identify_episodes(data, [0])[0]
+    assert np.isfinite(est.com_m).all() and np.isfinite(est.mu_pusher).all()
+    learned_com, learned_mu, _ = est.at(len(poses))
+    assert np.linalg.norm(learned_com - com) < 0.0007 and abs(learned_mu - mu) < 0.05
+    # the steps it could not use changed nothing
+    np.testing.assert_allclose(est.com_m[4], est.com_m[5])
+    assert np.linalg.norm(clean.at(len(poses))[0] - learned_com) < 0.0005
