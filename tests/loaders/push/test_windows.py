@@ -54,3 +54,27 @@ def test_the_torch_dataset_batches_and_splits_by_episode(push_dataset):
 def test_a_dataset_without_push_features_is_refused_listing_them(label_dataset):
     with pytest.raises(DatasetError, match="not a push dataset: it lacks observation.object.pose"):
         load_push_data(label_dataset[0])
+
+
+def test_the_meta_holds_the_collision_block_and_pressure_and_old_datasets_still_load(push_dataset, tmp_path):
+    import json
+    import shutil
+
+    from gripflow.datasets import load_card
+    from gripflow.datasets.push.contact import block_half_m
+
+    root, _ = push_dataset
+    meta = load_push_data(root).meta["push-t"]
+    card = load_card("push-t")
+    # the block the cell collides (1 mm wider than the two fingers drawn), which the models roll out against
+    assert meta.pusher_m[1] == pytest.approx(2 * block_half_m(card.gripper)[1])
+    assert meta.pusher_m[1] == pytest.approx(2 * card.gripper.finger_width_m + 0.001)
+    assert meta.pressure == card.push_object.pressure
+    # a dataset labelled before the provenance recorded the pressure reads as uniform
+    old = tmp_path / "old"
+    shutil.copytree(root, old)
+    prov_file = old / "meta" / "gripflow.json"
+    prov = json.loads(prov_file.read_text())
+    del prov["push"]["pressure"]
+    prov_file.write_text(json.dumps(prov))
+    assert load_push_data(old).meta["push-t"].pressure == "uniform"
