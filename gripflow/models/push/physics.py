@@ -10,7 +10,7 @@ taken one step back, before its ellipsoid:
   object's outline exactly, and every step is the quasi-static balance that
   :mod:`gripflow.datasets.push.quasistatic_kernel` solves (a point contact sticks or slides; a face
   on a face is a line contact). The grid (``support_points``) is the model's own, finer than a
-  simulator's, and the block is the dataset's nominal fingers.
+  simulator's, and the block is the one the dataset's provenance records (the collision block).
 * **The learned parameters.** What the card does not know, each episode's centre of mass and pusher
   friction, is estimated from the episode's labelled contact steps before a window's start: an
   extended Kalman filter over (c_x, c_y, μ_p), each step's observation the object's labelled motion

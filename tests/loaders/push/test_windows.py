@@ -70,11 +70,14 @@ def test_the_meta_holds_the_collision_block_and_pressure_and_old_datasets_still_
     assert meta.pusher_m[1] == pytest.approx(2 * block_half_m(card.gripper)[1])
     assert meta.pusher_m[1] == pytest.approx(2 * card.gripper.finger_width_m + 0.001)
     assert meta.pressure == card.push_object.pressure
-    # a dataset labelled before the provenance recorded the pressure reads as uniform
+    # the recorded pressure is what the loader reads; one labelled before it was recorded reads as uniform
     old = tmp_path / "old"
     shutil.copytree(root, old)
     prov_file = old / "meta" / "gripflow.json"
     prov = json.loads(prov_file.read_text())
+    prov["push"]["pressure"] = "rim"
+    prov_file.write_text(json.dumps(prov))
+    assert load_push_data(old).meta["push-t"].pressure == "rim"
     del prov["push"]["pressure"]
     prov_file.write_text(json.dumps(prov))
     assert load_push_data(old).meta["push-t"].pressure == "uniform"

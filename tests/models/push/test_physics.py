@@ -70,7 +70,7 @@ def test_the_replay_is_the_simulators_motion_given_its_support_and_parameters():
     model = PhysicsModel(PushMeta.from_card(card), PhysicsConfig(support_points=card.push_object.support_points))
     pushing = (lowered[:-1] & lowered[1:])[None]
     out = model.replay(poses[None, 0], pusher[None], pushing, com[None], np.array([mu]))[0]
-    # the same motion to the solvers' tolerance (the plate's friction is scaled otherwise): 0.1 µm, 0.006°
+    # the same motion to the solvers' tolerance (the plate's friction is scaled otherwise): 1 µm, 0.006°
     assert np.abs(poses[1:, :2] - out[:, :2]).max() < 1e-6 and np.abs(poses[1:, 2] - out[:, 2]).max() < 1e-4
     # the nominal parameters move it elsewhere: the parameters matter
     nominal = model.replay(poses[None, 0], pusher[None], pushing, model.meta.com_m[None],
@@ -91,9 +91,10 @@ def test_the_filter_learns_an_episodes_centre_of_mass_and_friction_from_noisy_po
     # unwrapped turn keeps one frame over an episode), so the centre of mass is comparable
     assert np.linalg.norm(learned_com - com) < 0.0007, learned_com
     assert abs(learned_mu - mu) < 0.05, learned_mu
-    # and it predicts the episode's motion better than the card's nominal parameters
+    # and what it knew before the last push predicts that push better than the card's nominal parameters
     model = PhysicsModel(data.meta[CARD])
     last = slice(len(poses) - 14, len(poses) - 1)
+    before_com, before_mu, _ = est.at(len(poses) - 14)
     pushing = (lowered[last][:-1] & lowered[last][1:])[None]
     truth = poses[last][1:, :2]
 
@@ -101,7 +102,7 @@ def test_the_filter_learns_an_episodes_centre_of_mass_and_friction_from_noisy_po
         return np.linalg.norm(model.replay(poses[last][None, 0], pusher[last][None], pushing, np.asarray(c)[None],
                                            np.array([m]))[0, :, :2] - truth, axis=1).max()
 
-    assert err(learned_com, learned_mu) < 0.5 * err(data.meta[CARD].com_m, data.meta[CARD].mu_pusher)
+    assert err(before_com, before_mu) < 0.5 * err(data.meta[CARD].com_m, data.meta[CARD].mu_pusher)
 
 
 def test_a_disc_whose_turn_is_unseen_still_gets_its_centre_of_mass():
@@ -116,7 +117,9 @@ def test_a_disc_whose_turn_is_unseen_still_gets_its_centre_of_mass():
     learned_com, _, turn = est.at(len(poses))
     # the offset's size is seen whatever the carried turn's error; the turn itself tracks the simulator's
     assert abs(np.linalg.norm(learned_com) - np.linalg.norm(com)) < 0.0008
-    assert abs(turn - (poses[-1, 2] - poses[0, 2])) < math.radians(25)
+    true_turn = poses[-1, 2] - poses[0, 2]
+    assert abs(true_turn) > math.radians(20)  # it did turn, so a filter that did not carry it would miss
+    assert abs(turn - true_turn) < math.radians(5)
 
 
 def test_a_lost_or_wild_pose_does_not_derail_the_filter():
@@ -132,6 +135,8 @@ def test_a_lost_or_wild_pose_does_not_derail_the_filter():
     assert np.isfinite(est.com_m).all() and np.isfinite(est.mu_pusher).all()
     learned_com, learned_mu, _ = est.at(len(poses))
     assert np.linalg.norm(learned_com - com) < 0.0007 and abs(learned_mu - mu) < 0.05
-    # the steps it could not use changed nothing
-    np.testing.assert_allclose(est.com_m[4], est.com_m[5])
+    # the steps it could not use changed nothing: the two around the lost pose, the two around the wild one
+    for skipped, before in ((4, 3), (5, 3), (19, 18), (20, 18)):
+        np.testing.assert_array_equal(est.com_m[skipped], est.com_m[before])
+        assert est.mu_pusher[skipped] == est.mu_pusher[before]
     assert np.linalg.norm(clean.at(len(poses))[0] - learned_com) < 0.0005

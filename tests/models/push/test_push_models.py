@@ -51,7 +51,7 @@ def test_train_and_eval_push_from_the_command_line(push_dataset, tmp_path, capsy
     assert r.split == "val" and r.windows > 0
     assert all(len(v) == 10 for v in r.errors["mm"].values())
     assert r.errors["mm"]["static"][9] > r.errors["mm"]["static"][0]  # the object moves away from where it was
-    # the physics model learns each episode's centre of mass and friction: it beats the nominal analytic model
+    # the physics model (the pressure's own limit surface, the episode's parameters learned) beats the analytic one
     assert r.errors["mm"]["physics"][9] < r.errors["mm"]["analytic"][9] < r.errors["mm"]["static"][9]
     with pytest.raises(Exception, match="holds a training run"):
         train_push(root, run, settings=PushTrainSettings(minutes=0.01))
