@@ -18,7 +18,7 @@ import numpy as np
 from gripflow.datasets.push.mechanics import rotate
 
 __all__ = ["BLOCK_EXTRA_M", "CORNER_M", "FLAT_RAD", "NO_CORNER_M", "PRESSED_M", "TOUCH_M", "block_half_m",
-           "contact_features", "find_contact", "pusher_polygon_m"]
+           "block_size_m", "contact_features", "find_contact", "pusher_polygon_m"]
 
 BLOCK_EXTRA_M = 0.0005  # the closed fingers' block is 1 mm wider than the two fingers drawn
 TOUCH_M = 0.0006  # the outlines this close (the pose's error is a fifth of it) are touching
@@ -32,6 +32,12 @@ def block_half_m(gripper) -> np.ndarray:
     """(2,) the closed fingers' block's half length (along the gripper's x) and half width, m: what touches a
     pushed object."""
     return np.array([gripper.finger_length_m / 2, gripper.finger_width_m + BLOCK_EXTRA_M])
+
+
+def block_size_m(gripper) -> tuple[float, float]:
+    """(length, width) of the closed fingers' collision block, m: what a push dataset's provenance records."""
+    half = block_half_m(gripper)
+    return float(2 * half[0]), float(2 * half[1])
 
 
 def pusher_polygon_m(gripper_spec, x_m: float, y_m: float, theta_rad: float) -> np.ndarray:

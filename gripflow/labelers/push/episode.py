@@ -34,7 +34,9 @@ from gripflow.labelers.push.segmentation import find_blobs, outline_px
 __all__ = ["LABELLER_VERSION", "PushParams", "fit_frame", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "push/5"  # 2: the fingers' lowered flag; 3: a face flat on a face touches at their overlap's middle; 4: and pushes as a line contact; 5: the provenance records the collision block's width (1 mm wider than the fingers drawn)
+#: 2: the fingers' lowered flag; 3: a face flat on a face touches at their overlap's middle; 4: and pushes as a
+#: line contact; 5: the provenance records the collision block's width (1 mm wider than the fingers drawn).
+LABELLER_VERSION = "push/5"
 
 
 @dataclass(frozen=True)

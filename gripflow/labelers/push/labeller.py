@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gripflow.datasets.push import schema
-from gripflow.datasets.push.contact import block_half_m
+from gripflow.datasets.push.contact import block_size_m
 from gripflow.datasets.side_files import normaliser_entry
 from gripflow.labelers.labeller import Labeller
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
@@ -68,5 +68,4 @@ class PushLabeller(Labeller):
             "mass_kg": card.push_object.mass_kg, "pressure": card.push_object.pressure, "fps": card.fps,
             "height_m": card.push_object.height_m,
             # the block the cell collides, not the fingers as drawn: what the models roll out against
-            "pusher_m": {"length": card.gripper.finger_length_m,
-                         "width": 2 * float(block_half_m(card.gripper)[1])}}}
+            "pusher_m": dict(zip(("length", "width"), block_size_m(card.gripper)))}}

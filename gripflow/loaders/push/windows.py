@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gripflow.datasets.push import schema
-from gripflow.datasets.push.contact import block_half_m, contact_features, find_contact, pusher_polygon_m
+from gripflow.datasets.push.contact import block_size_m, contact_features, find_contact, pusher_polygon_m
 from gripflow.datasets.push.mechanics import pushed_twist
 from gripflow.datasets.push.mechanics import rotate
 from gripflow.errors import DatasetError
@@ -68,7 +68,7 @@ class PushMeta:
         disc = obj.shape == "disc"
         return cls(fp, obj.radius_m if disc else None, limit_surface_c(fp, obj.com_m, pressure=obj.pressure),
                    np.asarray(obj.com_m, np.float64), obj.mu_pusher,
-                   (card.gripper.finger_length_m, 2 * float(block_half_m(card.gripper)[1])), card.fps, obj.height_m,
+                   block_size_m(card.gripper), card.fps, obj.height_m,
                    0 if disc else symmetry_order(fp), obj.pressure)
 
 

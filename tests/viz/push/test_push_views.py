@@ -53,5 +53,6 @@ def test_the_viewer_draws_a_push_run_s_predictions(push_dataset, tmp_path):
     root, _ = push_dataset
     train_push(root, tmp_path / "run", settings=PushTrainSettings(minutes=0.02))
     s = view(root, episode=0, run=str(tmp_path / "run"), save=str(tmp_path / "p.rrd"))
-    assert {"world/prediction/learned", "world/prediction/hybrid", "world/prediction/physics", "world/prediction/analytic",
+    assert {"world/prediction/learned", "world/prediction/hybrid", "world/prediction/physics",
+            "world/prediction/analytic",
             "world/prediction/truth_t5"} <= set(s.entities)
