@@ -29,7 +29,7 @@ from gripflow.datasets.cloudgripper import Normaliser
 from gripflow.datasets.frames import GripperState
 from gripflow.errors import CheckpointError
 
-__all__ = ["FarthestNodePlanner", "GraphDLOPlanner", "RopeMove", "RopeRun", "control_rope", "move_poses",
+__all__ = ["SYMMETRIES", "FarthestNodePlanner", "GraphDLOPlanner", "RopeMove", "RopeRun", "control_rope", "move_poses",
            "node_error_mm"]
 
 
@@ -94,6 +94,37 @@ def move_poses(card, pose: GripperState, nodes_m: np.ndarray, move: RopeMove) ->
     return out
 
 
+#: The rope cell's mirror images, as (mirror x, mirror y, reverse the nodes): the enclosure is symmetric about
+#: its centre lines and the rope is the same from either end (the tip's tape is only paint).
+SYMMETRIES = tuple((fx, fy, rev) for fx in (False, True) for fy in (False, True) for rev in (False, True))
+
+
+def _mirror_scene(rope: np.ndarray, grasp: np.ndarray, path: np.ndarray, theta: np.ndarray, view: tuple):
+    """A scene's mirror image ``view``: rope (B, N, 2) and path (B, T, 2) normalised to the enclosure, grasp
+    (B, N) one-hot, theta (B,) the claw's angle in [0, pi) (rad)."""
+    fx, fy, rev = view
+    rope, path = rope.copy(), path.copy()
+    for axis, flip in ((0, fx), (1, fy)):
+        if flip:
+            rope[..., axis] = 1.0 - rope[..., axis]
+            path[..., axis] = 1.0 - path[..., axis]
+    if fx != fy:  # one mirror turns the claw's axis from theta to pi - theta
+        theta = (math.pi - theta) % math.pi
+    if rev:
+        rope, grasp = rope[:, ::-1], grasp[:, ::-1]
+    return rope, grasp, path, theta
+
+
+def _unmirror_rope(rope: np.ndarray, view: tuple) -> np.ndarray:
+    """A predicted rope (B, N, 2), normalised, in the mirror image ``view``, mapped back to the scene."""
+    fx, fy, rev = view
+    rope = rope[:, ::-1].copy() if rev else rope.copy()
+    for axis, flip in ((0, fx), (1, fy)):
+        if flip:
+            rope[..., axis] = 1.0 - rope[..., axis]
+    return rope
+
+
 class FarthestNodePlanner:
     """The heuristic: grasp the node farthest from its target and drag it there (at most one step's length)."""
 
@@ -138,10 +169,11 @@ class GraphDLOPlanner:
     SEARCHES = ("targets", "cem")
 
     def __init__(self, run_dir, card, *, search: str = "targets", population: int = 32, iterations: int = 4,
-                 elites: int = 6, seed: int = 0):
+                 elites: int = 6, seed: int = 0, symmetrise: bool = True):
         if search not in self.SEARCHES:
             raise ValueError(f"search must be one of {self.SEARCHES}, got {search!r}")
         self.search = search
+        self.symmetrise = bool(symmetrise)
         import torch
 
         from gripflow.models.rope.graphdlo import load_checkpoint
@@ -164,7 +196,11 @@ class GraphDLOPlanner:
         return (xy - self.lo) / self.span
 
     def predict_end(self, nodes_m: np.ndarray, node: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
-        """(B, N, 2) the rope (m) at the end of dragging node ``node[b]`` to ``goal_m[b]``, by GraphDLO."""
+        """(B, N, 2) the rope (m) at the end of dragging node ``node[b]`` to ``goal_m[b]``, by GraphDLO.
+
+        With ``symmetrise``, the mean of GraphDLO's predictions over the scene's 8 mirror images
+        (:data:`SYMMETRIES`), each mapped back: the prediction then mirrors with the scene.
+        """
         torch, card, t = self.torch, self.card, self.horizon
         b, n = len(node), len(nodes_m)
         g = card.gripper
@@ -175,23 +211,29 @@ class GraphDLOPlanner:
         f = (np.arange(1, t + 1) / t)[None, :, None]
         path = start[:, None, :] + (goal - start)[:, None, :] * f  # (B, T, 2): the drag's poses
         path = np.concatenate([path, goal[:, None, :]], axis=1)  # a^{t+T}: the release's first pose
-        actions = np.concatenate([self._norm(path), np.repeat((theta / math.pi)[:, None, None], t + 1, axis=1)],
-                                 axis=2)
         opening = np.full((b, t + 1), closed)
         opening[:, -1] = closed + (1.0 - closed) / t
         z = np.zeros((b, t + 1))  # dragging on the plate; the release lifts as it opens
         z[:, -1] = 1.0 / t
         grasp = np.zeros((b, n))
         grasp[np.arange(b), node] = 1.0
-        x = np.repeat(self._norm(nodes_m[None, :, :2]), b, axis=0)
+        rope = np.repeat(self._norm(nodes_m[None, :, :2]), b, axis=0)
+        views = SYMMETRIES if self.symmetrise else SYMMETRIES[:1]
+        scenes = [_mirror_scene(rope, grasp, self._norm(path), theta, v) for v in views]
+        x, held, xy, th = (np.concatenate(a) for a in zip(*scenes))
+        actions = np.concatenate([xy, np.repeat((th / math.pi)[:, None, None], t + 1, axis=1)], axis=2)
+        k = len(views)
         with torch.no_grad():
-            rope = torch.as_tensor(x, dtype=torch.float32)
-            pred = self.model(rope, torch.as_tensor(grasp, dtype=torch.float32),
+            x = torch.as_tensor(x, dtype=torch.float32)
+            pred = self.model(x, torch.as_tensor(held, dtype=torch.float32),
                               torch.as_tensor(actions, dtype=torch.float32),
-                              torch.as_tensor(opening, dtype=torch.float32),
-                              torch.as_tensor(z, dtype=torch.float32) if self.model.config.z else None,
-                              rope).numpy()  # planned between moves, the rope at rest: no motion over a frame
-        return pred[:, -1].astype(np.float64) * self.span + self.lo
+                              torch.as_tensor(np.tile(opening, (k, 1)), dtype=torch.float32),
+                              torch.as_tensor(np.tile(z, (k, 1)), dtype=torch.float32) if self.model.config.z
+                              else None,
+                              x).numpy()  # planned between moves, the rope at rest: no motion over a frame
+        ends = pred[:, -1].astype(np.float64).reshape(k, b, n, 2)
+        end = np.mean([_unmirror_rope(e, v) for e, v in zip(ends, views)], axis=0)
+        return end * self.span + self.lo
 
     def plan(self, nodes_m: np.ndarray, target_m: np.ndarray, pose: GripperState) -> RopeMove:
         n, k = len(nodes_m), self.population

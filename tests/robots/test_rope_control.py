@@ -107,3 +107,36 @@ def test_graphdlos_default_search_drags_the_best_scored_node_onto_its_target(sma
     assert move.node == 7 and np.allclose(move.goal_m, goal[7])
     with pytest.raises(ValueError, match="search must be one of"):
         GraphDLOPlanner(tmp_path / "run", card, search="grid")
+
+
+def test_graphdlos_symmetrised_prediction_mirrors_with_the_scene(small_rope_card, tmp_path):
+    import torch
+
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+
+    card = small_rope_card
+    torch.manual_seed(0)
+    model = GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True))
+    with torch.no_grad():  # a model that moves the rope, and not symmetrically
+        for p in model.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    save_checkpoint(model, tmp_path / "run")
+    with LiveRope(card, 0, 2) as cell:
+        nodes = np.asarray(cell.truth()["rope/nodes_m"], np.float64)[:, :2]
+    ws = card.workspace
+    centre_x = sum(ws.enclosure_x_m)
+    node = np.array([0, 5, 11])
+    goal = nodes[node] + np.array([[0.01, 0.004], [-0.006, 0.008], [0.0, -0.01]])
+    flip = np.array([-1.0, 1.0])  # the mirror across the enclosure's centre line x = const
+    mirror = lambda xy: xy * flip + np.array([centre_x, 0.0])  # noqa: E731
+    n = len(nodes)
+    for symmetrise in (True, False):
+        planner = GraphDLOPlanner(tmp_path / "run", card, symmetrise=symmetrise)
+        end = planner.predict_end(nodes, node, goal)
+        assert end.shape == (3, n, 2) and np.isfinite(end).all()
+        mirrored = planner.predict_end(mirror(nodes), node, mirror(goal))
+        reversed_ = planner.predict_end(nodes[::-1].copy(), n - 1 - node, goal)
+        close = np.allclose(mirror(mirrored), end, atol=1e-6) and np.allclose(reversed_[:, ::-1], end, atol=1e-6)
+        # averaged over the cell's mirror images, GraphDLO's prediction mirrors with the scene; alone it need not
+        assert close == symmetrise
+    assert np.abs(end - nodes[None]).max() > 1e-3  # the model does move the rope
