@@ -378,7 +378,8 @@ def _cmd_record(args) -> int:
                          progress=_progress_bar(card.name, args.quiet))
     print(f"{summary.out_dir}: {summary.episodes} episodes ({summary.recorded} recorded now, {summary.skipped} "
           f"kept), {summary.frames} frames in {summary.wall_s:.1f} s ({summary.frames_per_s:.0f} frames/s over "
-          f"{summary.transport}), {summary.unphysical} marked unphysical")
+          f"{summary.transport}), {summary.unphysical} marked unphysical"
+          + (f", {summary.unseen} ended unseen (the rope unreadable)" if summary.unseen else ""))
     return 0
 
 

@@ -341,10 +341,13 @@ def build_parser() -> argparse.ArgumentParser:
                                      "interrupted, its frames kept; running the same command again resumes. The "
                                      "key is read from the environment variable --token-env names and never "
                                      "written anywhere. Policies: random-waypoints (the GraphDLO protocol of "
-                                     "rope cards; needs --with-truth), calibration-grid (the red-cube grid, for "
+                                     "rope cards; it sees the rope through the camera with --calibration, or takes "
+                                     "gripflow serve's truth with --with-truth), calibration-grid (the red-cube grid, for "
                                      "`gripflow calibrate`), replay:EPISODE.mcap (a recorded episode's poses), push-mpc (the "
                                      "competition's pushing task, scored by the server's evaluation), "
-                                     "rope-shape-mpc (GraphDLO's planner towards --target).")
+                                     "rope-shape-mpc (GraphDLO's planner towards --target; it sees the rope as "
+                                     "random-waypoints does). A rope policy that cannot read the rope for a while "
+                                     "ends that episode as unseen and goes on.")
     rec.add_argument("--url", required=True, metavar="URL",
                      help="the server, e.g. https://cloudgripper.eecs.kth.se:8443 or http://127.0.0.1:8000")
     rec.add_argument("--robot", default="robot1", metavar="NAME", help="the robot, robot1 ... robot32 (default robot1)")
@@ -363,7 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--with-truth", action="store_true",
                      help="also record the simulator's truth (/sim/ topics) from gripflow serve's side route")
     rec.add_argument("--calibration", metavar="CALIB_FILE",
-                     help="push-mpc: the cell's calibration (from `gripflow calibrate`), for the pose fit")
+                     help="the cell's calibration (from `gripflow calibrate`): push-mpc's pose fit, and the rope "
+                          "policies' labeller in the loop (needed on a real cell)")
     rec.add_argument("--model", metavar="RUN",
                      help="push-mpc: 'analytic' (default) or a `gripflow train push` run; rope-shape-mpc: a "
                           "`gripflow train graphdlo` run")

@@ -17,6 +17,7 @@ Each message is one line that names the file or option, what is wrong and the fi
     ├── OutputError         an output location that cannot be written
     │   └── LockedError     another gripflow process is writing there
     ├── CollectError        a collection run that cannot start or continue
+    │   ├── RopeUnseen      a recording policy's camera could not read the rope; the episode ends ``unseen``
     │   └── CollectInterrupted   Ctrl-C; finished episodes are kept
     └── ApiError            talking to a robot over the CloudGripper API failed
         ├── ApiFormatError      a request or response without the platform's shape
@@ -32,7 +33,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = ["ApiAuthError", "ApiConnectionError", "ApiError", "ApiFormatError", "ApiRequestError", "ApiServerError", "CalibrationError", "CardError", "CheckpointError", "CollectError", "CollectInterrupted", "DatasetError",
-           "EpisodeError", "GripflowError", "LockedError", "OutputError", "ViewError"]
+           "EpisodeError", "GripflowError", "LockedError", "OutputError", "RopeUnseen", "ViewError"]
 
 
 class GripflowError(Exception):
@@ -96,6 +97,10 @@ class LockedError(OutputError):
 
 class CollectError(GripflowError):
     """A collection run that cannot start or continue."""
+
+
+class RopeUnseen(CollectError):
+    """A recording policy that plans from the camera could not read the rope (the episode ends ``unseen``)."""
 
 
 class CollectInterrupted(CollectError):

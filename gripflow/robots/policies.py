@@ -8,9 +8,11 @@ Policies by name (:func:`make_policy`):
 
 ``random-waypoints``
     The GraphDLO protocol ``gripflow collect`` follows on rope cards: random grasps and pushes,
-    every waypoint reached in ``poses_per_transition`` frames. It plans from the rope's nodes, so
-    it needs ``--with-truth``; against ``gripflow serve`` with the same seed it records the
-    episode ``collect`` records.
+    every waypoint reached in ``poses_per_transition`` frames. It plans from the rope's nodes:
+    seen through the camera with ``--calibration`` (the rope labeller in the loop,
+    :class:`~gripflow.robots.sight.RopeSight`: what a real cell needs), or ``gripflow serve``'s
+    truth with ``--with-truth`` alone; then, against the same seed, it records the episode
+    ``collect`` records.
 ``calibration-grid``
     The red-cube grid of the calibration card, one frame per point, for ``gripflow calibrate``.
 ``replay:EPISODE.mcap``
@@ -23,7 +25,12 @@ Policies by name (:func:`make_policy`):
 ``rope-shape-mpc``
     The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's planner
     (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
-    ``.npy`` of the nodes, (N, 2) or (N, 3) metres); it observes the nodes through ``--with-truth``.
+    ``.npy`` of the nodes, (N, 2) or (N, 3) metres); it sees the nodes as ``random-waypoints`` does.
+
+The rope policies see the rope before each plan. A frame the labeller flags is not planned
+from: the gripper holds still for another frame (``look`` in the command's mode), up to
+:data:`~gripflow.robots.sight.LOOK_FRAMES`, and the episode then ends ``unseen`` with the
+labeller's reason.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from gripflow.collectors import motion
 from gripflow.collectors.calibration.workcell import grid_points
 from gripflow.collectors.rope.plan import episode_planner
 from gripflow.datasets.frames import GripperCommand, GripperState
-from gripflow.errors import CollectError
+from gripflow.errors import CollectError, RopeUnseen
 
 __all__ = ["POLICIES", "Observation", "Policy", "Step", "make_policy"]
 
@@ -86,12 +93,71 @@ class Policy:
         raise NotImplementedError
 
 
-class RandomWaypoints(Policy):
-    name = "random-waypoints"
-    needs_truth = True
+class _RopePolicy(Policy):
+    """A rope policy: it plans from the rope's nodes, seen through the camera or taken from the truth."""
+
     kinds = ("rope",)
 
+    def __init__(self, calibration: str | None = None):
+        from gripflow.labelers.calibration.lookup import load_calibration
+
+        self.calibration = load_calibration(calibration) if calibration else None
+        self.sight = None
+
+    def check(self, card, with_truth):
+        super().check(card, with_truth)
+        if self.calibration is None and not with_truth:
+            raise CollectError(f"policy {self.name!r} plans from the rope's nodes: pass --calibration FILE (from "
+                               "`gripflow calibrate` on a red-cube run of this cell) to see them through the camera, "
+                               "or --with-truth to take them from gripflow serve's truth")
+
+    def _start(self, card):
+        """A new episode: a fresh rope labeller when the policy sees through the camera."""
+        from gripflow.robots.sight import RopeSight
+
+        if self.calibration is not None:
+            if self.sight is None or self.sight.card is not card:
+                self.sight = RopeSight(card, self.calibration)
+            self.sight.reset()
+
+    def _follow(self, observe):
+        """``observe`` that also shows each new frame to the rope labeller (it follows the rope frame by frame)."""
+        if self.sight is None:
+            return observe
+
+        def seen():
+            obs = observe()
+            self.sight.see(obs.jpeg, obs.t_s)
+            return obs
+        return seen
+
+    def _look(self, pose: GripperState, wp: int, observe) -> Iterator:
+        """The rope's nodes (N, 3) and centreline (K, 3), metres; yields still frames while the labeller cannot
+        read it (the caller ``yield from``s this). Raises :class:`RopeUnseen` after ``LOOK_FRAMES`` of them."""
+        from gripflow.robots.sight import LOOK_FRAMES
+
+        if self.sight is None:
+            truth = observe().truth
+            return truth["rope/nodes_m"], truth["rope/centreline_m"]
+        for _ in range(LOOK_FRAMES):
+            observe()
+            view = self.sight.latest
+            if view.ok:
+                return view.nodes_m, view.centreline_m
+            yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "look"))
+        observe()
+        view = self.sight.latest
+        if view.ok:
+            return view.nodes_m, view.centreline_m
+        raise RopeUnseen(f"the rope labeller could not read the rope in {LOOK_FRAMES + 1} frames ({view.reason})")
+
+
+class RandomWaypoints(_RopePolicy):
+    name = "random-waypoints"
+
     def steps(self, card, seed, index, start, observe, client=None):
+        self._start(card)
+        observe = self._follow(observe)
         planner = episode_planner(card, seed, index)
         pose = start
         wp = 0
@@ -99,7 +165,8 @@ class RandomWaypoints(Policy):
             obs = observe()
             if obs.violation:
                 return
-            plan = planner.next_plan(pose, obs.truth["rope/nodes_m"], obs.truth["rope/centreline_m"])
+            nodes, centre = yield from self._look(pose, wp, observe)
+            plan = planner.next_plan(pose, nodes, centre)
             for target, mode, _collide, _action, _node in plan:
                 if wp >= planner.n_waypoints or observe().violation:
                     return
@@ -207,14 +274,13 @@ class PushMPC(Policy):
             yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "hold"))
 
 
-class RopeShapeMPC(Policy):
+class RopeShapeMPC(_RopePolicy):
     """GraphDLO's model-predictive grasp-and-drags towards a target shape."""
 
     name = "rope-shape-mpc"
-    kinds = ("rope",)
-    needs_truth = True
 
-    def __init__(self, model: str | None, target: str | None, moves: int = 6):
+    def __init__(self, model: str | None, target: str | None, moves: int = 6, calibration: str | None = None):
+        super().__init__(calibration)
         if not model or not target:
             raise CollectError("--policy rope-shape-mpc needs --model RUN (a `gripflow train graphdlo` run) and "
                                "--target NODES.npy (the target shape's nodes, (N, 2) or (N, 3) metres)")
@@ -243,16 +309,19 @@ class RopeShapeMPC(Policy):
         from gripflow.robots.rope_control import move_poses
 
         if self.planner is None:
-            self.check(card, True)
+            self.check(card, self.calibration is None)
         planner = self.planner
         planner.rng = np.random.default_rng([seed, index])
+        self._start(card)
+        observe = self._follow(observe)
         pose = start
         for wp in range(self.moves):
-            nodes = observe().truth["rope/nodes_m"]
+            nodes, _ = yield from self._look(pose, wp, observe)
             move = planner.plan(nodes, self.target, pose)
             for p, mode in move_poses(card, pose, nodes, move):
                 yield Step(p, GripperCommand(p.x_m, p.y_m, p.z_m, p.theta_rad, p.opening, wp, mode))
                 pose = p
+                observe()  # the labeller follows the rope through every frame of the move
 
 
 def make_policy(name: str, *, calibration: str | None = None, model: str | None = None, target: str | None = None,
@@ -267,13 +336,14 @@ def make_policy(name: str, *, calibration: str | None = None, model: str | None 
     if name == "push-mpc":
         return PushMPC(calibration, model)
     if name == "rope-shape-mpc":
-        return RopeShapeMPC(model, target, moves)
+        return RopeShapeMPC(model, target, moves, calibration)
     if name.startswith("replay:"):
         path = name[len("replay:"):]
         if not path:
             raise CollectError("--policy replay: needs a file, as in replay:data/episodes/episode_000000.mcap")
         return Replay(path)
-    known = {"random-waypoints": RandomWaypoints, "calibration-grid": CalibrationGrid}
-    if name not in known:
+    if name == "random-waypoints":
+        return RandomWaypoints(calibration)
+    if name != "calibration-grid":
         raise CollectError(f"unknown --policy {name!r}; choose one of {', '.join(POLICIES)}")
-    return known[name]()
+    return CalibrationGrid()

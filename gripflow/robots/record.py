@@ -10,7 +10,9 @@ a re-run resumes, keeping finished episodes and recording again the ones a lost
 connection or a server error ended as ``interrupted``. An interrupted episode is
 still a finished, readable file; its summary says why it ended. The run stops at the
 first interrupted episode and says how to resume; a request the server refuses (4xx) or
-an answer it cannot read ends the episode as ``failed`` with the server's message.
+an answer it cannot read ends the episode as ``failed`` with the server's message. A rope
+policy that sees through the camera and cannot read the rope ends the episode as ``unseen``
+with the labeller's reason; it is kept, and the run goes on.
 """
 
 from __future__ import annotations
@@ -34,13 +36,14 @@ from gripflow.datasets.lock import OutputLock
 from gripflow.datasets.manifest import EpisodeEntry, write_manifest
 from gripflow.datasets.outputs import writable_dir
 from gripflow.errors import (ApiConnectionError, ApiFormatError, ApiRequestError, ApiServerError, CollectError,
-                             CollectInterrupted)
+                             CollectInterrupted, RopeUnseen)
 from gripflow.robots.policies import Observation, Policy
 
 __all__ = ["EpisodeRecord", "RecordSummary", "record", "recording_setup"]
 
 INTERRUPTED = "interrupted"
 FAILED = "failed"
+UNSEEN = "unseen"
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,7 @@ class RecordSummary:
     unphysical: int
     wall_s: float
     transport: str
+    unseen: int = 0  # episodes ended because the camera could not read the rope
 
     @property
     def frames_per_s(self) -> float:
@@ -133,6 +137,8 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
                 if obs.violation:
                     status, reason, bad = "unphysical", obs.violation, writer.frames_written - 1
                     break
+        except RopeUnseen as exc:  # the policy cannot plan from what the camera shows: the frames so far stand
+            status, reason = UNSEEN, str(exc)
         except (ApiConnectionError, ApiServerError) as exc:  # the robot went away or kept failing: try again later
             status, reason = INTERRUPTED, str(exc)
         except (ApiRequestError, ApiFormatError) as exc:  # refused or not understood: the same again would fail
@@ -221,7 +227,7 @@ def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, 
         if progress is not None:
             progress(None, 0, len(pending))
         t0 = time.perf_counter()
-        frames = unphysical = interrupted = 0
+        frames = unphysical = interrupted = unseen = 0
         try:
             for done, index in enumerate(pending, start=1):
                 path = out / episode_filename(index)
@@ -232,6 +238,7 @@ def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, 
                 write_manifest(out, replace(manifest, episodes=tuple(entries[i] for i in sorted(entries))))
                 frames += rec.frames
                 unphysical += rec.status == "unphysical"
+                unseen += rec.status == UNSEEN
                 if progress is not None:
                     progress(rec, done, len(pending))
                 if rec.status in (INTERRUPTED, FAILED):
@@ -248,4 +255,4 @@ def record(client, card, policy: Policy, out_dir: str | Path, *, episodes: int, 
             raise CollectInterrupted(f"interrupted: {len(entries)} of {episodes} episodes are finished in {out}; "
                                      "run the same command again to resume") from None
     return RecordSummary(str(out), card.name, len(entries), len(pending), episodes - len(pending), frames,
-                         interrupted, unphysical, time.perf_counter() - t0, client.transport)
+                         interrupted, unphysical, time.perf_counter() - t0, client.transport, unseen)

@@ -145,13 +145,15 @@ class GraphDLOPlanner:
     ``search="targets"`` (the default) scores one candidate per node, the drag that takes that node to
     its own target (at most a step's length), and moves the node whose drag GraphDLO predicts leaves
     the rope nearest the target: one batch through the model per move. ``search="cem"`` refines each
-    node's drag end by a cross-entropy search under the same score (4 rounds of 32 samples a node). On
-    the API benchmark's 20 rope targets, 6 moves each, ``"targets"`` ends at 1.51 mm (the heuristic:
-    2.97 mm) with GraphDLO that sees the rope's motion; without that input, 1.83 mm, and 1.86 mm with
-    ``"cem"``. For a GraphDLO trained on the paper's loss, ``"targets"`` 1.78 mm against ``"cem"``'s
-    2.00 mm: fewer CEM samples did better than more, since a wider search finds the drags whose
-    predicted end the model gets most wrong. Scoring two moves ahead (each first move's predicted rope,
-    then every node's next drag from it) did worse, 1.79 mm: the model's errors compound.
+    node's drag end by a cross-entropy search under the same score (4 rounds of 32 samples a node).
+    With ``symmetrise`` (the default) each prediction is the mean over the cell's 8 mirror images
+    (:data:`SYMMETRIES`).
+
+    On the API benchmark's 20 rope targets, 6 moves each (the heuristic: 2.97 mm), ``"targets"`` ends
+    at 1.45 mm symmetrised and 1.47 mm with GraphDLO alone; over 60 targets (the heuristic: 2.40 mm),
+    1.33 against 1.41 mm. A greedy oracle that simulates each candidate in the cell itself ends at 1.19
+    and 1.08 mm. The CEM search, and scoring two moves ahead, did worse: a wider search finds the drags
+    whose predicted end the model gets most wrong, and the model's errors compound (``docs/api.md``).
 
     Parameters
     ----------
@@ -160,6 +162,8 @@ class GraphDLOPlanner:
     card : Card
         The rope card (its enclosure normalises the model's inputs).
     search : {"targets", "cem"}
+    symmetrise : bool
+        Average GraphDLO's prediction over the cell's mirror images (8 model passes a candidate, one batch).
     population, iterations, elites : int
         The cross-entropy search's samples per node per round, rounds and elite count (``"cem"`` only).
     seed : int

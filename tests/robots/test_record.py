@@ -194,7 +194,7 @@ def test_a_server_error_interrupts_the_episode_with_the_servers_reason(tmp_path,
 
 
 def test_policies_refuse_what_they_cannot_drive(small_rope_card, small_calibration_card):
-    with pytest.raises(CollectError, match="--with-truth"):
+    with pytest.raises(CollectError, match="--calibration FILE .* or --with-truth"):
         make_policy("random-waypoints").check(small_rope_card, with_truth=False)
     with pytest.raises(CollectError, match="drives rope cards"):
         make_policy("random-waypoints").check(small_calibration_card, with_truth=True)
@@ -269,3 +269,89 @@ def test_the_key_stays_out_of_debug_logs(small_calibration_card, caplog):
             repr(client)
     host.close()
     assert caplog.records and KEY not in caplog.text
+
+
+def _seeing(policy, host):
+    """Spy on the policy's rope labeller: each view it read, beside the served cell's truth at that frame."""
+    from gripflow.robots.sight import RopeSight
+
+    seen = []
+    real = RopeSight.see
+
+    def see(sight, jpeg, t_s=None):
+        before = sight.latest
+        view = real(sight, jpeg, t_s)
+        if view is not before:  # a new frame
+            seen.append((view, np.asarray(host.cell.truth()["rope/nodes_m"], np.float64)))
+        return view
+
+    return see, seen
+
+
+def test_rope_policies_see_the_rope_through_the_camera_without_truth(tmp_path, small_rope_card, label_raw,
+                                                                       monkeypatch):
+    from gripflow.models.rope.graphdlo import GraphDLO, GraphDLOConfig, save_checkpoint
+    from gripflow.robots.sight import RopeSight
+
+    card, calib = small_rope_card, str(label_raw / "calib.json")
+    host = CellHost(card, 4)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy("random-waypoints", calibration=calib)
+        see, seen = _seeing(policy, host)
+        monkeypatch.setattr(RopeSight, "see", see)
+        summary = record(client, card, policy, tmp_path / "w", episodes=1, seed=4, workcell="real")
+        seen_waypoints = list(seen)
+        save_checkpoint(GraphDLO(GraphDLOConfig(horizon=10, hidden=32, opening=True)), tmp_path / "run")
+        np.save(tmp_path / "target.npy", host.cell.truth()["rope/nodes_m"][:, :2] + 0.01)
+        mpc = make_policy("rope-shape-mpc", model=str(tmp_path / "run"), target=str(tmp_path / "target.npy"),
+                          moves=2, calibration=calib)
+        shaped = record(client, card, mpc, tmp_path / "m", episodes=1, seed=4, workcell="real")
+    host.close()
+    assert summary.recorded == 1 and summary.unseen == 0 and shaped.unseen == 0
+    header, s, frames = _frames(tmp_path / "w/episodes/episode_000000.mcap")
+    assert s.status == "ok" and header.workcell == "real"
+    assert all(not f.sim for f in frames)  # no truth in a recording that saw through the camera
+    assert frames[0].command.mode == "look"  # the first plan waits for the first frame
+    # the labeller followed the rope through every frame, and read it where the truth is
+    assert len(seen_waypoints) == len(frames)
+    ok = [(v, t) for v, t in seen if v.ok]
+    assert len(ok) >= 0.9 * len(seen)
+    err_mm = [np.linalg.norm(v.nodes_m[:, :2] - t[:, :2], axis=1).mean() * 1e3 for v, t in ok]
+    assert np.median(err_mm) < 0.5 and max(err_mm) < 2.0  # 0.2 mm here
+    _, s, frames = _frames(tmp_path / "m/episodes/episode_000000.mcap")
+    looks = sum(f.command.mode == "look" for f in frames)
+    assert s.status == "ok" and looks >= 1 and len(frames) == looks + 2 * 5 * card.episode.poses_per_transition
+    assert len(seen) == len(seen_waypoints) + len(frames)
+
+
+def test_a_rope_the_camera_cannot_read_ends_the_episode_unseen_and_the_run_goes_on(tmp_path, small_rope_card,
+                                                                                   label_raw):
+    from gripflow.robots.sight import LOOK_FRAMES
+
+    class Covered(CellHost):  # the rope hidden under a sheet the colour of the plate
+        def image(self, camera):
+            jpeg, t = super().image(camera)
+            img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+            img[:] = np.median(img.reshape(-1, 3), axis=0).astype(np.uint8)
+            return cv2.imencode(".jpg", img)[1].tobytes(), t
+
+    import cv2
+
+    host = Covered(small_rope_card, 4)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy("random-waypoints", calibration=str(label_raw / "calib.json"))
+        summary = record(client, small_rope_card, policy, tmp_path / "u", episodes=2, seed=4, workcell="real")
+    host.close()
+    assert summary.recorded == 2 and summary.unseen == 2 and summary.interrupted == 0
+    for k in range(2):
+        _, s, frames = _frames(tmp_path / f"u/episodes/episode_{k:06d}.mcap")
+        assert s.status == "unseen" and "could not read the rope" in s.reason
+        assert len(frames) == LOOK_FRAMES and {f.command.mode for f in frames} == {"look"}
+    entries = load_manifest(tmp_path / "u").episodes
+    assert [e.status for e in entries] == ["unseen", "unseen"]
+    # a re-run keeps them: the camera's verdict is the episode's, not a lost connection
+    host = Covered(small_rope_card, 4)
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        again = record(client, small_rope_card, policy, tmp_path / "u", episodes=2, seed=4, workcell="real")
+    host.close()
+    assert again.recorded == 0 and again.skipped == 2

@@ -1,0 +1,108 @@
+"""The rope seen through a real cell's base camera: the rope labeller in the recorder's loop.
+
+A real robot has no truth, so the rope policies (``random-waypoints``, ``rope-shape-mpc``)
+plan from what the camera shows. :class:`RopeSight` labels every recorded frame as it
+arrives, with ``gripflow label``'s labeller (:func:`~gripflow.labelers.rope.nodes.label_frame`,
+following the previous frame's centreline), and maps the nodes onto the rope's axis through
+the cell's calibration as ``gripflow label`` does: the lookup table onto the plate, then
+lifted one rope radius along the camera's rays.
+
+A frame the labeller flags gives no nodes; the policy holds the gripper still and looks
+again (:data:`LOOK_FRAMES` frames at most), and ends the episode as ``unseen`` when the
+rope stays unreadable (:class:`~gripflow.errors.RopeUnseen`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gripflow.datasets.camera import CameraModel
+from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of, label_frame
+from gripflow.labelers.rope.world import lift_to_height, to_world
+
+__all__ = ["LOOK_FRAMES", "RopeSight", "RopeView"]
+
+#: frames a policy holds still, looking again, before it gives up on an unreadable rope
+LOOK_FRAMES = 10
+
+
+@dataclass(frozen=True)
+class RopeView:
+    """The rope in one frame, as the labeller read it.
+
+    ``nodes_m`` (N, 3) and ``centreline_m`` (K, 3) are metres on the rope's axis (z the rope's
+    radius), tip first; NaN when ``ok`` is False, and ``reason`` then says why.
+    """
+
+    nodes_m: np.ndarray
+    centreline_m: np.ndarray
+    ok: bool
+    reason: str
+
+
+class RopeSight:
+    """Label each new base image of a rope cell and keep the latest reading.
+
+    Parameters
+    ----------
+    card : Card
+        The cell's rope card (its rope, colours and camera).
+    calibration : Calibration
+        The cell's calibration (``gripflow calibrate`` on a red-cube run of the same cell).
+    """
+
+    def __init__(self, card, calibration):
+        self.card, self.calibration = card, calibration
+        self.params = RopeParams.from_card(card)
+        self.camera_m = CameraModel.from_spec(card.camera).position_m
+        self._prev: RopeLabel | None = None
+        self._seen = None
+        self.latest = self._unseen("no frame yet")
+
+    def _unseen(self, reason: str) -> RopeView:
+        n = self.params.n_nodes
+        return RopeView(np.full((n, 3), np.nan), np.full((n, 3), np.nan), False, reason)
+
+    def reset(self) -> None:
+        """Forget the previous frames (a new episode)."""
+        self._prev, self._seen = None, None
+        self.latest = self._unseen("no frame yet")
+
+    def _axis(self, uv_px: np.ndarray) -> np.ndarray:
+        """(K, 3) the rope's axis above the plate points the pixels (K, 2) look at; NaN outside the calibration."""
+        plate = np.asarray(to_world(self.calibration, uv_px), np.float64)
+        xy = lift_to_height(plate, self.camera_m, self.card.rope.radius_m)
+        return np.column_stack([xy, np.full(len(xy), self.card.rope.radius_m)])
+
+    def see(self, jpeg: bytes | None, t_s: float | None = None) -> RopeView:
+        """Label the frame ``jpeg`` (once: the same frame again returns the same view) and return the view."""
+        import cv2
+
+        if jpeg is None or (self._seen is not None and self._seen == (t_s, len(jpeg))):
+            return self.latest
+        self._seen = (t_s, len(jpeg))
+        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        if image is None:
+            self._prev = None  # the next frame starts afresh
+            self.latest = self._unseen("unreadable image")
+            return self.latest
+        label = label_frame(image, self.params, prev=self._prev, calibration=self.calibration)
+        if not label.ok:
+            self._prev = label
+            self.latest = self._unseen(label.reason)
+            return self.latest
+        nodes = self._axis(label.nodes_px)
+        if not np.isfinite(nodes).all():  # flagged as `gripflow label` flags it: the next frame does not follow it
+            reason = f"{int((~np.isfinite(nodes).all(axis=1)).sum())} nodes outside the calibrated region"
+            anchor, age = anchor_of(self._prev)
+            self._prev = replace(label, ok=False, reason=reason, path_px=None, width_px=0.0, anchor_nodes_px=anchor,
+                                 anchor_age=age, touching=(False, False))
+            self.latest = self._unseen(reason)
+            return self.latest
+        self._prev = label
+        path = label.path_px[:: max(1, len(label.path_px) // 200)] if label.path_px is not None else label.nodes_px
+        centre = self._axis(path)
+        self.latest = RopeView(nodes, centre[np.isfinite(centre).all(axis=1)], True, "")
+        return self.latest
