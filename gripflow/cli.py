@@ -164,8 +164,12 @@ def _cmd_info(args) -> int:
             raise GripflowError(f"{path}: no manifest.json; not a gripflow collection directory")
         frames = sum(e.frames for e in m.episodes)
         bad = [e for e in m.episodes if e.status != "ok"]
+        counts = {}
+        for e in bad:
+            counts[e.status] = counts.get(e.status, 0) + 1
+        ended = ", ".join(f"{n} {status}" for status, n in sorted(counts.items())) or "0 unphysical"
         print(f"{path}: card {m.card_name} ({m.workcell}), seed {m.seed}, {len(m.episodes)} episodes, {frames} frames, "
-              f"{sum(e.robot_time_s for e in m.episodes) / 3600:.2f} h robot time, {len(bad)} unphysical")
+              f"{sum(e.robot_time_s for e in m.episodes) / 3600:.2f} h robot time, {ended}")
         for e in bad:
             print(f"  episode {e.index}: {e.status}: {e.reason}")
         problems = verify_collection(path, m)

@@ -197,7 +197,8 @@ class EpisodeSummary:
     """What is known when an episode ends; stored as the ``gripflow.summary`` metadata record.
 
     ``status`` is ``"ok"`` or ``"unphysical"`` (the simulation broke a validity
-    check at frame ``bad_frame``; ``reason`` says which).
+    check at frame ``bad_frame``; ``reason`` says which); ``gripflow record`` also writes
+    ``"interrupted"``, ``"failed"`` and ``"unseen"`` (see :mod:`gripflow.robots.record`).
     """
 
     frames: int

@@ -113,27 +113,32 @@ class _RopePolicy(Policy):
 
     def _start(self, card):
         """A new episode: a fresh rope labeller when the policy sees through the camera."""
-        from gripflow.robots.sight import RopeSight
-
         if self.calibration is not None:
+            from gripflow.robots.sight import RopeSight
+
             if self.sight is None or self.sight.card is not card:
                 self.sight = RopeSight(card, self.calibration)
             self.sight.reset()
 
     def _follow(self, observe):
-        """``observe`` that also shows each new frame to the rope labeller (it follows the rope frame by frame)."""
+        """``observe`` that also shows each new frame, once, to the rope labeller (it follows the rope frame by
+        frame); the recorder makes a new :class:`Observation` per frame."""
         if self.sight is None:
             return observe
+        last = [None]
 
         def seen():
             obs = observe()
-            self.sight.see(obs.jpeg, obs.t_s)
+            if obs is not last[0]:
+                last[0] = obs
+                self.sight.see(obs.jpeg)
             return obs
         return seen
 
     def _look(self, pose: GripperState, wp: int, observe) -> Iterator:
         """The rope's nodes (N, 3) and centreline (K, 3), metres; yields still frames while the labeller cannot
-        read it (the caller ``yield from``s this). Raises :class:`RopeUnseen` after ``LOOK_FRAMES`` of them."""
+        read it (the caller ``yield from``s this). Raises :class:`RopeUnseen` when the frame after the
+        ``LOOK_FRAMES``-th still one is unreadable too."""
         from gripflow.robots.sight import LOOK_FRAMES
 
         if self.sight is None:
@@ -149,7 +154,8 @@ class _RopePolicy(Policy):
         view = self.sight.latest
         if view.ok:
             return view.nodes_m, view.centreline_m
-        raise RopeUnseen(f"the rope labeller could not read the rope in {LOOK_FRAMES + 1} frames ({view.reason})")
+        raise RopeUnseen(f"the rope labeller could not read the rope, holding still for {LOOK_FRAMES} frames "
+                         f"({view.reason})")
 
 
 class RandomWaypoints(_RopePolicy):

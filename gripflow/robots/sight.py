@@ -7,6 +7,8 @@ following the previous frame's centreline), and maps the nodes onto the rope's a
 the cell's calibration as ``gripflow label`` does: the lookup table onto the plate, then
 lifted one rope radius along the camera's rays.
 
+Each frame is read once, in order, as ``gripflow label`` reads the recorded episode
+afterwards: the views the policy planned from are the labels the recording later gets.
 A frame the labeller flags gives no nodes; the policy holds the gripper still and looks
 again (:data:`LOOK_FRAMES` frames at most), and ends the episode as ``unseen`` when the
 rope stays unreadable (:class:`~gripflow.errors.RopeUnseen`).
@@ -33,13 +35,15 @@ class RopeView:
     """The rope in one frame, as the labeller read it.
 
     ``nodes_m`` (N, 3) and ``centreline_m`` (K, 3) are metres on the rope's axis (z the rope's
-    radius), tip first; NaN when ``ok`` is False, and ``reason`` then says why.
+    radius), tip first; NaN when ``ok`` is False, and ``reason`` then says why. ``nodes_px``
+    (N, 2) are the label's pixels (NaN where the labeller found none).
     """
 
     nodes_m: np.ndarray
     centreline_m: np.ndarray
     ok: bool
     reason: str
+    nodes_px: np.ndarray
 
 
 class RopeSight:
@@ -58,16 +62,16 @@ class RopeSight:
         self.params = RopeParams.from_card(card)
         self.camera_m = CameraModel.from_spec(card.camera).position_m
         self._prev: RopeLabel | None = None
-        self._seen = None
         self.latest = self._unseen("no frame yet")
 
-    def _unseen(self, reason: str) -> RopeView:
+    def _unseen(self, reason: str, nodes_px: np.ndarray | None = None) -> RopeView:
         n = self.params.n_nodes
-        return RopeView(np.full((n, 3), np.nan), np.full((n, 3), np.nan), False, reason)
+        px = np.full((n, 2), np.nan) if nodes_px is None else np.asarray(nodes_px, np.float64)
+        return RopeView(np.full((n, 3), np.nan), np.full((n, 3), np.nan), False, reason, px)
 
     def reset(self) -> None:
         """Forget the previous frames (a new episode)."""
-        self._prev, self._seen = None, None
+        self._prev = None
         self.latest = self._unseen("no frame yet")
 
     def _axis(self, uv_px: np.ndarray) -> np.ndarray:
@@ -76,22 +80,31 @@ class RopeSight:
         xy = lift_to_height(plate, self.camera_m, self.card.rope.radius_m)
         return np.column_stack([xy, np.full(len(xy), self.card.rope.radius_m)])
 
-    def see(self, jpeg: bytes | None, t_s: float | None = None) -> RopeView:
-        """Label the frame ``jpeg`` (once: the same frame again returns the same view) and return the view."""
+    def see(self, jpeg: bytes | None) -> RopeView:
+        """Label the next frame, ``jpeg`` (None: no frame yet, the latest view stands), and return its view.
+
+        Call it once per frame, in order: the labeller follows the previous frame's centreline.
+        """
         import cv2
 
-        if jpeg is None or (self._seen is not None and self._seen == (t_s, len(jpeg))):
+        if jpeg is None:
             return self.latest
-        self._seen = (t_s, len(jpeg))
         image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-        if image is None:
-            self._prev = None  # the next frame starts afresh
-            self.latest = self._unseen("unreadable image")
+        label, reason = None, "unreadable image"
+        if image is not None:
+            try:
+                label = label_frame(image, self.params, prev=self._prev, calibration=self.calibration)
+            except ValueError as exc:
+                reason = f"unreadable image ({exc})"
+        if label is None:  # as `gripflow label` does: the last passing label still checks the frames after it
+            anchor, age = anchor_of(self._prev)
+            self._prev = RopeLabel(np.full((self.params.n_nodes, 2), np.nan), 0.0, False, reason, None, 0,
+                                   anchor_nodes_px=anchor, anchor_age=age)
+            self.latest = self._unseen(reason)
             return self.latest
-        label = label_frame(image, self.params, prev=self._prev, calibration=self.calibration)
         if not label.ok:
             self._prev = label
-            self.latest = self._unseen(label.reason)
+            self.latest = self._unseen(label.reason, label.nodes_px)
             return self.latest
         nodes = self._axis(label.nodes_px)
         if not np.isfinite(nodes).all():  # flagged as `gripflow label` flags it: the next frame does not follow it
@@ -99,10 +112,11 @@ class RopeSight:
             anchor, age = anchor_of(self._prev)
             self._prev = replace(label, ok=False, reason=reason, path_px=None, width_px=0.0, anchor_nodes_px=anchor,
                                  anchor_age=age, touching=(False, False))
-            self.latest = self._unseen(reason)
+            self.latest = self._unseen(reason, label.nodes_px)
             return self.latest
         self._prev = label
         path = label.path_px[:: max(1, len(label.path_px) // 200)] if label.path_px is not None else label.nodes_px
         centre = self._axis(path)
-        self.latest = RopeView(nodes, centre[np.isfinite(centre).all(axis=1)], True, "")
+        self.latest = RopeView(nodes, centre[np.isfinite(centre).all(axis=1)], True, "",
+                               np.asarray(label.nodes_px, np.float64))
         return self.latest

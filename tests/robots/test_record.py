@@ -278,10 +278,9 @@ def _seeing(policy, host):
     seen = []
     real = RopeSight.see
 
-    def see(sight, jpeg, t_s=None):
-        before = sight.latest
-        view = real(sight, jpeg, t_s)
-        if view is not before:  # a new frame
+    def see(sight, jpeg):
+        view = real(sight, jpeg)
+        if jpeg is not None:
             seen.append((view, np.asarray(host.cell.truth()["rope/nodes_m"], np.float64)))
         return view
 
@@ -314,6 +313,15 @@ def test_rope_policies_see_the_rope_through_the_camera_without_truth(tmp_path, s
     assert frames[0].command.mode == "look"  # the first plan waits for the first frame
     # the labeller followed the rope through every frame, and read it where the truth is
     assert len(seen_waypoints) == len(frames)
+    # ... and what it planned from is what `gripflow label` reads in the recording afterwards
+    from gripflow.datasets.rope.schema import NODES_PX, OK
+    from gripflow.labelers.calibration.lookup import load_calibration
+    from gripflow.labelers.rope.episode import label_episode
+
+    offline = label_episode(tmp_path / "w/episodes/episode_000000.mcap", load_calibration(calib)).arrays
+    assert [v.ok for v, _ in seen_waypoints] == offline[OK][:, 0].tolist()
+    np.testing.assert_allclose(np.array([v.nodes_px for v, _ in seen_waypoints]).reshape(len(frames), -1),
+                               offline[NODES_PX], atol=1e-3)
     ok = [(v, t) for v, t in seen if v.ok]
     assert len(ok) >= 0.9 * len(seen)
     err_mm = [np.linalg.norm(v.nodes_m[:, :2] - t[:, :2], axis=1).mean() * 1e3 for v, t in ok]
@@ -324,20 +332,42 @@ def test_rope_policies_see_the_rope_through_the_camera_without_truth(tmp_path, s
     assert len(seen) == len(seen_waypoints) + len(frames)
 
 
+class _Covered(CellHost):
+    """A cell whose base camera sees only a sheet the colour of the plate for its first ``covered`` images."""
+
+    covered = 10 ** 9
+
+    def image(self, camera):
+        import cv2
+
+        jpeg, t = super().image(camera)
+        self.count = getattr(self, "count", 0) + 1
+        if self.count > self.covered:
+            return jpeg, t
+        img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        img[:] = np.median(img.reshape(-1, 3), axis=0).astype(np.uint8)
+        return cv2.imencode(".jpg", img)[1].tobytes(), t
+
+
+def test_a_policy_holds_still_until_the_camera_reads_the_rope(tmp_path, small_rope_card, label_raw):
+    host = _Covered(small_rope_card, 4)
+    host.covered = 3
+    with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
+        policy = make_policy("random-waypoints", calibration=str(label_raw / "calib.json"))
+        summary = record(client, small_rope_card, policy, tmp_path / "h", episodes=1, seed=4, workcell="real")
+    host.close()
+    _, s, frames = _frames(tmp_path / "h/episodes/episode_000000.mcap")
+    modes = [f.command.mode for f in frames]
+    # no image yet, then three covered ones: four still frames, then the episode as planned
+    assert summary.unseen == 0 and s.status == "ok" and modes[:5] == ["look"] * 4 + ["rotate"]
+    assert "look" not in modes[5:] and len(frames) > 20
+
+
 def test_a_rope_the_camera_cannot_read_ends_the_episode_unseen_and_the_run_goes_on(tmp_path, small_rope_card,
                                                                                    label_raw):
     from gripflow.robots.sight import LOOK_FRAMES
 
-    class Covered(CellHost):  # the rope hidden under a sheet the colour of the plate
-        def image(self, camera):
-            jpeg, t = super().image(camera)
-            img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-            img[:] = np.median(img.reshape(-1, 3), axis=0).astype(np.uint8)
-            return cv2.imencode(".jpg", img)[1].tobytes(), t
-
-    import cv2
-
-    host = Covered(small_rope_card, 4)
+    host = _Covered(small_rope_card, 4)
     with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
         policy = make_policy("random-waypoints", calibration=str(label_raw / "calib.json"))
         summary = record(client, small_rope_card, policy, tmp_path / "u", episodes=2, seed=4, workcell="real")
@@ -350,7 +380,7 @@ def test_a_rope_the_camera_cannot_read_ends_the_episode_unseen_and_the_run_goes_
     entries = load_manifest(tmp_path / "u").episodes
     assert [e.status for e in entries] == ["unseen", "unseen"]
     # a re-run keeps them: the camera's verdict is the episode's, not a lost connection
-    host = Covered(small_rope_card, 4)
+    host = _Covered(small_rope_card, 4)
     with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
         again = record(client, small_rope_card, policy, tmp_path / "u", episodes=2, seed=4, workcell="real")
     host.close()

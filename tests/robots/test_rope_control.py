@@ -124,19 +124,19 @@ def test_graphdlos_symmetrised_prediction_mirrors_with_the_scene(small_rope_card
     with LiveRope(card, 0, 2) as cell:
         nodes = np.asarray(cell.truth()["rope/nodes_m"], np.float64)[:, :2]
     ws = card.workspace
-    centre_x = sum(ws.enclosure_x_m)
+    sums = np.array([sum(ws.enclosure_x_m), sum(ws.enclosure_y_m)])
     node = np.array([0, 5, 11])
     goal = nodes[node] + np.array([[0.01, 0.004], [-0.006, 0.008], [0.0, -0.01]])
-    flip = np.array([-1.0, 1.0])  # the mirror across the enclosure's centre line x = const
-    mirror = lambda xy: xy * flip + np.array([centre_x, 0.0])  # noqa: E731
+    # the mirrors across the enclosure's centre lines: x, y and both (each its own inverse)
+    mirrors = [lambda xy, f=np.array(f): xy * f + (1 - f) / 2 * sums for f in ([-1.0, 1.0], [1.0, -1.0], [-1.0, -1.0])]
     n = len(nodes)
     for symmetrise in (True, False):
         planner = GraphDLOPlanner(tmp_path / "run", card, symmetrise=symmetrise)
         end = planner.predict_end(nodes, node, goal)
         assert end.shape == (3, n, 2) and np.isfinite(end).all()
-        mirrored = planner.predict_end(mirror(nodes), node, mirror(goal))
+        same = [np.allclose(m(planner.predict_end(m(nodes), node, m(goal))), end, atol=1e-6) for m in mirrors]
         reversed_ = planner.predict_end(nodes[::-1].copy(), n - 1 - node, goal)
-        close = np.allclose(mirror(mirrored), end, atol=1e-6) and np.allclose(reversed_[:, ::-1], end, atol=1e-6)
+        same.append(np.allclose(reversed_[:, ::-1], end, atol=1e-6))
         # averaged over the cell's mirror images, GraphDLO's prediction mirrors with the scene; alone it need not
-        assert close == symmetrise
+        assert same == [symmetrise] * 4
     assert np.abs(end - nodes[None]).max() > 1e-3  # the model does move the rope
