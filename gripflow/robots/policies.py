@@ -29,8 +29,9 @@ Policies by name (:func:`make_policy`):
 
 The rope policies see the rope before each plan. A frame the labeller flags is not planned
 from: the gripper holds still for another frame (``look`` in the command's mode), up to
-:data:`~gripflow.robots.sight.LOOK_FRAMES`, and the episode then ends ``unseen`` with the
-labeller's reason.
+:data:`~gripflow.robots.sight.LOOK_FRAMES`. Then ``random-waypoints`` plans from points along
+the rope's mask (its random grasps and pushes need no node order), and ``rope-shape-mpc`` ends
+the episode ``unseen`` with the labeller's reason.
 """
 
 from __future__ import annotations
@@ -135,10 +136,14 @@ class _RopePolicy(Policy):
             return obs
         return seen
 
+    #: whether points along the rope's mask will do when the labeller cannot read the rope (their order unknown)
+    rough_ok = False
+
     def _look(self, pose: GripperState, wp: int, observe) -> Iterator:
         """The rope's nodes (N, 3) and centreline (K, 3), metres; yields still frames while the labeller cannot
-        read it (the caller ``yield from``s this). Raises :class:`RopeUnseen` when the frame after the
-        ``LOOK_FRAMES``-th still one is unreadable too."""
+        read it (the caller ``yield from``s this). When the frame after the ``LOOK_FRAMES``-th still one is
+        unreadable too, a policy with :attr:`rough_ok` goes on from the mask's points; the others raise
+        :class:`RopeUnseen`."""
         from gripflow.robots.sight import LOOK_FRAMES
 
         if self.sight is None:
@@ -154,12 +159,15 @@ class _RopePolicy(Policy):
         view = self.sight.latest
         if view.ok:
             return view.nodes_m, view.centreline_m
+        if self.rough_ok and np.isfinite(view.rough_nodes_m).all():
+            return view.rough_nodes_m, view.rough_nodes_m
         raise RopeUnseen(f"the rope labeller could not read the rope, holding still for {LOOK_FRAMES} frames "
                          f"({view.reason})")
 
 
 class RandomWaypoints(_RopePolicy):
     name = "random-waypoints"
+    rough_ok = True  # its grasps and pushes need points on the rope, not which node each is
 
     def steps(self, card, seed, index, start, observe, client=None):
         self._start(card)

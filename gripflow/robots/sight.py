@@ -11,7 +11,9 @@ Each frame is read once, in order, as ``gripflow label`` reads the recorded epis
 afterwards: the views the policy planned from are the labels the recording later gets.
 A frame the labeller flags gives no nodes; the policy holds the gripper still and looks
 again (:data:`LOOK_FRAMES` frames at most), and ends the episode as ``unseen`` when the
-rope stays unreadable (:class:`~gripflow.errors.RopeUnseen`).
+rope stays unreadable (:class:`~gripflow.errors.RopeUnseen`). ``random-waypoints``, whose
+grasps and pushes only need points on the rope, goes on from :attr:`RopeView.rough_nodes_m`
+instead: points along the rope mask's skeleton, in an order that may jump at a crossing.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from gripflow.datasets.camera import CameraModel
 from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of, label_frame
 from gripflow.labelers.rope.world import lift_to_height, to_world
 
-__all__ = ["LOOK_FRAMES", "RopeSight", "RopeView"]
+__all__ = ["LOOK_FRAMES", "RopeSight", "RopeView", "rough_nodes_px"]
 
 #: frames a policy holds still, looking again, before it gives up on an unreadable rope
 LOOK_FRAMES = 10
@@ -36,7 +38,9 @@ class RopeView:
 
     ``nodes_m`` (N, 3) and ``centreline_m`` (K, 3) are metres on the rope's axis (z the rope's
     radius), tip first; NaN when ``ok`` is False, and ``reason`` then says why. ``nodes_px``
-    (N, 2) are the label's pixels (NaN where the labeller found none).
+    (N, 2) are the label's pixels (NaN where the labeller found none). ``rough_nodes_m`` (N, 3)
+    are ``nodes_m`` on a frame that passed; on a flagged one, N points spread along the rope
+    mask's skeleton (:func:`rough_nodes_px`), NaN when there is no mask.
     """
 
     nodes_m: np.ndarray
@@ -44,6 +48,36 @@ class RopeView:
     ok: bool
     reason: str
     nodes_px: np.ndarray
+    rough_nodes_m: np.ndarray
+
+
+def rough_nodes_px(mask: np.ndarray, n: int) -> np.ndarray | None:
+    """(n, 2) pixels spread evenly along the skeleton of a rope ``mask`` (H, W) bool, or None (no skeleton).
+
+    The skeleton's pixels are chained nearest first, from the one farthest from their centroid;
+    at a crossing or a junction the chain may jump between strands. Each point is a skeleton
+    pixel, so it lies on the rope: enough to grasp or push it, not to say which node is which.
+    """
+    from skimage.morphology import skeletonize
+
+    ys, xs = np.nonzero(skeletonize(np.asarray(mask, bool)))
+    if len(xs) < n:
+        return None
+    pts = np.column_stack([xs, ys]).astype(np.float64)
+    left = np.ones(len(pts), bool)
+    order = [int(np.argmax(((pts - pts.mean(axis=0)) ** 2).sum(axis=1)))]
+    left[order[0]] = False
+    for _ in range(len(pts) - 1):
+        d = ((pts - pts[order[-1]]) ** 2).sum(axis=1)
+        d[~left] = np.inf
+        k = int(np.argmin(d))
+        order.append(k)
+        left[k] = False
+    chain = pts[order]
+    steps = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    arc = np.r_[0.0, np.cumsum(np.minimum(steps, 1.5))]  # a jump between strands counts as one pixel
+    at = np.linspace(0.0, arc[-1], n)
+    return chain[np.minimum(np.searchsorted(arc, at), len(chain) - 1)]  # skeleton pixels: never between strands
 
 
 class RopeSight:
@@ -64,10 +98,17 @@ class RopeSight:
         self._prev: RopeLabel | None = None
         self.latest = self._unseen("no frame yet")
 
-    def _unseen(self, reason: str, nodes_px: np.ndarray | None = None) -> RopeView:
+    def _unseen(self, reason: str, nodes_px: np.ndarray | None = None, image: np.ndarray | None = None) -> RopeView:
         n = self.params.n_nodes
         px = np.full((n, 2), np.nan) if nodes_px is None else np.asarray(nodes_px, np.float64)
-        return RopeView(np.full((n, 3), np.nan), np.full((n, 3), np.nan), False, reason, px)
+        rough = np.full((n, 3), np.nan)
+        if image is not None:
+            from gripflow.labelers.rope.nodes import segment
+
+            points = rough_nodes_px(segment(image, self.params), n)
+            if points is not None:
+                rough = self._axis(points)
+        return RopeView(np.full((n, 3), np.nan), np.full((n, 3), np.nan), False, reason, px, rough)
 
     def reset(self) -> None:
         """Forget the previous frames (a new episode)."""
@@ -104,7 +145,7 @@ class RopeSight:
             return self.latest
         if not label.ok:
             self._prev = label
-            self.latest = self._unseen(label.reason, label.nodes_px)
+            self.latest = self._unseen(label.reason, label.nodes_px, image)
             return self.latest
         nodes = self._axis(label.nodes_px)
         if not np.isfinite(nodes).all():  # flagged as `gripflow label` flags it: the next frame does not follow it
@@ -112,11 +153,11 @@ class RopeSight:
             anchor, age = anchor_of(self._prev)
             self._prev = replace(label, ok=False, reason=reason, path_px=None, width_px=0.0, anchor_nodes_px=anchor,
                                  anchor_age=age, touching=(False, False))
-            self.latest = self._unseen(reason, label.nodes_px)
+            self.latest = self._unseen(reason, label.nodes_px, image)
             return self.latest
         self._prev = label
         path = label.path_px[:: max(1, len(label.path_px) // 200)] if label.path_px is not None else label.nodes_px
         centre = self._axis(path)
         self.latest = RopeView(nodes, centre[np.isfinite(centre).all(axis=1)], True, "",
-                               np.asarray(label.nodes_px, np.float64))
+                               np.asarray(label.nodes_px, np.float64), nodes)
         return self.latest
