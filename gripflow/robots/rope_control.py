@@ -79,7 +79,9 @@ def move_poses(card, pose: GripperState, nodes_m: np.ndarray, move: RopeMove) ->
     """The move's poses, one per frame, from ``pose``: rotate, approach, close, drag, release (each a transition)."""
     g, ppt = card.gripper, card.episode.poses_per_transition
     theta = motion.grasp_angle(motion.local_heading(nodes_m[:, :2], move.node))
-    x, y = float(nodes_m[move.node, 0]), float(nodes_m[move.node, 1])
+    ws = card.workspace  # a node seen through the camera can lie a hair past the walls: the command stays inside
+    x = float(np.clip(nodes_m[move.node, 0], *ws.enclosure_x_m))
+    y = float(np.clip(nodes_m[move.node, 1], *ws.enclosure_y_m))
     closed = min(1.0, 2 * card.rope.radius_m / g.max_opening_m)
     goal = _clip_goal(card, np.array([x, y]), move.goal_m)
     targets = [(replace(pose, z_m=g.lift_m, theta_rad=theta, opening=1.0), "rotate")]

@@ -140,3 +140,15 @@ def test_graphdlos_symmetrised_prediction_mirrors_with_the_scene(small_rope_card
         # averaged over the cell's mirror images, GraphDLO's prediction mirrors with the scene; alone it need not
         assert same == [symmetrise] * 4
     assert np.abs(end - nodes[None]).max() > 1e-3  # the model does move the rope
+
+
+def test_a_move_never_commands_past_the_enclosure(small_rope_card):
+    card = small_rope_card
+    ws = card.workspace
+    with LiveRope(card, 0, 0) as cell:
+        nodes = np.asarray(cell.truth()["rope/nodes_m"], np.float64)
+        pose = cell.gripper
+    nodes[3, :2] = [ws.enclosure_x_m[0] - 0.001, ws.enclosure_y_m[1] + 0.002]  # seen a hair past the walls
+    poses = move_poses(card, pose, nodes, RopeMove(3, nodes[3, :2] + [0.01, -0.01]))
+    xy = np.array([[p.x_m, p.y_m] for p, _ in poses])
+    assert (xy[:, 0] >= ws.enclosure_x_m[0]).all() and (xy[:, 1] <= ws.enclosure_y_m[1]).all()
