@@ -16,13 +16,15 @@ Runs with no arguments (its data are made once and cached in ``.bench/api/``):
    episode *k* after three random grasp-and-drags (done in a cell of its own, so every target is
    reachable from the episode's start); GraphDLO's model-predictive planner and the farthest-node
    heuristic each get ``--moves`` moves from that start; ``rope_control_error_ratio`` is the planner's
-   final mean node error ÷ the heuristic's. GraphDLO is ``benchmarks/graphdlo.py``'s run (trained
+   final mean node error ÷ the heuristic's (the planner's default search, each node's drag onto its own
+   target); ``rope_control_error_ratio_cem`` the same for its cross-entropy search. GraphDLO is ``benchmarks/graphdlo.py``'s run (trained
    here first, about 25 minutes, when it is missing).
 
 Keys: ``record_frames_per_s`` (target >= 100), ``rest_frames_per_s``, ``rest_vs_ws_speedup``,
 ``push_final_score_mpc``, ``push_final_score_straight``, ``push_final_score_ratio`` (target >= 1.5),
 ``push_targets``, ``push_by_target``, ``rope_control_error_ratio`` (target <= 0.5),
-``rope_control_error_mm_mpc``, ``rope_control_error_mm_heuristic``, ``rope_control_by_move``.
+``rope_control_error_ratio_cem``, ``rope_control_error_mm_mpc``, ``rope_control_error_mm_cem``,
+``rope_control_error_mm_heuristic``, ``rope_control_by_move``.
 """
 
 from __future__ import annotations
@@ -158,7 +160,9 @@ def measure_rope_control(targets: int, moves: int) -> dict:
     from gripflow.robots.rope_control import FarthestNodePlanner, GraphDLOPlanner, control_rope
 
     card = load_card("rope-standard")
-    planners = (GraphDLOPlanner(graphdlo_run(), card), FarthestNodePlanner(card))
+    cem = GraphDLOPlanner(graphdlo_run(), card, search="cem")
+    cem.name = "graphdlo-cem"
+    planners = (GraphDLOPlanner(graphdlo_run(), card), cem, FarthestNodePlanner(card))
     errors = {p.name: [] for p in planners}
     host = CellHost(card, 0)
     with ServerThread(host, KEY) as url, RobotClient(url, "robot1", KEY) as client:
@@ -168,17 +172,20 @@ def measure_rope_control(targets: int, moves: int) -> dict:
                 client.reset(episode=k)
                 errors[planner.name].append(control_rope(client, card, planner, target, moves=moves).errors_mm)
             print(f"  rope target {k:2d}: start {errors['farthest-node'][-1][0]:5.1f} mm, after {moves} moves "
-                  f"GraphDLO MPC {errors['graphdlo-mpc'][-1][-1]:5.2f} mm, farthest node "
-                  f"{errors['farthest-node'][-1][-1]:5.2f} mm", flush=True)
+                  f"GraphDLO MPC {errors['graphdlo-mpc'][-1][-1]:5.2f} mm (CEM {errors['graphdlo-cem'][-1][-1]:5.2f}), "
+                  f"farthest node {errors['farthest-node'][-1][-1]:5.2f} mm", flush=True)
     host.close()
     if not targets:
         return {"rope_control_error_ratio": None, "rope_targets": 0}
     mpc, heur = np.array(errors["graphdlo-mpc"]), np.array(errors["farthest-node"])
+    cem = np.array(errors["graphdlo-cem"])
     return {"rope_control_error_ratio": float(mpc[:, -1].mean() / heur[:, -1].mean()),
+            "rope_control_error_ratio_cem": float(cem[:, -1].mean() / heur[:, -1].mean()),
+            "rope_control_error_mm_cem": float(cem[:, -1].mean()),
             "rope_control_error_mm_mpc": float(mpc[:, -1].mean()),
             "rope_control_error_mm_heuristic": float(heur[:, -1].mean()),
             "rope_control_start_error_mm": float(heur[:, 0].mean()), "rope_targets": targets, "rope_moves": moves,
-            "rope_control_by_move": {"graphdlo-mpc": mpc.mean(axis=0).tolist(),
+            "rope_control_by_move": {"graphdlo-mpc": mpc.mean(axis=0).tolist(), "graphdlo-cem": cem.mean(axis=0).tolist(),
                                      "farthest-node": heur.mean(axis=0).tolist()}}
 
 

@@ -374,7 +374,7 @@ def _cmd_record(args) -> int:
     if not args.url.startswith(("http://", "https://")):
         raise GripflowError(f"--url {args.url}: give the server as http://HOST:PORT or https://HOST:PORT")
     policy = make_policy(args.policy, calibration=args.calibration, model=args.model, target=args.target,
-                         moves=args.moves)
+                         moves=args.moves, search=args.search)
     with RobotClient(args.url, args.robot, token, transport=args.transport, retries=args.retries) as client:
         card, seed, workcell = recording_setup(client, args.card, args.seed, with_truth=args.with_truth)
         summary = record(client, card, policy, args.out, episodes=args.episodes, seed=seed,

@@ -374,6 +374,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--target", metavar="NODES.npy", help="rope-shape-mpc: the target shape's nodes, (N, 2) metres")
     rec.add_argument("--moves", type=_whole(1, 1000), default=6, metavar="N",
                      help="rope-shape-mpc: grasp-and-drags per episode (default 6)")
+    rec.add_argument("--search", choices=("targets", "cem"), default="targets",
+                     help="rope-shape-mpc: 'targets' (default) scores each node's drag onto its own target by "
+                          "GraphDLO and makes the best; 'cem' refines every node's drag end by a cross-entropy "
+                          "search under the same score (docs/api.md compares the two)")
     rec.add_argument("--transport", choices=("auto", "ws", "rest"), default="auto",
                      help="auto (default): the WebSocket when offered, REST otherwise")
     rec.add_argument("--retries", type=_whole(0, 100), default=3, metavar="K",

@@ -293,8 +293,14 @@ class RopeShapeMPC(_RopePolicy):
 
     name = "rope-shape-mpc"
 
-    def __init__(self, model: str | None, target: str | None, moves: int = 6, calibration: str | None = None):
+    def __init__(self, model: str | None, target: str | None, moves: int = 6, calibration: str | None = None,
+                 search: str = "targets"):
         super().__init__(calibration)
+        from gripflow.robots.rope_control import GraphDLOPlanner
+
+        if search not in GraphDLOPlanner.SEARCHES:
+            raise CollectError(f"--search {search!r}: choose one of {', '.join(GraphDLOPlanner.SEARCHES)}")
+        self.search = search
         if not model or not target:
             raise CollectError("--policy rope-shape-mpc needs --model RUN (a `gripflow train graphdlo` run) and "
                                "--target NODES.npy (the target shape's nodes, (N, 2) or (N, 3) metres)")
@@ -317,7 +323,7 @@ class RopeShapeMPC(_RopePolicy):
         if len(self.target) != card.rope.gt_nodes:
             raise CollectError(f"the target shape has {len(self.target)} nodes, card {card.name!r}'s rope "
                                f"{card.rope.gt_nodes}")
-        self.planner = GraphDLOPlanner(self.model, card)  # a bad run is refused before any episode starts
+        self.planner = GraphDLOPlanner(self.model, card, search=self.search)  # a bad run is refused here
 
     def steps(self, card, seed, index, start, observe, client=None):
         from gripflow.robots.rope_control import move_poses
@@ -339,7 +345,7 @@ class RopeShapeMPC(_RopePolicy):
 
 
 def make_policy(name: str, *, calibration: str | None = None, model: str | None = None, target: str | None = None,
-                moves: int = 6) -> Policy:
+                moves: int = 6, search: str = "targets") -> Policy:
     """The policy called ``name`` (see the module's list), with the options the MPC policies take.
 
     Raises
@@ -350,7 +356,7 @@ def make_policy(name: str, *, calibration: str | None = None, model: str | None 
     if name == "push-mpc":
         return PushMPC(calibration, model)
     if name == "rope-shape-mpc":
-        return RopeShapeMPC(model, target, moves, calibration)
+        return RopeShapeMPC(model, target, moves, calibration, search)
     if name.startswith("replay:"):
         path = name[len("replay:"):]
         if not path:

@@ -244,6 +244,11 @@ def test_rope_shape_mpc_records_its_moves_and_refuses_a_bad_target(tmp_path, sma
             .check(small_rope_card, with_truth=True)
     with pytest.raises(CollectError, match="--model RUN"):
         make_policy("rope-shape-mpc")
+    cem = make_policy("rope-shape-mpc", model=str(tmp_path / "run"), target=str(tmp_path / "target.npy"), search="cem")
+    cem.check(small_rope_card, with_truth=True)
+    assert cem.planner.search == "cem"
+    with pytest.raises(CollectError, match="--search 'grid': choose one of targets, cem"):
+        make_policy("rope-shape-mpc", model=str(tmp_path / "run"), target=str(tmp_path / "target.npy"), search="grid")
     with pytest.raises(CollectError, match="--calibration FILE"):
         make_policy("push-mpc")
 
