@@ -6,14 +6,16 @@ The same module serves both sides: ``gripflow serve`` answers in these shapes an
 Routes (every one a GET, every one with an ``apiKey`` header)::
 
     /api/v1.1/robot/getState                 {"state": {...}, "timestamp": t}
-    /api/v1.1/robot/moveUp|moveDown|moveLeft|moveRight        {"time": t}   (one step)
-    /api/v1.1/robot/gcode/<x>/<y>            {"time": t}   normalised 0..1
-    /api/v1.1/robot/grip/<0..1>              {"time": t}   0 closed, 1 open
-    /api/v1.1/robot/rotate/<deg>             {"time": t}
-    /api/v1.1/robot/up_down/<0..1>           {"time": t}   0 down on the plate, 1 up
+    /api/v1.1/robot/moveUp|moveDown|moveLeft|moveRight
+                                             {"move": "forward"|"backward"|"left"|"right", "time": t}   one step
+    /api/v1.1/robot/gcode/<x>/<y>            {"gcode": "G00 X<x> Y<y>", "time": t}   normalised 0..1
+    /api/v1.1/robot/grip/<0..1>              {"Pinch to ": "<v>", "time": t}   0 closed, 1 open
+    /api/v1.1/robot/rotate/<deg>             {"Rotate to ": "<deg>", "time": t}
+    /api/v1.1/robot/up_down/<0..1>           {"Up/Down to ": "<v>", "time": t}   0 down on the plate, 1 up
     /api/v1.1/robot/getImageBase | getImageBaseUndistorted | getImageTop
                                              {"data": base64 JPEG as a latin-1 string, "time": t}
-    /api/v1.1/robot/getAllStates             state and both images
+    /api/v1.1/robot/getAllStates             {"data_top_camera", "time_top_camera", "data_base_camera",
+                                              "time_base_camera", "state", "time_state"} (404 without a top camera)
     /api/v1.1/robot/env/reset                {"status": "success", "message": ...}
     /api/v1.1/eval/start | target | status
     /api/v1.1/robot/ws                       WebSocket: JSON requests {"action": ...}

@@ -102,33 +102,35 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
     def get_state():
         return run(lambda: {"state": host.state(), "timestamp": host.now()})
 
-    def stepper(dx: int, dy: int):
+    # the platform's replies: what was done (its own keys, trailing spaces included) and the time
+    def stepper(word: str, dx: int, dy: int):
         def step():  # no parameters: nothing in the query can reach the cell
-            return run(lambda: (host.step_xy(dx * STEP_M, dy * STEP_M), {"time": host.now()})[1])
+            return run(lambda: (host.step_xy(dx * STEP_M, dy * STEP_M), {"move": word, "time": host.now()})[1])
         return step
 
-    for route, (dx, dy) in {"moveUp": (0, 1), "moveDown": (0, -1), "moveLeft": (-1, 0), "moveRight": (1, 0)}.items():
-        robot.add_api_route(f"/{route}", stepper(dx, dy), methods=["GET"])
+    for route, (word, dx, dy) in {"moveUp": ("forward", 0, 1), "moveDown": ("backward", 0, -1), "moveLeft": ("left", -1, 0),
+                                  "moveRight": ("right", 1, 0)}.items():
+        robot.add_api_route(f"/{route}", stepper(word, dx, dy), methods=["GET"])
 
     @robot.get("/gcode/{x}/{y}")
     def gcode(x: str, y: str):
         xn, yn = _number(x, "x", 0.0, 1.0), _number(y, "y", 0.0, 1.0)
-        return run(lambda: (host.move_to(x=xn, y=yn), {"time": host.now()})[1])
+        return run(lambda: (host.move_to(x=xn, y=yn), {"gcode": f"G00 X{x} Y{y}", "time": host.now()})[1])
 
     @robot.get("/grip/{value}")
     def grip(value: str):
         v = _number(value, "grip", 0.0, 1.0)
-        return run(lambda: (host.move_to(grip=v), {"time": host.now()})[1])
+        return run(lambda: (host.move_to(grip=v), {"Pinch to ": value, "time": host.now()})[1])
 
     @robot.get("/rotate/{angle}")
     def rotate(angle: str):
         a = _number(angle, "rotate", -360.0, 360.0)
-        return run(lambda: (host.move_to(rotation_deg=a), {"time": host.now()})[1])
+        return run(lambda: (host.move_to(rotation_deg=a), {"Rotate to ": angle, "time": host.now()})[1])
 
     @robot.get("/up_down/{z}")
     def up_down(z: str):
         v = _number(z, "up_down", 0.0, 1.0)
-        return run(lambda: (host.move_to(z=v), {"time": host.now()})[1])
+        return run(lambda: (host.move_to(z=v), {"Up/Down to ": z, "time": host.now()})[1])
 
     @robot.get("/calibrate")
     def calibrate():
@@ -145,11 +147,13 @@ def create_app(host: CellHost, token: str, *, websocket: bool = True):
 
     @robot.get("/getAllStates")
     def get_all_states():
-        def both():
-            out = {"state": host.state(), "timestamp": host.now(), "base": encode_image_payload(*host.image("base"))}
-            if "top" in host.cell.cameras():
-                out["top"] = encode_image_payload(*host.image("top"))
-            return out
+        def both():  # the platform's shape; like the platform, 404 without a top camera
+            if "top" not in host.cell.cameras():
+                raise RequestError(404, f"Cannot read frame from top camera. (card {host.card.name!r} has none; add "
+                                        "a [top_camera] table to it, or ask getState and getImageBase)")
+            top, base = encode_image_payload(*host.image("top")), encode_image_payload(*host.image("base"))
+            return {"data_top_camera": top["data"], "time_top_camera": top["time"], "data_base_camera": base["data"],
+                    "time_base_camera": base["time"], "state": host.state(), "time_state": host.now()}
         return run(both)
 
     @robot.get("/env/reset")

@@ -72,10 +72,14 @@ def test_every_route_answers_in_the_platforms_shape(push_server):
             body = c.get(f"{prefix}{API}/getState").json()
             assert set(body) == {"state", "timestamp"} and tuple(body["state"]) == STATE_KEYS
             assert abs(body["timestamp"] - time.time()) < 3600
-            for route in ("moveUp", "moveDown", "moveLeft", "moveRight", "gcode/0.4/0.6", "grip/0.5", "rotate/45",
-                          "up_down/1", "calibrate"):
+            replies = {"moveUp": {"move": "forward"}, "moveDown": {"move": "backward"}, "moveLeft": {"move": "left"},
+                       "moveRight": {"move": "right"}, "gcode/0.4/0.6": {"gcode": "G00 X0.4 Y0.6"},
+                       "grip/0.5": {"Pinch to ": "0.5"}, "rotate/45": {"Rotate to ": "45"},
+                       "up_down/1": {"Up/Down to ": "1"}, "calibrate": {"status": "Calibrate"}}
+            for route, said in replies.items():  # the platform's own keys, and the time
                 r = c.get(f"{prefix}{API}/{route}")
-                assert r.status_code == 200 and isinstance(r.json()["time"], float), route
+                body = r.json()
+                assert r.status_code == 200 and isinstance(body.pop("time"), float) and body == said, route
             for route in ("getImageBase", "getImageBaseUndistorted"):
                 body = c.get(f"{prefix}{API}/{route}").json()
                 assert set(body) == {"data", "time"}
@@ -86,8 +90,8 @@ def test_every_route_answers_in_the_platforms_shape(push_server):
         c.get(f"{API}/moveRight")
         after = c.get(f"{API}/getState").json()["state"]
         assert after["x_norm"] - state["x_norm"] == pytest.approx(0.01 / 0.22, abs=1e-6)
-        every = c.get(f"{API}/getAllStates").json()
-        assert {"state", "timestamp", "base"} <= set(every)
+        r = c.get(f"{API}/getAllStates")  # as on the platform: no top camera, no answer
+        assert r.status_code == 404 and r.json()["error"].startswith("Cannot read frame from top camera.")
         reset = c.get(f"{API}/env/reset").json()
         assert reset["status"] == "success" and reset["episode_index"] == host.index
         assert c.get(f"{API}/env/reset?episode=7").json()["episode_index"] == 7
@@ -227,3 +231,72 @@ def test_the_websocket_answers_binary_and_strange_requests_and_stays_open(push_s
         assert json.loads(ws.recv())["error"] == "Invalid JSON"
         ws.send(json.dumps({"action": "getState"}))
         assert "state" in json.loads(ws.recv())
+
+
+TOP = """
+extends = "rope-standard"
+
+[top_camera]
+width_px = 320
+height_px = 240
+fx_px = 300.0
+fy_px = 300.0
+cx_px = 160.0
+cy_px = 120.0
+distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
+position_m = [0.11, 0.08, 0.40]
+rotation_rpy_rad = [3.14159265, 0.0, 0.0]
+jpeg_quality = 85
+"""
+
+
+def test_a_cell_with_a_top_camera_answers_every_image_route_and_action_in_the_platforms_shape(tmp_path):
+    import struct
+
+    (tmp_path / "overhead.toml").write_text(TOP)
+    host = CellHost(load_card(str(tmp_path / "overhead.toml")), 2)
+    with ServerThread(host, KEY) as url:
+        with _client(url) as c:
+            top = c.get(f"{API}/getImageTop").json()
+            assert set(top) == {"data", "time"}
+            img = cv2.imdecode(np.frombuffer(base64.b64decode(top["data"].encode("latin-1")), np.uint8), 1)
+            assert img.shape == (240, 320, 3)
+            every = c.get(f"{API}/getAllStates").json()
+            assert set(every) == {"data_top_camera", "time_top_camera", "data_base_camera", "time_base_camera",
+                                  "state", "time_state"}
+            assert tuple(every["state"]) == STATE_KEYS
+            _jpeg({"data": every["data_base_camera"]})
+        with connect(url.replace("http", "ws") + f"{API}/ws", additional_headers={"apiKey": KEY}) as ws:
+            ws.send(json.dumps({"action": "getImageTop"}))
+            raw = ws.recv()
+            n = struct.unpack(">I", raw[:4])[0]  # a 4-byte big-endian length, the JSON, then the JPEG
+            meta, jpeg = json.loads(raw[4:4 + n]), raw[4 + n:]
+            assert meta["action"] == "getImageTop" and isinstance(meta["time"], float)
+            assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), 1).shape == (240, 320, 3)
+            ws.send(json.dumps({"action": "getAllStates"}))
+            raw = ws.recv()
+            n = struct.unpack(">I", raw[:4])[0]
+            meta, images = json.loads(raw[4:4 + n]), raw[4 + n:]
+            assert {"state", "time_state", "time_top_camera", "time_base_camera", "top_image_size"} <= set(meta)
+            k = meta["top_image_size"]
+            assert cv2.imdecode(np.frombuffer(images[:k], np.uint8), 1).shape == (240, 320, 3)
+            assert cv2.imdecode(np.frombuffer(images[k:], np.uint8), 1).shape == (480, 640, 3)
+            actions = {"moveUp": {"move": "forward"}, "moveDown": {"move": "backward"}, "moveLeft": {"move": "left"},
+                       "moveRight": {"move": "right"}, "calibrate": {"status": "Calibrate"}}
+            for action, said in actions.items():
+                ws.send(json.dumps({"action": action}))
+                body = json.loads(ws.recv())
+                assert body.pop("action") == action and isinstance(body.pop("time"), float) and body == said
+            for action, key, value in (("gcode", None, None), ("grip", "grip_angle", 0.3),
+                                       ("rotate", "rotate_angle", 20), ("upDown", "z_angle", 0.5)):
+                msg = {"action": action, "x": 0.5, "y": 0.25} if key is None else {"action": action, key: value}
+                ws.send(json.dumps(msg))
+                body = json.loads(ws.recv())
+                assert body["action"] == action and isinstance(body["time"], float)
+                assert body == {**({"gcode": "G00 X0.5 Y0.25"} if key is None else {key: value}), "action": action,
+                                "time": body["time"]}
+            ws.send(json.dumps({"action": "getState"}))
+            state = json.loads(ws.recv())["state"]
+            assert state["claw_norm"] == pytest.approx(0.3) and state["rotation"] == 20
+            assert state["z_norm"] == pytest.approx(0.5) and state["x_norm"] == pytest.approx(0.5, abs=0.02)
+    host.close()
