@@ -21,7 +21,7 @@ Policies by name (:func:`make_policy`):
     The competition's first task: start the server's evaluation, push the object to its target
     with the push issue's model-predictive pusher (``model``: ``analytic`` or a ``gripflow train
     push`` run), seeing it through the push labeller's pose fit (``calibration``), until the run's
-    120 s are over; a frame per gantry move and one per camera frame while it waits.
+    ``max_duration_seconds`` are over (``eval/start`` says; 120 s when it does not); a frame per gantry move and one per camera frame while it waits.
 ``rope-shape-mpc``
     The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's planner
     (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
@@ -265,7 +265,8 @@ class PushMPC(Policy):
         from gripflow.datasets.push.score import HORIZON_S
         from gripflow.robots.push import detector, push_poses, target_pose_from_eval
 
-        client.eval_start()
+        started = client.eval_start()
+        horizon_s = _duration_s(started, HORIZON_S)  # the evaluation's own length, when it says
         target = target_pose_from_eval(client.eval_target(), card)
         pusher, detect = self._pusher(card), detector(card, self.calibration)
         pose, wp, seen, t0 = start, 0, [], None
@@ -273,7 +274,7 @@ class PushMPC(Policy):
             obs = observe()
             if obs.jpeg is not None:
                 t0 = obs.t_s if t0 is None else t0
-                if obs.t_s - t0 >= HORIZON_S:
+                if obs.t_s - t0 >= horizon_s:
                     return
                 found = detect(cv2.imdecode(np.frombuffer(obs.jpeg, np.uint8), cv2.IMREAD_COLOR))
                 seen.append((obs.t_s, found))
@@ -286,6 +287,16 @@ class PushMPC(Policy):
                     wp += 1
                     continue
             yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "hold"))
+
+
+def _duration_s(started, default_s: float) -> float:
+    """``eval/start``'s ``max_duration_seconds`` (a positive number), else ``default_s``."""
+    value = started.get("max_duration_seconds") if isinstance(started, dict) else None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return default_s
+    return value if np.isfinite(value) and value > 0 else default_s
 
 
 class RopeShapeMPC(_RopePolicy):

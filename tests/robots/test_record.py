@@ -390,3 +390,11 @@ def test_a_rope_the_camera_cannot_read_ends_the_episode_unseen_and_the_run_goes_
         again = record(client, small_rope_card, policy, tmp_path / "u", episodes=2, seed=4, workcell="real")
     host.close()
     assert again.recorded == 0 and again.skipped == 2
+
+
+def test_push_mpc_runs_as_long_as_the_evaluation_says():
+    from gripflow.robots.policies import _duration_s
+
+    assert _duration_s({"status": "Evaluation initialized", "max_duration_seconds": 180}, 120.0) == 180.0
+    for said in ({}, {"max_duration_seconds": "soon"}, {"max_duration_seconds": -5}, None, {"max_duration_seconds": None}):
+        assert _duration_s(said, 120.0) == 120.0
