@@ -21,7 +21,8 @@ Policies by name (:func:`make_policy`):
     The competition's first task: start the server's evaluation, push the object to its target
     with the push issue's model-predictive pusher (``model``: ``analytic`` or a ``gripflow train
     push`` run), seeing it through the push labeller's pose fit (``calibration``), until the run's
-    ``max_duration_seconds`` are over (``eval/start`` says; 120 s when it does not); a frame per gantry move and one per camera frame while it waits.
+    ``max_duration_seconds`` are over (``eval/start`` says; 120 s when it does not); a frame per
+    gantry move and one per camera frame while it waits.
 ``rope-shape-mpc``
     The competition's second task: ``moves`` grasp-and-drags chosen by GraphDLO's planner
     (``model``: a ``gripflow train graphdlo`` run) towards a target shape (``target``: an
