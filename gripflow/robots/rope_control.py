@@ -154,8 +154,9 @@ class GraphDLOPlanner:
     On the API benchmark's 20 rope targets, 6 moves each (the heuristic: 2.97 mm), ``"targets"`` ends
     at 1.45 mm symmetrised and 1.47 mm with GraphDLO alone; over 60 targets (the heuristic: 2.40 mm),
     1.33 against 1.41 mm. A greedy oracle that simulates each candidate in the cell itself ends at 1.19
-    and 1.08 mm. The CEM search, and scoring two moves ahead, did worse: a wider search finds the drags
-    whose predicted end the model gets most wrong, and the model's errors compound (``docs/api.md``).
+    and 1.08 mm. The symmetrised CEM search nearly ties on the 20 (1.47 mm) and does worse over the 60
+    (1.42 mm); scoring two moves ahead did worse too. A wider search finds the drags whose predicted end
+    the model gets most wrong, and the model's errors compound (``docs/api.md``).
 
     Parameters
     ----------
