@@ -176,7 +176,7 @@ def measure_rope_control(targets: int, moves: int) -> dict:
                   f"farthest node {errors['farthest-node'][-1][-1]:5.2f} mm", flush=True)
     host.close()
     if not targets:
-        return {"rope_control_error_ratio": None, "rope_targets": 0}
+        return {"rope_control_error_ratio": None, "rope_control_error_ratio_cem": None, "rope_targets": 0}
     mpc, heur = np.array(errors["graphdlo-mpc"]), np.array(errors["farthest-node"])
     cem = np.array(errors["graphdlo-cem"])
     return {"rope_control_error_ratio": float(mpc[:, -1].mean() / heur[:, -1].mean()),

@@ -346,8 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "`gripflow calibrate`), replay:EPISODE.mcap (a recorded episode's poses), push-mpc (the "
                                      "competition's pushing task, scored by the server's evaluation), "
                                      "rope-shape-mpc (GraphDLO's planner towards --target; it sees the rope as "
-                                     "random-waypoints does). A rope policy that cannot read the rope for a while "
-                                     "ends that episode as unseen and goes on.")
+                                     "random-waypoints does). When the camera cannot read a resting rope, "
+                                     "random-waypoints plans from points along its mask, and rope-shape-mpc ends "
+                                     "that episode as unseen; the run goes on.")
     rec.add_argument("--url", required=True, metavar="URL",
                      help="the server, e.g. https://cloudgripper.eecs.kth.se:8443 or http://127.0.0.1:8000")
     rec.add_argument("--robot", default="robot1", metavar="NAME", help="the robot, robot1 ... robot32 (default robot1)")

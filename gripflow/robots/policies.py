@@ -143,8 +143,8 @@ class _RopePolicy(Policy):
     def _look(self, pose: GripperState, wp: int, observe) -> Iterator:
         """The rope's nodes (N, 3) and centreline (K, 3), metres; yields still frames while the labeller cannot
         read it (the caller ``yield from``s this). When the frame after the ``LOOK_FRAMES``-th still one is
-        unreadable too, a policy with :attr:`rough_ok` goes on from the mask's points; the others raise
-        :class:`RopeUnseen`."""
+        unreadable too, a policy with :attr:`rough_ok` goes on from :meth:`RopeSight.rough`'s points on the
+        rope; the others, or when there are none, raise :class:`RopeUnseen`."""
         from gripflow.robots.sight import LOOK_FRAMES
 
         if self.sight is None:
@@ -160,8 +160,9 @@ class _RopePolicy(Policy):
         view = self.sight.latest
         if view.ok:
             return view.nodes_m, view.centreline_m
-        if self.rough_ok and np.isfinite(view.rough_nodes_m).all():
-            return view.rough_nodes_m, view.rough_nodes_m
+        rough = self.sight.rough() if self.rough_ok else None
+        if rough is not None:
+            return rough
         raise RopeUnseen(f"the rope labeller could not read the rope, holding still for {LOOK_FRAMES} frames "
                          f"({view.reason})")
 
@@ -227,7 +228,7 @@ class Replay(Policy):
 
 
 class PushMPC(Policy):
-    """Push the object to the evaluation's target with the model-predictive pusher, for the run's 120 s."""
+    """Push the object to the evaluation's target with the model-predictive pusher, for the run's length."""
 
     name = "push-mpc"
     kinds = ("push",)
@@ -290,14 +291,15 @@ class PushMPC(Policy):
             yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "hold"))
 
 
+MAX_EVAL_S = 3600.0  # an evaluation that says it lasts longer than an hour is not believed
+
+
 def _duration_s(started, default_s: float) -> float:
-    """``eval/start``'s ``max_duration_seconds`` (a positive number), else ``default_s``."""
+    """``eval/start``'s ``max_duration_seconds`` (a number of seconds, at most an hour), else ``default_s``."""
     value = started.get("max_duration_seconds") if isinstance(started, dict) else None
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
         return default_s
-    return value if np.isfinite(value) and value > 0 else default_s
+    return float(value) if 0 < value <= MAX_EVAL_S else default_s
 
 
 class RopeShapeMPC(_RopePolicy):

@@ -11,8 +11,9 @@ connection or a server error ended as ``interrupted``. An interrupted episode is
 still a finished, readable file; its summary says why it ended. The run stops at the
 first interrupted episode and says how to resume; a request the server refuses (4xx) or
 an answer it cannot read ends the episode as ``failed`` with the server's message. A rope
-policy that sees through the camera and cannot read the rope ends the episode as ``unseen``
-with the labeller's reason; it is kept, and the run goes on.
+policy that sees through the camera and cannot plan from what it sees (``rope-shape-mpc`` on a
+rope the labeller cannot read; ``random-waypoints`` only when not even the rope's mask shows)
+ends the episode as ``unseen`` with the labeller's reason; it is kept, and the run goes on.
 """
 
 from __future__ import annotations
@@ -118,7 +119,7 @@ def record_episode(client, card, policy: Policy, path: Path, *, seed: int, index
             current = {"obs": obs}
             for step in policy.steps(card, seed, index, obs.state, lambda: current["obs"], client):
                 g = step.target
-                x, y = norm.to_norm(g.x_m, g.y_m)
+                x, y = (min(max(v, 0.0), 1.0) for v in norm.to_norm(g.x_m, g.y_m))  # a node seen a hair past a wall
                 client.move(x, y, g.z_m / norm.lift_m, math.degrees(g.theta_rad), g.opening)
                 jpeg, t_img = client.image("base")
                 others = {"top": Image("jpeg", client.image("top")[0])} if cameras else {}

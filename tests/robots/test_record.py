@@ -396,5 +396,6 @@ def test_push_mpc_runs_as_long_as_the_evaluation_says():
     from gripflow.robots.policies import _duration_s
 
     assert _duration_s({"status": "Evaluation initialized", "max_duration_seconds": 180}, 120.0) == 180.0
-    for said in ({}, {"max_duration_seconds": "soon"}, {"max_duration_seconds": -5}, None, {"max_duration_seconds": None}):
+    for said in ({}, {"max_duration_seconds": "soon"}, {"max_duration_seconds": -5}, None, {"max_duration_seconds": None},
+                 {"max_duration_seconds": True}, {"max_duration_seconds": float("nan")}, {"max_duration_seconds": 1e9}):
         assert _duration_s(said, 120.0) == 120.0

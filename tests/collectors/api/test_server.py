@@ -251,10 +251,17 @@ jpeg_quality = 85
 
 
 def test_a_cell_with_a_top_camera_answers_every_image_route_and_action_in_the_platforms_shape(tmp_path):
-    import struct
-
     (tmp_path / "overhead.toml").write_text(TOP)
     host = CellHost(load_card(str(tmp_path / "overhead.toml")), 2)
+    try:
+        _check_every_image_route_and_action(host)
+    finally:
+        host.close()
+
+
+def _check_every_image_route_and_action(host):
+    import struct
+
     with ServerThread(host, KEY) as url:
         with _client(url) as c:
             top = c.get(f"{API}/getImageTop").json()
@@ -265,7 +272,10 @@ def test_a_cell_with_a_top_camera_answers_every_image_route_and_action_in_the_pl
             assert set(every) == {"data_top_camera", "time_top_camera", "data_base_camera", "time_base_camera",
                                   "state", "time_state"}
             assert tuple(every["state"]) == STATE_KEYS
+            assert all(isinstance(every[k], float) for k in ("time_top_camera", "time_base_camera", "time_state"))
             _jpeg({"data": every["data_base_camera"]})
+            img = cv2.imdecode(np.frombuffer(base64.b64decode(every["data_top_camera"].encode("latin-1")), np.uint8), 1)
+            assert img.shape == (240, 320, 3)
         with connect(url.replace("http", "ws") + f"{API}/ws", additional_headers={"apiKey": KEY}) as ws:
             ws.send(json.dumps({"action": "getImageTop"}))
             raw = ws.recv()
@@ -299,4 +309,3 @@ def test_a_cell_with_a_top_camera_answers_every_image_route_and_action_in_the_pl
             state = json.loads(ws.recv())["state"]
             assert state["claw_norm"] == pytest.approx(0.3) and state["rotation"] == 20
             assert state["z_norm"] == pytest.approx(0.5) and state["x_norm"] == pytest.approx(0.5, abs=0.02)
-    host.close()
