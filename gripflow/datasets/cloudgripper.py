@@ -46,8 +46,17 @@ from gripflow.datasets.frames import GripperState
 from gripflow.errors import ApiFormatError
 
 __all__ = ["API_PREFIX", "EVAL_PREFIX", "SIDE_PREFIX", "STATE_KEYS", "STEP_M", "WS_ACTIONS", "Normaliser", "as_float",
-           "decode_image_payload", "encode_image_payload", "lift_m", "pack_binary", "polygon_json", "robot_base_url",
-           "unpack_binary"]
+           "decode_image_payload", "encode_image_payload", "is_transient_error", "lift_m", "pack_binary",
+           "polygon_json", "robot_base_url", "unpack_binary"]
+
+#: the starts of the platform's answers when a camera or the controller failed to answer it (REST 404, or a
+#: WebSocket ``error``): the hardware hiccuped, and the same request again may well succeed
+TRANSIENT_ERRORS = ("Cannot read frame", "Failed to retrieve the robot's state", "server error")
+
+
+def is_transient_error(message) -> bool:
+    """Whether an ``{"error": message}`` answer says the robot's hardware (or the server) failed, not the request."""
+    return isinstance(message, str) and message.startswith(TRANSIENT_ERRORS)
 
 API_PREFIX = "/api/v1.1/robot"
 EVAL_PREFIX = "/api/v1.1/eval"

@@ -15,8 +15,8 @@ import math
 import time
 from dataclasses import dataclass
 
-from gripflow.datasets.cloudgripper import (EVAL_PREFIX, SIDE_PREFIX, decode_image_payload, robot_base_url,
-                                            unpack_binary)
+from gripflow.datasets.cloudgripper import (EVAL_PREFIX, SIDE_PREFIX, decode_image_payload, is_transient_error,
+                                            robot_base_url, unpack_binary)
 from gripflow.errors import ApiAuthError, ApiConnectionError, ApiFormatError, ApiRequestError, ApiServerError
 
 __all__ = ["TRANSPORTS", "RobotClient"]
@@ -149,7 +149,8 @@ class RobotClient:
                 body = r.json()
             except ValueError:
                 body = None
-            if r.status_code >= 500:
+            if r.status_code >= 500 or (r.status_code == 404 and is_transient_error(_error_of(body))):
+                # a server error, or the platform's camera or controller not answering: try again
                 last, server_failed = f"HTTP {r.status_code}: {_error_of(body) or r.text[:200]}", True
                 continue
             if r.status_code != 200:
@@ -194,7 +195,7 @@ class RobotClient:
             except ValueError:
                 raise ApiFormatError(f"{self.url}: {action} answered text that is not JSON") from None
             if isinstance(body, dict) and body.get("error"):
-                if str(body["error"]).startswith("server error"):
+                if is_transient_error(str(body["error"])):  # a server error, or a camera's hiccup: try again
                     last, server_failed = str(body["error"]), True
                     continue
                 raise ApiRequestError(400, f"{self.url}: {action}: {body['error']}")

@@ -399,3 +399,37 @@ def test_push_mpc_runs_as_long_as_the_evaluation_says():
     for said in ({}, {"max_duration_seconds": "soon"}, {"max_duration_seconds": -5}, None, {"max_duration_seconds": None},
                  {"max_duration_seconds": True}, {"max_duration_seconds": float("nan")}, {"max_duration_seconds": 1e9}):
         assert _duration_s(said, 120.0) == 120.0
+
+
+
+@pytest.mark.parametrize("websocket", [True, False])
+def test_the_platforms_camera_hiccups_are_retried_and_a_dead_camera_interrupts(tmp_path, small_calibration_card,
+                                                                               websocket):
+    from gripflow.errors import ApiRequestError
+
+    class Hiccup(CellHost):  # the base camera fails as the platform's does, every `period`-th image, `length` times
+        period, length = 4, 2
+
+        def image(self, camera):
+            self.count = getattr(self, "count", 0) + 1
+            if camera == "base" and self.count % self.period < self.length:
+                raise ApiRequestError(404, "Cannot read frame from webcam.")
+            return super().image(camera)
+
+    card = small_calibration_card
+    host = Hiccup(card, 0)
+    with ServerThread(host, KEY, websocket=websocket) as url, \
+            RobotClient(url, "robot1", KEY, retries=3, backoff_s=0.001) as client:
+        summary = record(client, card, make_policy("calibration-grid"), tmp_path / "h", episodes=1)
+    host.close()
+    _, s, frames = _frames(tmp_path / "h/episodes/episode_000000.mcap")
+    assert s.status == "ok" and summary.interrupted == 0 and len(frames) == 6 * 4  # every grid point, despite them
+    host = Hiccup(card, 0)
+    host.period, host.length = 10 ** 6, 10 ** 6  # a camera that stays dead
+    with ServerThread(host, KEY, websocket=websocket) as url, \
+            RobotClient(url, "robot1", KEY, retries=2, backoff_s=0.001) as client:
+        with pytest.raises(CollectError, match="was interrupted .*Cannot read frame from webcam"):
+            record(client, card, make_policy("calibration-grid"), tmp_path / "d", episodes=1)
+    host.close()
+    _, s, _ = _frames(tmp_path / "d/episodes/episode_000000.mcap")
+    assert s.status == "interrupted" and "failed after 3 attempts" in s.reason
