@@ -9,6 +9,21 @@ from gripflow.datasets import load_card
 SMALL = {"episode.waypoints_min": 3, "episode.waypoints_max": 5, "episode.grasp_waypoints_min": 1,
          "episode.grasp_waypoints_max": 2}
 
+#: a card's [top_camera] table: a 320 x 240 colour camera 0.40 m above the plate, looking down
+TOP_CAMERA_TOML = """
+[top_camera]
+width_px = 320
+height_px = 240
+fx_px = 300.0
+fy_px = 300.0
+cx_px = 160.0
+cy_px = 120.0
+distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
+position_m = [0.11, 0.08, 0.40]
+rotation_rpy_rad = [3.14159265, 0.0, 0.0]
+jpeg_quality = 85
+"""
+
 
 @pytest.fixture(scope="session")
 def small_rope_card():

@@ -150,16 +150,14 @@ class _RopePolicy(Policy):
         if self.sight is None:
             truth = observe().truth
             return truth["rope/nodes_m"], truth["rope/centreline_m"]
-        for _ in range(LOOK_FRAMES):
+        for looked in range(LOOK_FRAMES + 1):
             observe()
             view = self.sight.latest
             if view.ok:
                 return view.nodes_m, view.centreline_m
-            yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp, "look"))
-        observe()
-        view = self.sight.latest
-        if view.ok:
-            return view.nodes_m, view.centreline_m
+            if looked < LOOK_FRAMES:
+                yield Step(pose, GripperCommand(pose.x_m, pose.y_m, pose.z_m, pose.theta_rad, pose.opening, wp,
+                                                "look"))
         rough = self.sight.rough() if self.rough_ok else None
         if rough is not None:
             return rough

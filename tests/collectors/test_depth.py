@@ -9,23 +9,9 @@ from gripflow.collectors.record import record_episode
 from gripflow.collectors.rope.workcell import RopeWorkcell
 from gripflow.datasets import CameraModel, load_card, open_episode
 from gripflow.errors import CardError
-from tests.conftest import SMALL
+from tests.conftest import SMALL, TOP_CAMERA_TOML
 
-OVERHEAD = """
-extends = "rope-standard"
-
-[top_camera]
-width_px = 320
-height_px = 240
-fx_px = 300.0
-fy_px = 300.0
-cx_px = 160.0
-cy_px = 120.0
-distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
-position_m = [0.11, 0.08, 0.40]
-rotation_rpy_rad = [3.14159265, 0.0, 0.0]
-jpeg_quality = 85
-
+OVERHEAD = 'extends = "rope-standard"\n' + TOP_CAMERA_TOML + """
 [depth_camera]
 width_px = 160
 height_px = 120

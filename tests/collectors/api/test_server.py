@@ -18,6 +18,7 @@ from gripflow.collectors.api.server import ServerThread
 from gripflow.datasets import load_card
 from gripflow.datasets.cloudgripper import STATE_KEYS, unpack_binary
 from gripflow.datasets.push.score import iou_integral
+from tests.conftest import TOP_CAMERA_TOML
 
 KEY = "test-key-7f3a"
 API = "/api/v1.1/robot"
@@ -233,21 +234,7 @@ def test_the_websocket_answers_binary_and_strange_requests_and_stays_open(push_s
         assert "state" in json.loads(ws.recv())
 
 
-TOP = """
-extends = "rope-standard"
-
-[top_camera]
-width_px = 320
-height_px = 240
-fx_px = 300.0
-fy_px = 300.0
-cx_px = 160.0
-cy_px = 120.0
-distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
-position_m = [0.11, 0.08, 0.40]
-rotation_rpy_rad = [3.14159265, 0.0, 0.0]
-jpeg_quality = 85
-"""
+TOP = 'extends = "rope-standard"\n' + TOP_CAMERA_TOML
 
 
 def test_a_cell_with_a_top_camera_answers_every_image_route_and_action_in_the_platforms_shape(tmp_path):
