@@ -32,6 +32,12 @@ CALIBRATION = {"calibration.grid_nx": 16, "calibration.grid_ny": 12}
 PUSHES = {"pushes.pushes_min": 2, "pushes.pushes_max": 3, "pushes.speed_m_s": [0.04, 0.05]}
 RL = {"rl.max_steps": 30}
 MOVING = {"motion.duration_s": 1.2}
+# grasp-random-objects is recorded at the scale its digests were first recorded at, on both machine types (its
+# scenes differ in their last bits between them, above, and only a machine of each type can record its own):
+# the card has since scaled its objects from 2-4 cm to 4-8 cm, which changes what it draws, not the code
+PINNED = {"grasp-random-objects": {
+    "grasp_objects.scale": [0.25, 0.35],
+    "description": "pybullet_data's random_urdfs meshes, scaled to 2-4 cm, dropped on the plate, 1-3 per scene."}}
 
 
 def _sha(data: bytes) -> str:
@@ -78,7 +84,7 @@ def compute(base: Path) -> dict:
     for name in known_cards():
         card = load_card(name)
         overrides = {"calibration": CALIBRATION, "push": PUSHES, "grasp": {}, "rl": RL,
-                     "moving": MOVING}.get(card.kind, SHORT)
+                     "moving": MOVING}.get(card.kind, SHORT) | PINNED.get(name, {})
         collect(load_card(name, overrides=overrides), base / name, episodes=2, seed=SEEDS[name])
         for f in sorted((base / name / "episodes").glob("*.mcap")):
             digests[f"{name}/{f.name}"] = _sha(f.read_bytes())

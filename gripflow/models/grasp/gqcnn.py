@@ -71,19 +71,27 @@ class GQCNN(nn.Module):
 
 @dataclass(frozen=True)
 class GQCNNSettings:
-    """Dex-Net 2.0's training recipe and a wall-time budget."""
+    """Dex-Net 2.0's training recipe within a wall-time budget, with two changes that make it learn on a CPU.
+
+    Batch 64, L2 5e-4 and the learning rate decayed x0.95 every 0.66 epoch are Dex-Net's. Its SGD
+    (``optimizer="sgd"``, momentum 0.9, ``lr=0.01``) and its plain depth input stayed at the majority label's
+    loss through a 10-minute budget (about 800 steps) on ``grasp-random-objects``; Dex-Net trained on millions
+    of datapoints for far longer. Adam (``lr=1e-3``) on the crop minus the gripper depth (gqcnn's
+    ``im_depth_sub`` mode, ``subtract``: the object's relief relative to the jaws, not the camera's height,
+    which varies by 10 cm between scenes) learns within the first epochs. Either change alone did not.
+    """
 
     minutes: float = 15.0
     epochs: int = 25
     batch_size: int = 64
-    lr: float = 0.01
-    momentum: float = 0.9
+    lr: float = 1e-3
+    momentum: float = 0.9  # SGD's
     decay: float = 0.95
     decay_every_epochs: float = 0.66
     weight_decay: float = 5e-4
     seed: int = 0
-    optimizer: str = "sgd"  # Dex-Net's; "adam" (learning rate 1e-3 is usual) learns small datasets sooner
-    subtract: bool = False  # gqcnn's im_depth_sub input mode (see GQCNN)
+    optimizer: str = "adam"  # or Dex-Net's "sgd" (with lr 0.01)
+    subtract: bool = True  # gqcnn's im_depth_sub input mode (see GQCNN)
 
 
 def predict(model: GQCNN, depth: np.ndarray, pose: np.ndarray, *, batch: int = 512) -> np.ndarray:

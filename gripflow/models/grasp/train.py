@@ -81,7 +81,7 @@ def train_from_options(dataset, run_dir, options: dict, *, overwrite: bool = Fal
     """:func:`train_gqcnn_run` from the command line's options."""
     settings = replace(GQCNNSettings(), **{k: options[k] for k in ("minutes", "epochs", "batch_size", "lr", "seed")
                                            if k in options},
-                       optimizer="adam" if options.get("adam") else "sgd", subtract=bool(options.get("subtract")))
+                       optimizer="sgd" if options.get("sgd") else "adam", subtract=not options.get("no_subtract"))
     return train_gqcnn_run(dataset, run_dir, settings, split_mode="image" if options.get("image_wise") else "object",
                            val_share=options.get("val_share", 0.2), augment=not options.get("no_augment", False),
                            overwrite=overwrite, progress=progress)

@@ -48,14 +48,14 @@ def test_a_short_training_learns_which_grasps_fit(tmp_path):
     root = synthetic_tensors(tmp_path / "dn", objects=16)
     train = GQCNNDataset(root, split="train", split_mode="object", seed=0, augment=True)
     val = GQCNNDataset(root, split="val", split_mode="object", seed=0)
-    # Dex-Net's recipe but a smaller batch; the 7 epochs bound it (the minutes only guard a stuck machine)
+    # the default recipe but a smaller batch; the 7 epochs bound it (the minutes only guard a stuck machine)
     model, info = train_gqcnn(train, val, GQCNNSettings(minutes=10.0, epochs=7, batch_size=16, seed=0))
     d, p, y = val.arrays(np.arange(len(val)))
     metrics = classification_metrics(predict(model, d, p), y)
     assert metrics["roc_auc"] > 0.9, metrics
     losses = [h["loss"] for h in info["history"]]
     assert losses[-1] < 0.8 * losses[0], losses
-    assert info["history"][-1]["steps"] > 0 and abs(float(model.norm[0]) - train.normalisation()["depth_mean"]) < 1e-6
+    assert info["history"][-1]["steps"] > 0 and abs(float(model.norm[0]) - train.normalisation(subtract=True)["depth_mean"]) < 1e-6
 
 
 def test_the_subtract_mode_sees_the_crop_relative_to_the_jaws():

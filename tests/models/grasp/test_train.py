@@ -26,7 +26,9 @@ def test_train_then_eval_holds_out_whole_objects(grasp_ds, capsys):
                  "--quiet"]) == 0
     cfg = json.loads((run / "config.json").read_text())
     assert cfg["model"] == "gqcnn" and cfg["dataset"]["split_mode"] == "object"
-    assert cfg["train"]["lr"] == 0.01 and cfg["train"]["batch_size"] == 64  # Dex-Net's recipe by default
+    train = cfg["train"]
+    assert (train["optimizer"], train["lr"], train["subtract"], train["batch_size"], train["weight_decay"]) == \
+        ("adam", 1e-3, True, 64, 5e-4)  # the recipe that learns on a CPU, by default
     held = set(cfg["dataset"]["val_groups"])
     assert held  # whole objects (random_urdfs numbers) held out
     out = grasp_ds / "eval.json"
@@ -38,6 +40,14 @@ def test_train_then_eval_holds_out_whole_objects(grasp_ds, capsys):
     for m in ("gqcnn", "majority", "ferrari_canny"):
         assert 0.0 <= r["metrics"][m]["accuracy"] <= 1.0
     assert r["error_ratio"] >= 0
+
+
+def test_dexnets_own_recipe_is_one_flag_away(grasp_ds):
+    run = grasp_ds / "run-sgd"
+    assert main(["train", "gqcnn", str(grasp_ds / "ds"), "--out", str(run), "--minutes", "0.05", "--epochs", "1",
+                 "--sgd", "--lr", "0.01", "--no-subtract", "--quiet"]) == 0
+    train = json.loads((run / "config.json").read_text())["train"]
+    assert (train["optimizer"], train["lr"], train["momentum"], train["subtract"]) == ("sgd", 0.01, 0.9, False)
 
 
 def test_gqcnn_refuses_other_datasets_and_runs(grasp_ds, tmp_path, capsys):
