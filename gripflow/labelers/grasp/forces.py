@@ -13,6 +13,8 @@ their normal, up to ``torsion_m`` times their normal force.
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,12 +114,11 @@ def max_contact_force(points_m: np.ndarray, normals: np.ndarray, mu: float, w_ex
     """The SOCP of :func:`optimal_forces` with the exact cones, built for Clarabel directly: its optimal largest
     contact force (N), or inf where no forces hold the object.
 
-    The same program without cvxpy's modelling layer, for labelling every grasp (about 0.3 ms a solve,
+    The same program without cvxpy's modelling layer, for labelling every grasp (about 0.5 ms a solve,
     where cvxpy spends tens of milliseconds building it). Variables x = (f_1 … f_M, τ_1 … τ_M, t);
     Clarabel's form is A x + s = b with s in the cones.
     """
     import clarabel
-    from scipy import sparse
 
     p = np.atleast_2d(np.asarray(points_m, dtype=np.float64))
     n = np.atleast_2d(np.asarray(normals, dtype=np.float64))
@@ -125,43 +126,55 @@ def max_contact_force(points_m: np.ndarray, normals: np.ndarray, mu: float, w_ex
     m = len(p)
     nx = 4 * m + 1
     it = nx - 1
-    rows: list[np.ndarray] = []
-    b: list[np.ndarray] = []
-    cones = []
+    a = np.zeros((6 + 9 * m, nx))
     # balance: G f + torsion + w_ext = 0  ->  [G, N] x + s = -w_ext, s in {0}
-    eq = np.zeros((6, nx))
-    eq[:, :3 * m] = grasp_matrix(p, center_m)
-    for i in range(m):
-        eq[3:, 3 * m + i] = n[i]
-    rows.append(eq)
-    b.append(-np.asarray(w_ext, dtype=np.float64))
-    cones.append(clarabel.ZeroConeT(6))
+    a[:6, :3 * m] = grasp_matrix(p, center_m)
+    a[3:6, 3 * m:4 * m] = n.T
     for i in range(m):
         fi = slice(3 * i, 3 * i + 3)
+        r = 6 + 7 * i
         t = tangent_basis(n[i])
-        cone = np.zeros((3, nx))  # s = (mu f_n, t1.f, t2.f) in the second-order cone
-        cone[0, fi], cone[1, fi], cone[2, fi] = -mu * n[i], -t[0], -t[1]
-        bound = np.zeros((4, nx))  # s = (t, f) in the second-order cone: ||f|| <= t
-        bound[0, it] = -1.0
-        bound[1:, fi] = -np.eye(3)
-        rows += [cone, bound]
-        b += [np.zeros(3), np.zeros(4)]
-        cones += [clarabel.SecondOrderConeT(3), clarabel.SecondOrderConeT(4)]
-    tors = np.zeros((2 * m, nx))  # s = torsion_m f_n -/+ tau >= 0 (tau = 0 for point contacts)
-    for i in range(m):
-        fi = slice(3 * i, 3 * i + 3)
-        tors[2 * i, fi] = tors[2 * i + 1, fi] = -torsion_m * n[i]
-        tors[2 * i, 3 * m + i], tors[2 * i + 1, 3 * m + i] = 1.0, -1.0
-    rows.append(tors)
-    b.append(np.zeros(2 * m))
-    cones.append(clarabel.NonnegativeConeT(2 * m))
+        a[r, fi], a[r + 1, fi], a[r + 2, fi] = -mu * n[i], -t[0], -t[1]  # (mu f_n, t1.f, t2.f) in the SOC
+        a[r + 3, it] = -1.0  # (t, f) in the second-order cone: ||f|| <= t
+        a[r + 4:r + 7, fi] = -np.eye(3)
+        # torsion_m f_n -/+ tau >= 0 (tau = 0 for point contacts)
+        k = 6 + 7 * m + 2 * i
+        a[k, fi] = a[k + 1, fi] = -torsion_m * n[i]
+        a[k, 3 * m + i], a[k + 1, 3 * m + i] = 1.0, -1.0
+    b = np.zeros(len(a))
+    b[:6] = -np.asarray(w_ext, dtype=np.float64)
     q = np.zeros(nx)
     q[it] = 1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    solver = clarabel.DefaultSolver(sparse.csc_matrix((nx, nx)), q, sparse.csc_matrix(np.vstack(rows)),
-                                    np.concatenate(b), cones, settings)
+    p_empty, cones, settings = _clarabel_parts(m)
+    solver = clarabel.DefaultSolver(p_empty, q, _csc(a), b, cones, settings)
     sol = solver.solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
         return float("inf")
     return float(sol.x[it])
+
+
+@functools.lru_cache(maxsize=8)
+def _clarabel_parts(m: int):
+    """The parts of :func:`max_contact_force`'s program that depend only on the number of contacts ``m``."""
+    import clarabel
+    from scipy import sparse
+
+    nx = 4 * m + 1
+    cones = [clarabel.ZeroConeT(6)]
+    for _ in range(m):
+        cones += [clarabel.SecondOrderConeT(3), clarabel.SecondOrderConeT(4)]
+    cones.append(clarabel.NonnegativeConeT(2 * m))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    return sparse.csc_matrix((nx, nx)), cones, settings
+
+
+def _csc(a: np.ndarray):
+    """``scipy.sparse.csc_matrix(a)`` for a small dense ``a``, built from its nonzeros directly (the same
+    matrix: explicit zeros dropped, rows sorted within each column), without the dense path's overhead."""
+    from scipy import sparse
+
+    cols, rows = np.nonzero(a.T)
+    indptr = np.zeros(a.shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cols, minlength=a.shape[1]), out=indptr[1:])
+    return sparse.csc_matrix((a.T[cols, rows], rows.astype(np.int32), indptr), shape=a.shape)

@@ -44,12 +44,13 @@ class Mesh:
         f = np.asarray(self.faces)
         if len(f) == 0 or (f[:, 0] == f[:, 1]).any() or (f[:, 1] == f[:, 2]).any() or (f[:, 2] == f[:, 0]).any():
             return False  # no faces, or a face with a repeated corner
-        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-        keys, counts = np.unique(edges, axis=0, return_counts=True)
-        if (counts != 1).any():  # a directed edge used twice: inconsistent winding or a non-manifold edge
+        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
+        span = int(edges.max()) + 1
+        codes = np.sort(edges[:, 0] * span + edges[:, 1])  # each directed edge (a, b) as one integer
+        if (codes[1:] == codes[:-1]).any():  # a directed edge used twice: inconsistent winding or a non-manifold edge
             return False
-        reverse = {tuple(e) for e in keys[:, ::-1].tolist()}
-        return all(tuple(e) in reverse for e in keys.tolist())
+        # the directed edges are distinct, so every one's reverse is among them when the reversed set is the same set
+        return bool(np.array_equal(np.sort(edges[:, 1] * span + edges[:, 0]), codes))
 
     def volume_m3(self) -> float:
         """Enclosed volume (signed tetrahedra about the origin; positive when outward-wound)."""
