@@ -21,14 +21,16 @@
    ``physical_auc_robust_fc_expected`` (the same for the robust metric's expectation, 400 draws), and
    ``physical_width_mismatch_share``: the trials whose pads, once closed, stood more than 3 mm from the
    label's jaw width (the label's contacts lie on the grasp line, the pads are 12 × 30 mm and meet the
-   object's widest part within them), with the success rate of each group.
+   object's widest part within them), with the success rate of each group; and the robust metric's ROC AUC
+   on the collision-free trials alone (``physical_auc_robust_fc_collision_free``: the metric knows nothing
+   of the jaws meeting the table or a neighbour).
 4. **Planner.** On each held-out scene's depth image, the cross-entropy planner over the GQ-CNN picks
    a grasp, and a random antipodal grasp on the same image is the baseline; both executed as
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
    planner must reach 1.3 times it: ``planner_over_baseline``).
 
-    python benchmarks/grasp.py [--scenes 20] [--grasps 50] [--train-scenes 300] [--train-minutes 10]
-                               [--noise-grasps 400] [--test-scenes 20] [--trials 200] [--json PATH]
+    python benchmarks/grasp.py [--scenes 20] [--grasps 50] [--train-scenes 300] [--train-minutes 14]
+                               [--noise-grasps 400] [--test-scenes 40] [--trials 200] [--json PATH]
 """
 
 from __future__ import annotations
@@ -168,6 +170,14 @@ def physical(ds: Path, out: Path, trials: int) -> dict:
            "physical_auc_ferrari_canny": roc_auc(col[schema.FERRARI_CANNY], y),
            "physical_auc_force_closure": roc_auc(col[schema.CLOSURE], y),
            "physical_trial_s": (time.perf_counter() - t0) / max(len(y), 1)}
+    # the trials whose open jaws clear the table and the neighbours in the labeller's check (the grasps a planner
+    # would execute), and the others: the robust metric knows nothing of a collision
+    free = np.asarray(t[schema.COLLISION_FREE].to_pylist(), np.float64).ravel()[r] > 0
+    out |= {"physical_collision_free_share": float(free.mean()),
+            "physical_success_collision_free": float(y[free].mean()) if free.any() else None,
+            "physical_success_colliding": float(y[~free].mean()) if (~free).any() else None,
+            "physical_auc_robust_fc_collision_free": roc_auc(col[schema.ROBUST][free], y[free]) if free.any()
+            else float("nan")}
     # the metric's expectation on the same grasps: is it the metric, or its 25 draws' noise, that misses?
     _, expected = repeatability(ds, r, groups=16, seed=5)
     out["physical_auc_robust_fc_expected"] = roc_auc(expected, y)
@@ -176,6 +186,10 @@ def physical(ds: Path, out: Path, trials: int) -> dict:
           f"{out['physical_auc_force_closure']}; the pads closed more than 3 mm off the label's width in "
           f"{out['physical_width_mismatch_share']:.0%} of the trials; the robust metric's expectation (400 draws) "
           f"against success: ROC AUC {out['physical_auc_robust_fc_expected']:.3f}")
+    if free.any() and (~free).any():
+        print(f"  on the {free.mean():.0%} collision-free trials (held {out['physical_success_collision_free']:.0%}, "
+              f"the others {out['physical_success_colliding']:.0%}) robust Ferrari-Canny's ROC AUC is "
+              f"{out['physical_auc_robust_fc_collision_free']:.3f}")
     return out
 
 
@@ -231,8 +245,9 @@ def main(argv=None) -> int:
                         help="train-object scenes for the GQ-CNN (default 300: about 10,000 datapoints)")
     parser.add_argument("--noise-grasps", type=int, default=400,
                         help="train grasps whose robust label is measured for repeatability (default 400)")
-    parser.add_argument("--train-minutes", type=float, default=10.0, help="GQ-CNN budget (default 10; issue: <= 15)")
-    parser.add_argument("--test-scenes", type=int, default=20, help="held-out-object scenes (default 20)")
+    parser.add_argument("--train-minutes", type=float, default=14.0, help="GQ-CNN budget (default 14; issue: <= 15)")
+    parser.add_argument("--test-scenes", type=int, default=40,
+                        help="held-out-object scenes (default 40: each planner's success rate within about 7 points)")
     parser.add_argument("--trials", type=int, default=200, help="physical trials of held-out grasps (default 200)")
     parser.add_argument("--json", metavar="PATH")
     args = parser.parse_args(argv)

@@ -8,6 +8,7 @@ face (Möller–Trumbore, compiled in :mod:`.ray_kernel`) is quick and needs no 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,12 +28,15 @@ class Mesh:
         """(F, 3, 3) the faces' corners."""
         return self.vertices[self.faces]
 
-    @property
+    @functools.cached_property
     def face_normals(self) -> np.ndarray:
+        """(F, 3) outward unit normals, computed once per mesh (read-only)."""
         tri = self.triangles
         n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         length = np.linalg.norm(n, axis=1, keepdims=True)
-        return n / np.where(length > 0, length, 1.0)
+        out = n / np.where(length > 0, length, 1.0)
+        out.flags.writeable = False
+        return out
 
     @property
     def face_areas(self) -> np.ndarray:

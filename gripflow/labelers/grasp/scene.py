@@ -94,6 +94,7 @@ def label_scene(sim: dict, depth_mm: np.ndarray, camera, gripper: Gripper, rng: 
     skipped = {i: r for i, r in enumerate(reasons) if r}
     usable = [i for i, m in enumerate(meshes) if m is not None and not reasons[i]]
     depth_m = np.asarray(depth_mm, np.float64) / 1000.0
+    depth32_m = depth_m.astype(np.float32)  # the crops' source, converted once rather than per grasp
     h, w = depth_m.shape
     ids = object_ids(sim)
     masses = np.asarray(sim["objects/mass_kg"], np.float64)
@@ -121,7 +122,7 @@ def label_scene(sim: dict, depth_mm: np.ndarray, camera, gripper: Gripper, rng: 
             width_px = g.width_m * camera.fx_px / max(depth_here, 1e-6)
             half = CROP_WINDOW_PX / 2 * np.sqrt(2)  # the rotated window's reach
             out[schema.OK].append([bool(half <= uv[0] <= w - 1 - half and half <= uv[1] <= h - 1 - half)])
-            out[schema.CROP].append(grasp_crop(depth_m, uv, angle).ravel())
+            out[schema.CROP].append(grasp_crop(depth32_m, uv, angle).ravel())
             out[schema.HAND_POSE].append([uv[1], uv[0], depth_here, angle, uv[1] - camera.cy_px,
                                           uv[0] - camera.cx_px, width_px])
             out[schema.POSE].append([*g.centre_m, *g.axis, g.width_m])
