@@ -108,7 +108,7 @@ def score_grasps(model, depth_m: np.ndarray, grasps: list[PlannedGrasp]) -> np.n
 
     if not grasps:
         return np.zeros(0)
-    d = np.asarray(depth_m, np.float64)
+    d = np.asarray(depth_m, np.float32)  # the crops' own type, converted once rather than once a grasp
     crops = np.stack([grasp_crop(d, (g.u_px, g.v_px), g.angle_rad) for g in grasps]).astype(np.float32)
     pose = np.array([[g.depth_m] for g in grasps], np.float32)
     return predict(model, crops, pose)
