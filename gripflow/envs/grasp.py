@@ -158,7 +158,7 @@ class GraspEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(self, card="grasp-random-objects", *, split: str | None = "train", image_px: int = 64,
+    def __init__(self, card="rl-grasp-random-objects", *, split: str | None = "train", image_px: int = 64,
                  rgb: bool = True, obs_mode: str = "image", max_steps: int = 100, max_step_m: float = 0.01,
                  max_turn_rad: float = 0.2, reach_m: float = 0.02, jaw_friction: float = JAW_FRICTION,
                  render_mode: str | None = None):

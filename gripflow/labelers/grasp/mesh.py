@@ -49,6 +49,7 @@ class Mesh:
         if len(f) == 0 or (f[:, 0] == f[:, 1]).any() or (f[:, 1] == f[:, 2]).any() or (f[:, 2] == f[:, 0]).any():
             return False  # no faces, or a face with a repeated corner
         edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
+        edges -= edges.min()
         span = int(edges.max()) + 1
         codes = np.sort(edges[:, 0] * span + edges[:, 1])  # each directed edge (a, b) as one integer
         if (codes[1:] == codes[:-1]).any():  # a directed edge used twice: inconsistent winding or a non-manifold edge

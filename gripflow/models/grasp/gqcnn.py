@@ -5,8 +5,10 @@ conv 7x7x64 → conv 5x5x64 → max-pool 2 → LRN → conv 3x3x64 → conv 3x3x
 Pose stream (the gripper depth, normalised): fc 16. Merged: fc 1024 → fc 2 (logits: bad, good grasp).
 ReLU after every layer but the last; "same" padding.
 
-Training (:func:`train_gqcnn`): SGD with momentum 0.9, learning rate 0.01 decayed by 0.95 every
-0.66 epoch, batch 64, L2 5e-4 on the weights, cross-entropy, within a wall-time budget.
+Training (:func:`train_gqcnn`, :class:`GQCNNSettings`): Adam at 1e-3 on the crop minus the gripper depth by
+default (Dex-Net's SGD with momentum 0.9 at 0.01 on the plain depth with ``optimizer="sgd"``, ``lr=0.01``,
+``subtract=False``), the learning rate decayed by 0.95 every 0.66 epoch, batch 64, L2 5e-4 on the weights,
+cross-entropy, within a wall-time budget.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ class GQCNN(nn.Module):
 
     ``norm`` holds the training set's depth and pose mean and std (buffers, saved with the weights).
     ``subtract`` (gqcnn's ``im_depth_sub`` input mode): the image stream sees the crop minus the gripper
-    depth, the object's shape relative to the jaws rather than the camera's height.
+    depth, the object's shape relative to the jaws rather than the camera's height. It is a buffer saved
+    with the weights, so a loaded state dict sets it; :class:`GQCNNSettings` trains with it on.
     """
 
     def __init__(self, image_px: int = 32, *, subtract: bool = False):
@@ -75,7 +78,7 @@ class GQCNNSettings:
 
     Batch 64, L2 5e-4 and the learning rate decayed x0.95 every 0.66 epoch are Dex-Net's. Its SGD
     (``optimizer="sgd"``, momentum 0.9, ``lr=0.01``) and its plain depth input stayed at the majority label's
-    loss through a 10-minute budget (about 800 steps) on ``grasp-random-objects``; Dex-Net trained on millions
+    loss through a 10-minute budget (7 epochs, about 800 steps) on ``grasp-random-objects``; Dex-Net trained on millions
     of datapoints for far longer. Adam (``lr=1e-3``) on the crop minus the gripper depth (gqcnn's
     ``im_depth_sub`` mode, ``subtract``: the object's relief relative to the jaws, not the camera's height,
     which varies by 10 cm between scenes) learns within the first epochs. Either change alone did not.

@@ -30,6 +30,21 @@ def test_pyramid_edges_lie_on_the_cone():
         cone_edges(n, 0.5, 2)
 
 
+def test_tangent_basis_is_right_handed_with_the_normal_and_as_numpys_cross_gives_it():
+    """The frame the force SOCP's cones are built in: (t1, t2, n) right-handed, and to the bit what the
+    np.cross construction gives (the labels' bytes depend on it), near either helper axis too."""
+    rng = np.random.default_rng(3)
+    normals = np.vstack([rng.normal(size=(500, 3)), np.eye(3), -np.eye(3), [[0.9, 0.3, 0.0], [0.95, 0.0, -0.1]]])
+    for n in normals:
+        t = tangent_basis(n)
+        u = n / np.linalg.norm(n)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        t1 = np.cross(u, helper)
+        t1 /= np.linalg.norm(t1)
+        assert np.array_equal(t, np.stack([t1, np.cross(u, t1)]))
+        np.testing.assert_allclose(np.cross(t[0], t[1]), u, atol=1e-12)
+
+
 def test_grasp_matrix_maps_forces_to_force_and_torque():
     G = grasp_matrix(P)
     f = np.array([0, 0, 1.0, 0, 0, 1.0])  # both contacts push up

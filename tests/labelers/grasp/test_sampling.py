@@ -33,6 +33,9 @@ def test_a_mesh_with_a_hole_or_a_flipped_face_is_not_watertight():
     flipped = box.faces.copy()
     flipped[0] = flipped[0][::-1]
     assert not Mesh(box.vertices, flipped).is_watertight()
+    assert not Mesh(box.vertices, np.vstack([box.faces, box.faces[:1]])).is_watertight()  # a face twice
+    # the verdict is the surface's, whatever the vertex numbers (here shifted by -7 and by 2**40)
+    assert Mesh(box.vertices, box.faces - 7).is_watertight() and Mesh(box.vertices, box.faces + 2 ** 40).is_watertight()
 
 
 def test_rays_hit_the_first_face_in_front_of_them():

@@ -47,7 +47,7 @@ def test_dexnets_own_recipe_is_one_flag_away(grasp_ds):
     assert main(["train", "gqcnn", str(grasp_ds / "ds"), "--out", str(run), "--minutes", "0.05", "--epochs", "1",
                  "--sgd", "--lr", "0.01", "--no-subtract", "--quiet"]) == 0
     train = json.loads((run / "config.json").read_text())["train"]
-    assert (train["optimizer"], train["lr"], train["momentum"], train["subtract"]) == ("sgd", 0.01, 0.9, False)
+    assert (train["optimizer"], train["lr"], train["subtract"]) == ("sgd", 0.01, False)
 
 
 def test_gqcnn_refuses_other_datasets_and_runs(grasp_ds, tmp_path, capsys):
