@@ -14,7 +14,6 @@ their normal, up to ``torsion_m`` times their normal force.
 from __future__ import annotations
 
 import functools
-
 from dataclasses import dataclass
 
 import numpy as np

@@ -77,11 +77,12 @@ class GQCNNSettings:
     """Dex-Net 2.0's training recipe within a wall-time budget, with two changes that make it learn on a CPU.
 
     Batch 64, L2 5e-4 and the learning rate decayed x0.95 every 0.66 epoch are Dex-Net's. Its SGD
-    (``optimizer="sgd"``, momentum 0.9, ``lr=0.01``) and its plain depth input stayed at the majority label's
-    loss through a 10-minute budget (7 epochs, about 800 steps) on ``grasp-random-objects``; Dex-Net trained on millions
-    of datapoints for far longer. Adam (``lr=1e-3``) on the crop minus the gripper depth (gqcnn's
-    ``im_depth_sub`` mode, ``subtract``: the object's relief relative to the jaws, not the camera's height,
-    which varies by 10 cm between scenes) learns within the first epochs. Either change alone did not.
+    (``optimizer="sgd"``, momentum 0.9, ``lr=0.01``) and its plain depth input stayed at the majority
+    label's loss through a 10-minute budget (7 epochs, about 800 steps) on ``grasp-random-objects``;
+    Dex-Net trained on millions of datapoints for far longer. Adam (``lr=1e-3``) on the crop minus the
+    gripper depth (gqcnn's ``im_depth_sub`` mode, ``subtract``: the object's relief relative to the jaws,
+    not the camera's height, which varies by 10 cm between scenes) learns within the first epochs.
+    Either change alone did not.
     """
 
     minutes: float = 15.0

@@ -55,7 +55,8 @@ def test_a_short_training_learns_which_grasps_fit(tmp_path):
     assert metrics["roc_auc"] > 0.9, metrics
     losses = [h["loss"] for h in info["history"]]
     assert losses[-1] < 0.8 * losses[0], losses
-    assert info["history"][-1]["steps"] > 0 and abs(float(model.norm[0]) - train.normalisation(subtract=True)["depth_mean"]) < 1e-6
+    assert info["history"][-1]["steps"] > 0
+    assert abs(float(model.norm[0]) - train.normalisation(subtract=True)["depth_mean"]) < 1e-6
 
 
 def test_the_subtract_mode_sees_the_crop_relative_to_the_jaws():
