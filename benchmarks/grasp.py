@@ -210,9 +210,11 @@ def planning(model, col: Path, scenes: int) -> dict:
         sim = dict(frame.sim)
         depth = frame.images["depth"].decode().astype(np.float64) / 1000.0
         t0 = time.perf_counter()
-        plan = plan_grasp(model, depth, cam, rng, max_width_m=card.grasps.max_width_m, mu=card.grasps.mu)
+        # the widest grasp the labeller keeps: the GQ-CNN has seen none wider (the baseline gets the same bound)
+        usable_m = GraspParams.from_card(card).gripper.usable_width_m
+        plan = plan_grasp(model, depth, cam, rng, max_width_m=usable_m, mu=card.grasps.mu)
         t_plan.append(time.perf_counter() - t0)
-        cands = antipodal_candidates(depth, cam, rng, 50, max_width_m=card.grasps.max_width_m, mu=card.grasps.mu)
+        cands = antipodal_candidates(depth, cam, rng, 50, max_width_m=usable_m, mu=card.grasps.mu)
         pick = cands[int(rng.integers(len(cands)))] if cands else None
         for name, g in (("planner", plan), ("baseline", pick)):
             if g is None:

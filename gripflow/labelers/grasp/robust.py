@@ -53,6 +53,6 @@ def robust_ferrari_canny(mesh: Mesh, grasp: Grasp, gripper: Gripper, rng: np.ran
     mu = np.maximum(noise.mu_min, rng.normal(noise.mu_mean, noise.mu_sigma, noise.samples))
     shift = rng.normal(0.0, sigma, (noise.samples, 3))
     contacts, normals, width, ok = close_jaws_many(mesh, grasp.centre_m + shift, grasp.axis)
-    ok &= (width <= gripper.max_width_m - 2 * gripper.clearance_m) & (width >= gripper.min_width_m)
+    ok &= (width <= gripper.usable_width_m) & (width >= gripper.min_width_m)
     return float(robust_two(contacts, normals, ok, mu, int(k), float(soft_radius_m),
                             np.asarray(com_m, dtype=np.float64), float(torque_scale)))

@@ -39,6 +39,11 @@ class Gripper:
     clearance_m: float = 0.002  # the open jaws stand this far outside the contacts
     mu: float = 0.5
 
+    @property
+    def usable_width_m(self) -> float:
+        """The widest grasp the sampler keeps (m): the opening less the clearance on either side."""
+        return self.max_width_m - 2 * self.clearance_m
+
 
 @dataclass(frozen=True)
 class Grasp:
@@ -137,7 +142,7 @@ def antipodal_grasps(mesh: Mesh, gripper: Gripper, n_samples: int, rng: np.rando
         if not hit[i]:
             rejected["missed"] += 1
             continue
-        if width[i] > gripper.max_width_m - 2 * gripper.clearance_m:
+        if width[i] > gripper.usable_width_m:
             rejected["too wide"] += 1
             continue
         if width[i] < gripper.min_width_m:

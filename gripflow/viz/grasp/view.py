@@ -91,9 +91,11 @@ class GraspView(ViewLayer):
 
     def predictions(self, rr, rec, root, episode: int, run: str, t, cols, lo, hi, units) -> list[str]:
         """The run's GQ-CNN probability for every row of the episode, and the planner's grasp on its scene."""
+        from gripflow.datasets.card import card_from_dict
         from gripflow.datasets.episode_reader import open_episode
         from gripflow.datasets.side_files import read_provenance
         from gripflow.errors import ViewError
+        from gripflow.labelers.grasp.episode import GraspParams
         from gripflow.models.grasp.evaluate import load_gqcnn_run
         from gripflow.models.grasp.gqcnn import predict
         from gripflow.models.grasp.planner import plan_grasp
@@ -110,12 +112,15 @@ class GraspView(ViewLayer):
             try:
                 with open_episode(sources[episode]) as ep:
                     cam = ep.header.cameras.get("depth")
+                    gripper = GraspParams.from_card(card_from_dict(ep.header.card)).gripper
                     frame = next(iter(ep.frames()))
                     depth = frame.images["depth"].decode() / 1000.0 if "depth" in frame.images else None
             except Exception as exc:  # the scene moved or is damaged: the scores are still drawn
                 raise ViewError(f"{sources[episode]}: cannot read the scene to plan on ({exc})") from None
             if cam is not None and depth is not None:
-                g = plan_grasp(model, depth, cam, np.random.default_rng(episode))
+                # within the labeller's widest grasp, as the GQ-CNN was trained
+                g = plan_grasp(model, depth, cam, np.random.default_rng(episode), max_width_m=gripper.usable_width_m,
+                               mu=gripper.mu)
                 if g is not None:
                     centre, axis, width = g.in_world(cam)
                     ends = np.stack([centre[:2] - axis[:2] * width / 2, centre[:2] + axis[:2] * width / 2]) * 1000

@@ -71,8 +71,9 @@ def test_antipodal_grasps_of_a_box_squeeze_opposite_faces_within_the_opening():
     gripper = Gripper(max_width_m=0.05)
     grasps, rejected = antipodal_grasps(box, gripper, 400, np.random.default_rng(1))
     assert len(grasps) >= 10
+    assert gripper.usable_width_m == pytest.approx(0.046)  # the opening less 2 mm of clearance either side
     for g in grasps:  # the 60 mm side does not fit: every grasp is across x (30 mm)
-        assert abs(g.axis[0]) > 0.89 and g.width_m <= 0.046 and abs(g.axis[2]) < 1e-12
+        assert abs(g.axis[0]) > 0.89 and g.width_m <= gripper.usable_width_m and abs(g.axis[2]) < 1e-12
         assert g.width_m == pytest.approx(0.03 / abs(g.axis[0]), rel=1e-9)
     assert rejected["too wide"] > 0 and rejected["vertical surface normal"] > 0
 

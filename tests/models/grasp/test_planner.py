@@ -55,3 +55,14 @@ def test_the_cross_entropy_method_finds_the_best_scored_region(scene):
     assert best.quality >= single
     assert np.hypot(best.u_px - target[0], best.v_px - target[1]) < 12
     assert plan_grasp(None, np.full_like(depth, 0.7), cam, rng, score=score) is None  # a bare plate: no grasp
+
+
+def test_candidates_keep_within_the_given_jaw_width(scene):
+    # the planner is given the labeller's widest grasp (the GQ-CNN has seen none wider): no candidate may exceed
+    # it in metres at its own depth, where the full opening admits wider ones on the same image
+    cam, _, depth = scene
+    wide = [g.in_world(cam)[2] for g in antipodal_candidates(depth, cam, np.random.default_rng(2), 80)]
+    narrow = [g.in_world(cam)[2] for g in antipodal_candidates(depth, cam, np.random.default_rng(2), 80,
+                                                                max_width_m=0.02)]
+    assert max(wide) > 0.02 and len(narrow) >= 20
+    assert max(narrow) <= 0.02
