@@ -7,6 +7,9 @@
 2. **GQ-CNN.** ``--train-scenes`` scenes of ``grasp-random-objects`` (the train objects) labelled by
    ``gripflow label``; a GQ-CNN trained object-wise for ``--train-minutes``:
    ``gqcnn_val_accuracy_objectwise`` (target >= 0.90), beside the majority label's accuracy.
+   The epoch kept is the one of the best validation accuracy, so the network is also scored on the
+   held-out objects' datapoints (3. below), which nothing chose on: ``gqcnn_test_accuracy_heldout_objects``
+   (beside ``gqcnn_test_majority_accuracy``) and ``gqcnn_test_roc_auc_heldout_objects``.
    **Label noise.** ``--noise-grasps`` of those grasps scored 40 times over, each time with the
    robust metric's 25 draws (:mod:`gripflow.labelers.grasp.label_noise`): how often two labellings
    agree (``robust_label_self_agreement``), the best accuracy any predictor of these labels can
@@ -27,7 +30,8 @@
 4. **Planner.** On each held-out scene's depth image, the cross-entropy planner over the GQ-CNN picks
    a grasp, and a random antipodal grasp on the same image is the baseline; both executed as
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
-   planner must reach 1.3 times it: ``planner_over_baseline``).
+   planner must reach 1.3 times it: ``planner_over_baseline``). Both try grasps up to the labeller's
+   widest (``Gripper.usable_width_m``), the widest the GQ-CNN was trained on.
 
     python benchmarks/grasp.py [--scenes 20] [--grasps 50] [--train-scenes 300] [--train-minutes 14]
                                [--noise-grasps 400] [--test-scenes 40] [--trials 200] [--json PATH]
@@ -281,8 +285,17 @@ def main(argv=None) -> int:
         print(r.describe()[0])
         test_ds = labelled(tmp, "test", "test", args.test_scenes, args.grasps, seed=2)
         summary |= physical(test_ds, tmp / "trials", args.trials)
-        from gripflow.models.grasp.evaluate import load_gqcnn_run
+        from gripflow.models.grasp.evaluate import evaluate_gqcnn, load_gqcnn_run
 
+        # the same network on the held-out objects' datapoints: no epoch was chosen on them
+        result = evaluate_gqcnn(tmp / "run", test_ds)
+        test = result.metrics
+        summary |= {"gqcnn_test_accuracy_heldout_objects": test["gqcnn"]["accuracy"],
+                    "gqcnn_test_roc_auc_heldout_objects": test["gqcnn"]["roc_auc"],
+                    "gqcnn_test_majority_accuracy": test["majority"]["accuracy"]}
+        print(f"GQ-CNN on the held-out objects' {result.datapoints} datapoints: accuracy "
+              f"{test['gqcnn']['accuracy']:.3f} (majority {test['majority']['accuracy']:.3f}), ROC AUC "
+              f"{test['gqcnn']['roc_auc']:.3f}")
         _, model = load_gqcnn_run(tmp / "run")
         summary |= planning(model, tmp / "test-col", args.test_scenes)
     write_summary(args.json, summary)

@@ -157,10 +157,21 @@ def plan_grasp(model, depth_m: np.ndarray, camera, rng: np.random.Generator, *, 
         d2 = (((z[:, None, :] - z[None, top, :]) / sd) ** 2).sum(axis=2)
         density = np.exp(-0.5 * (d2 - d2.min(axis=1, keepdims=True))).sum(axis=1) * np.exp(-0.5 * d2.min(axis=1))
         density[tried] = 0.0
-        free = int((density > 0).sum())
-        if free == 0:
+        pick = _draw_by_density(rng, density, samples)
+        if pick is None:
             break
-        pick = rng.choice(len(pool), size=min(samples, free), replace=False, p=density / density.sum())
     k = int(np.argmax(quality))
     g = pool[k]
     return PlannedGrasp(g.u_px, g.v_px, g.angle_rad, g.depth_m, g.width_px, float(quality[k]))
+
+
+def _draw_by_density(rng: np.random.Generator, density: np.ndarray, size: int) -> np.ndarray | None:
+    """Up to ``size`` distinct indices drawn with probability proportional to ``density`` (>= 0); None when
+    none has any. A density so small against the others that its probability rounds to 0 is never drawn
+    (``rng.choice`` refuses to draw more indices than there are non-zero probabilities)."""
+    total = float(density.sum())
+    if not total > 0:
+        return None
+    p = density / total
+    free = int(np.count_nonzero(p))
+    return rng.choice(len(p), size=min(size, free), replace=False, p=p) if free else None

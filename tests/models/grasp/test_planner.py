@@ -66,3 +66,18 @@ def test_candidates_keep_within_the_given_jaw_width(scene):
                                                                 max_width_m=0.02)]
     assert max(wide) > 0.02 and len(narrow) >= 20
     assert max(narrow) <= 0.02
+
+
+def test_a_refit_draws_past_densities_too_small_to_draw():
+    # far from every elite a candidate's density underflows against the others' (seen on a held-out scene):
+    # its probability rounds to 0, and it must not count towards the draw
+    from gripflow.models.grasp.planner import _draw_by_density
+
+    rng = np.random.default_rng(0)
+    density = np.array([1.0, 5e-324, 0.0, 2.0, 1e-320])
+    with pytest.raises(ValueError):  # what numpy does when asked for as many as are positive
+        rng.choice(5, size=4, replace=False, p=density / density.sum())
+    pick = _draw_by_density(rng, density, 4)
+    assert sorted(pick.tolist()) == [0, 3, 4]  # 5e-324 / 3 rounds to 0; 1e-320 / 3 does not
+    assert _draw_by_density(rng, np.zeros(3), 2) is None
+    assert len(_draw_by_density(rng, np.ones(10), 4)) == 4
