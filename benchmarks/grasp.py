@@ -31,7 +31,7 @@
    a grasp, and a random antipodal grasp on the same image is the baseline; both executed as
    trials: ``planner_success_heldout`` (target >= 0.90) and ``baseline_success_heldout`` (the
    planner must reach 1.3 times it: ``planner_over_baseline``). Both try grasps up to the labeller's
-   widest (``Gripper.usable_width_m``), the widest the GQ-CNN was trained on.
+   widest (``GraspsSpec.usable_width_m``), the widest the GQ-CNN was trained on.
 
     python benchmarks/grasp.py [--scenes 20] [--grasps 50] [--train-scenes 300] [--train-minutes 14]
                                [--noise-grasps 400] [--test-scenes 40] [--trials 200] [--json PATH]
@@ -213,9 +213,9 @@ def planning(model, col: Path, scenes: int) -> dict:
             frame = next(iter(ep.frames()))
         sim = dict(frame.sim)
         depth = frame.images["depth"].decode().astype(np.float64) / 1000.0
-        t0 = time.perf_counter()
         # the widest grasp the labeller keeps: the GQ-CNN has seen none wider (the baseline gets the same bound)
-        usable_m = GraspParams.from_card(card).gripper.usable_width_m
+        usable_m = card.grasps.usable_width_m
+        t0 = time.perf_counter()
         plan = plan_grasp(model, depth, cam, rng, max_width_m=usable_m, mu=card.grasps.mu)
         t_plan.append(time.perf_counter() - t0)
         cands = antipodal_candidates(depth, cam, rng, 50, max_width_m=usable_m, mu=card.grasps.mu)

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 from gripflow.datasets._spec import spec_field as _f
 
-__all__ = ["PRIMITIVES", "GraspObjectsSpec", "GraspsSpec", "check_grasp_card"]
+__all__ = ["JAW_CLEARANCE_M", "PRIMITIVES", "GraspObjectsSpec", "GraspsSpec", "check_grasp_card"]
 
 PRIMITIVES = ("box", "cylinder", "sphere", "cube30")
+#: the open jaws stand this far outside the contacts (m): a grasp is at most the opening less twice this wide
+JAW_CLEARANCE_M = 0.002
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,6 +52,12 @@ class GraspsSpec:
     # the robust metric's uncertainty (Dex-Net 2.0's by default): grasp and object translation σ per axis
     grasp_sigma_m: float = _f(0.005, min=0.0, max=0.1)
     object_sigma_m: float = _f(0.01, min=0.0, max=0.1)
+
+    @property
+    def usable_width_m(self) -> float:
+        """The widest grasp the labeller samples (m): the opening less :data:`JAW_CLEARANCE_M` either side. A
+        GQ-CNN trained on this card's grasps has seen none wider, so its planner is best kept within it."""
+        return self.max_width_m - 2 * JAW_CLEARANCE_M
 
 
 def check_grasp_card(card) -> list[str]:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripflow.datasets.grasp.card import JAW_CLEARANCE_M
 from gripflow.labelers.grasp.mesh import Mesh, cast_rays, sample_surface
 from gripflow.labelers.grasp.quality import force_closure_two
 
@@ -36,7 +37,7 @@ class Gripper:
     finger_width_m: float = 0.012  # across it, horizontally
     grip_depth_m: float = 0.01  # fingertips this far below the grasp centre, or as far as the table lets them
     table_clearance_m: float = 0.002  # the fingertips stop this far above the table
-    clearance_m: float = 0.002  # the open jaws stand this far outside the contacts
+    clearance_m: float = JAW_CLEARANCE_M  # the open jaws stand this far outside the contacts
     mu: float = 0.5
 
     @property

@@ -57,7 +57,7 @@ def antipodal_candidates(depth_m: np.ndarray, camera, rng: np.random.Generator, 
     """Up to ``n`` antipodal grasps sampled on the depth image (see the module's docstring).
 
     ``max_width_m`` bounds the jaw width in pixels at the image's median depth (the plate's, where the plate
-    fills the image), so that every candidate's width in metres at its own, nearer depth (the width
+    covers most of the image), so that every candidate's width in metres at its own, nearer depth (the width
     :meth:`PlannedGrasp.in_world` gives) is within it.
     """
     import cv2
@@ -130,9 +130,9 @@ def plan_grasp(model, depth_m: np.ndarray, camera, rng: np.random.Generator, *, 
     the GQ-CNN where given.
 
     For a GQ-CNN trained on ``gripflow label``'s grasps, ``max_width_m`` is best the labeller's own limit
-    (:attr:`~gripflow.labelers.grasp.sampling.Gripper.usable_width_m`: the opening less a clearance on
-    each side). The network has seen no wider grasp, and on 40 held-out scenes the planner held 95 % of its
-    grasps within it against 85 % within the full opening.
+    (:attr:`~gripflow.datasets.grasp.card.GraspsSpec.usable_width_m`: the opening less a clearance on
+    each side), as the network has seen no wider grasp (docs/grasp.md: the planner's success, within it and
+    within the full opening).
     """
     score = score or (lambda d, g: score_grasps(model, d, g))
     pool = antipodal_candidates(depth_m, camera, rng, samples * (iterations + 1), max_width_m=max_width_m, mu=mu)

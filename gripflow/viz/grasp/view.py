@@ -95,7 +95,6 @@ class GraspView(ViewLayer):
         from gripflow.datasets.episode_reader import open_episode
         from gripflow.datasets.side_files import read_provenance
         from gripflow.errors import ViewError
-        from gripflow.labelers.grasp.episode import GraspParams
         from gripflow.models.grasp.evaluate import load_gqcnn_run
         from gripflow.models.grasp.gqcnn import predict
         from gripflow.models.grasp.planner import plan_grasp
@@ -112,15 +111,15 @@ class GraspView(ViewLayer):
             try:
                 with open_episode(sources[episode]) as ep:
                     cam = ep.header.cameras.get("depth")
-                    gripper = GraspParams.from_card(card_from_dict(ep.header.card)).gripper
+                    grasps = card_from_dict(ep.header.card).grasps
                     frame = next(iter(ep.frames()))
                     depth = frame.images["depth"].decode() / 1000.0 if "depth" in frame.images else None
             except Exception as exc:  # the scene moved or is damaged: the scores are still drawn
-                raise ViewError(f"{sources[episode]}: cannot read the scene to plan on ({exc})") from None
+                raise ViewError(f"{sources[episode]}: cannot read the scene (or its card) to plan on ({exc})") from None
             if cam is not None and depth is not None:
                 # within the labeller's widest grasp, as the GQ-CNN was trained
-                g = plan_grasp(model, depth, cam, np.random.default_rng(episode), max_width_m=gripper.usable_width_m,
-                               mu=gripper.mu)
+                g = plan_grasp(model, depth, cam, np.random.default_rng(episode), max_width_m=grasps.usable_width_m,
+                               mu=grasps.mu)
                 if g is not None:
                     centre, axis, width = g.in_world(cam)
                     ends = np.stack([centre[:2] - axis[:2] * width / 2, centre[:2] + axis[:2] * width / 2]) * 1000

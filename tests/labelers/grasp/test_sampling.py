@@ -116,3 +116,12 @@ def test_an_empty_or_degenerate_mesh_is_handled():
     empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
     assert not cast_rays(empty, [[0, 0, 0]], [[1, 0, 0]]).hit.any() and not empty.is_watertight()
     assert not Mesh(np.eye(3), np.array([[0, 0, 1], [0, 1, 0]])).is_watertight()
+
+
+def test_the_cards_widest_grasp_is_the_labellers():
+    # the planner is bounded by the card's usable width (the viewer has no labeller to ask): the two must agree
+    from gripflow.datasets import load_card
+    from gripflow.labelers.grasp.episode import GraspParams
+
+    card = load_card("grasp-random-objects", overrides={"grasps.max_width_m": 0.07})
+    assert GraspParams.from_card(card).gripper.usable_width_m == card.grasps.usable_width_m == pytest.approx(0.066)
