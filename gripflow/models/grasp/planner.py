@@ -172,6 +172,5 @@ def _draw_by_density(rng: np.random.Generator, density: np.ndarray, size: int) -
     total = float(density.sum())
     if not total > 0:
         return None
-    p = density / total
-    free = int(np.count_nonzero(p))
-    return rng.choice(len(p), size=min(size, free), replace=False, p=p) if free else None
+    p = density / total  # the largest is at least 1 / len(p): one index at least can be drawn
+    return rng.choice(len(p), size=min(size, int(np.count_nonzero(p))), replace=False, p=p)
