@@ -44,12 +44,19 @@ class Calibration(CalibrationGrid):
 
     @property
     def points(self) -> tuple[np.ndarray, np.ndarray]:
-        """The accepted pairs: pixel (M, 2) and world (M, 2)."""
-        gx, gy = np.meshgrid(self.grid_x_m, self.grid_y_m)
-        world = np.stack([gx, gy], axis=-1).reshape(-1, 2)
-        px = self.grid_px.reshape(-1, 2)
-        ok = np.all(np.isfinite(px), axis=1)
-        return px[ok], world[ok]
+        """The accepted pairs: pixel (M, 2) and world (M, 2), read-only (computed once: every lookup that
+        reaches past the calibrated region reads them)."""
+        cached = self.__dict__.get("_points")
+        if cached is None:
+            gx, gy = np.meshgrid(self.grid_x_m, self.grid_y_m)
+            world = np.stack([gx, gy], axis=-1).reshape(-1, 2)
+            px = self.grid_px.reshape(-1, 2)
+            ok = np.all(np.isfinite(px), axis=1)
+            cached = (px[ok], world[ok])
+            for a in cached:
+                a.flags.writeable = False
+            object.__setattr__(self, "_points", cached)
+        return cached
 
     # -- lookups -----------------------------------------------------------------------------
     def pixel_to_world(self, uv: np.ndarray, *, extrapolate_px: float = 0.0) -> Lookup:

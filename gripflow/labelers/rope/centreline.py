@@ -13,7 +13,14 @@ import cv2
 import numpy as np
 
 from gripflow.labelers.rope.kernels import arc_lengths, centre_step, circle_span_middle, fit_cap, march_to_edge
-from gripflow.labelers.rope.pixel_kernels import end_profile
+from gripflow.labelers.rope.pixel_kernels import end_edge_offset
+
+# refine_ends' profile: 0.1 px steps across a rope end, the rope's stretch past the blurred edge, the
+# background's beyond it, and the last step the edge may lie at
+_STEPS = np.arange(-4.0, 5.0 + 1e-9, 0.1)
+_INSIDE_AT = np.flatnonzero((_STEPS >= -3.5) & (_STEPS <= -2.5))
+_OUTSIDE_AT = np.flatnonzero(_STEPS >= 3.5)
+_LAST_AT = int(np.flatnonzero(_STEPS <= 1.0).max())
 
 __all__ = ["cap_end", "centre_on_mask", "close_ends", "extend_end", "refine_ends", "sample"]
 
@@ -136,7 +143,6 @@ def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width:
     end touching another stretch of the rope has no edge of its own).
     """
     out = path.copy()
-    s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
     for end in (0, -1):
         if not ends[end]:
             continue
@@ -149,20 +155,9 @@ def refine_ends(path: np.ndarray, image_bgr: np.ndarray, max_warm: float, width:
         if n == 0:
             continue
         d = d / n
-        prof = end_profile(image_bgr, max_warm, tail[-1, 0], tail[-1, 1], d[0], d[1], s[0], 0.1, len(s))
-        inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))  # the rope past the blurred edge
-        outside = float(np.median(prof[s >= 3.5]))
-        if inside - outside < 0.25 * max(abs(inside), 1.0):
+        t = end_edge_offset(image_bgr, max_warm, tail[-1, 0], tail[-1, 1], d[0], d[1], _STEPS, _INSIDE_AT,
+                            _OUTSIDE_AT, _LAST_AT)
+        if not np.isfinite(t):
             continue
-        half = 0.5 * (inside + outside)
-        above = np.flatnonzero((prof >= half) & (s <= 1.0))
-        if not len(above):
-            continue
-        k = int(above.max())
-        if k + 1 >= len(s):
-            continue
-        a, b = prof[k], prof[k + 1]
-        t = s[k] + 0.1 * (a - half) / max(a - b, 1e-6)
-        t = min(max(t, -2.5), 1.0)
         out[end] = p[-1] + t * d
     return out

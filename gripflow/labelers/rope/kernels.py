@@ -65,26 +65,26 @@ def cross_sections(inside, uv, normal, reach):
     k_n = len(uv)
     lo = np.full(k_n, np.nan)
     hi = np.full(k_n, np.nan)
-    vals = np.empty(2 * reach + 1)
     for k in range(k_n):
+        # walk out from the point each way, sampling only up to the first sample off the mask
         u, v, nu, nv = uv[k, 0], uv[k, 1], normal[k, 0], normal[k, 1]
-        for j in range(2 * reach + 1):
-            s = j - reach
-            vals[j] = _at(inside, u + s * nu, v + s * nv)
-        if vals[reach] < 0.5:
+        here = _at(inside, u, v)
+        if here < 0.5:
             continue
-        j = reach
-        while j > 0 and vals[j - 1] >= 0.5:
-            j -= 1
-        if j > 0:  # vals[j - 1] < 0.5 <= vals[j]
-            a, b = vals[j - 1], vals[j]
-            lo[k] = (j - 1 - reach) + (0.5 - a) / max(b - a, 1e-6)
-        j = reach
-        while j < 2 * reach and vals[j + 1] >= 0.5:
-            j += 1
-        if j < 2 * reach:  # vals[j] >= 0.5 > vals[j + 1]
-            a, b = vals[j], vals[j + 1]
-            hi[k] = (j - reach) + (a - 0.5) / max(a - b, 1e-6)
+        s, b = 0, here
+        while s > -reach:
+            a = _at(inside, u + (s - 1) * nu, v + (s - 1) * nv)
+            if a < 0.5:  # a < 0.5 <= b
+                lo[k] = (s - 1) + (0.5 - a) / max(b - a, 1e-6)
+                break
+            s, b = s - 1, a
+        s, a = 0, here
+        while s < reach:
+            b = _at(inside, u + (s + 1) * nu, v + (s + 1) * nv)
+            if b < 0.5:  # a >= 0.5 > b
+                hi[k] = s + (a - 0.5) / max(a - b, 1e-6)
+                break
+            s, a = s + 1, b
     return lo, hi
 
 

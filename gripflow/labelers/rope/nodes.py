@@ -97,12 +97,6 @@ def anchor_of(prev: "RopeLabel | None") -> tuple[np.ndarray | None, int]:
     return prev.anchor_nodes_px, prev.anchor_age + 1
 
 
-def _components(raw: np.ndarray, min_area: int) -> tuple[np.ndarray, list[int]]:
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(raw.astype(np.uint8), connectivity=8)
-    areas = [int(a) for a in stats[1:, cv2.CC_STAT_AREA]]
-    return labels, areas
-
-
 def segment(image_bgr: np.ndarray, params: RopeParams) -> np.ndarray:
     """The rope's mask: colour threshold, cleanup, the largest plausible component.
 
@@ -138,11 +132,14 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams, *,
     if pts is None or len(pts) < params.min_tape_area_px:
         return None
     bx, by, bw, bh = cv2.boundingRect(pts)
-    labels, areas = _components(tape[by:by + bh, bx:bx + bw] > 0, params.min_tape_area_px)
-    if not areas or max(areas) < params.min_tape_area_px:
+    # the largest piece's centroid (OpenCV's: its pixels' integer coordinate sums over its area, exactly)
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(tape[by:by + bh, bx:bx + bw], connectivity=8)
+    if n < 2:
         return None
-    rc = np.argwhere(labels == int(np.argmax(areas)) + 1)
-    return float(rc[:, 1].mean() + c0 + bx), float(rc[:, 0].mean() + r0 + by)
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] < params.min_tape_area_px:
+        return None
+    return float(centroids[best, 0] + c0 + bx), float(centroids[best, 1] + r0 + by)
 
 
 def _length(uv: np.ndarray) -> float:

@@ -10,7 +10,8 @@ from numba import njit
 
 from gripflow.labelers.rope.kernels import _at
 
-__all__ = ["end_profile", "red_pixels", "rope_and_core_pixels", "rope_pixels", "rope_pixels_sampled", "rope_scores"]
+__all__ = ["end_edge_offset", "end_profile", "red_pixels", "rope_and_core_pixels", "rope_pixels", "rope_pixels_sampled",
+           "rope_scores", "select_components"]
 
 
 @njit(cache=True, inline="always")
@@ -126,6 +127,19 @@ def rope_and_core_pixels(image_bgr, max_warm, threshold, core):
     return out.reshape(h, w), strong.reshape(h, w), n_grid, n_pass
 
 
+def _hsv_divisors(scale: int) -> np.ndarray:
+    """OpenCV's fixed-point division tables for 8-bit HSV: ``round(scale * 2^12 / d)`` for d = 0..255 (0 at 0)."""
+    d = np.arange(256, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        out = np.floor((scale << 12) / d + 0.5)
+    out[0] = 0
+    return out.astype(np.int64)
+
+
+_SDIV = _hsv_divisors(255)  # saturation: 255 * 2^12 / v
+_HDIV = _hsv_divisors(30)  # hue: 180 * 2^12 / (6 diff)
+
+
 @njit(cache=True)
 def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
     """uint8 0/1 mask over ``near``'s box (top-left ``r0, c0`` in the image): pixels where ``near`` is
@@ -133,20 +147,20 @@ def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
     value at least ``s_min`` and ``v_min`` (``cv2.cvtColor`` then ``cv2.inRange``, per pixel)."""
     h, w = near.shape
     out = np.zeros((h, w), np.uint8)
+    sdiv_of, hdiv_of = _SDIV, _HDIV
     for i in range(h):
         for j in range(w):
             if not near[i, j]:
                 continue
-            b = np.int32(image_bgr[r0 + i, c0 + j, 0])
-            g = np.int32(image_bgr[r0 + i, c0 + j, 1])
-            r = np.int32(image_bgr[r0 + i, c0 + j, 2])
+            b = np.int64(image_bgr[r0 + i, c0 + j, 0])
+            g = np.int64(image_bgr[r0 + i, c0 + j, 1])
+            r = np.int64(image_bgr[r0 + i, c0 + j, 2])
             v = max(b, g, r)
             if v < v_min:
                 continue
             diff = v - min(b, g, r)
             # OpenCV's fixed-point tables: sdiv = round(255·2^12 / v), hdiv = round(180·2^12 / (6·diff))
-            sdiv = int(np.floor((255 << 12) / v + 0.5)) if v else 0
-            s = (diff * sdiv + (1 << 11)) >> 12
+            s = (diff * sdiv_of[v] + (1 << 11)) >> 12
             if s < s_min:
                 continue
             if v == r:
@@ -155,10 +169,67 @@ def red_pixels(image_bgr, near, r0, c0, hue_tol, s_min, v_min):
                 hh = b - r + 2 * diff
             else:
                 hh = r - g + 4 * diff
-            hdiv = int(np.floor((180 << 12) / (6 * diff) + 0.5)) if diff else 0
-            hue = (hh * hdiv + (1 << 11)) >> 12
+            hue = (hh * hdiv_of[diff] + (1 << 11)) >> 12
             if hue < 0:
                 hue += 180
             if hue <= hue_tol or hue >= 180 - hue_tol:
                 out[i, j] = 1
     return out
+
+
+@njit(cache=True)
+def select_components(raw, labels_small, ids, ys0, ys1, xs0, xs1, y0, y1, x0, x1):
+    """The full-size pixels of ``raw`` (uint8 0/1) in rows ``y0:y1``, columns ``x0:x1`` that lie in the chosen
+    components of its 4x smaller copy: as a bool (y1 - y0, x1 - x0) crop.
+
+    The components are ``labels_small``'s ``ids`` in its box ``ys0:ys1, xs0:xs1``, grown by one small pixel
+    (a 3x3 dilation, nothing beyond the box) and scaled back up by 4 (nearest; the last small row and column
+    carry on to ``y1`` and ``x1``): ``cv2.dilate``, ``cv2.resize(INTER_NEAREST)`` and an edge pad, in one pass.
+    """
+    sh, sw = ys1 - ys0, xs1 - xs0
+    chosen = np.zeros((sh, sw), np.uint8)
+    for i in range(sh):
+        for j in range(sw):
+            lab = labels_small[ys0 + i, xs0 + j]
+            for k in range(len(ids)):
+                if lab == ids[k]:
+                    chosen[i, j] = 1
+                    break
+    sel = np.zeros((sh, sw), np.uint8)
+    for i in range(sh):
+        for j in range(sw):
+            if chosen[i, j]:
+                for a in range(max(i - 1, 0), min(i + 2, sh)):
+                    for b in range(max(j - 1, 0), min(j + 2, sw)):
+                        sel[a, b] = 1
+    out = np.zeros((y1 - y0, x1 - x0), np.bool_)
+    for i in range(y1 - y0):
+        si = min(i // 4, sh - 1)
+        for j in range(x1 - x0):
+            if raw[y0 + i, x0 + j] and sel[si, min(j // 4, sw - 1)]:
+                out[i, j] = True
+    return out
+
+
+@njit(cache=True)
+def end_edge_offset(image_bgr, max_warm, u, v, du, dv, s, inside_at, outside_at, last_at):
+    """Where a rope end's profile (:func:`end_profile` at the steps ``s``, 0.1 px apart, from (u, v) along
+    (du, dv)) crosses halfway between the rope (the median at the steps ``inside_at``) and the background
+    (the median at ``outside_at``): the last step up to ``last_at`` still at or above half, interpolated
+    to the next, and bounded to [-2.5, +1]. NaN where there is no clear edge (contrast below a quarter of
+    the rope's own) or no crossing. (:func:`gripflow.labelers.rope.centreline.refine_ends`' inner loop.)"""
+    prof = end_profile(image_bgr, max_warm, u, v, du, dv, s[0], 0.1, len(s))
+    inside = np.median(prof[inside_at])
+    outside = np.median(prof[outside_at])
+    if inside - outside < 0.25 * max(abs(inside), 1.0):
+        return np.nan
+    half = 0.5 * (inside + outside)
+    k = -1
+    for i in range(last_at + 1):
+        if prof[i] >= half:
+            k = i
+    if k < 0 or k + 1 >= len(s):
+        return np.nan
+    a, b = prof[k], prof[k + 1]
+    t = s[k] + 0.1 * (a - half) / max(a - b, 1e-6)
+    return min(max(t, -2.5), 1.0)

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 
 from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask, u8_view
-from gripflow.labelers.rope.pixel_kernels import rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores
+from gripflow.labelers.rope.pixel_kernels import (rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores,
+                                                  select_components)
 
 __all__ = ["rope_mask", "rope_mask_box"]
 
@@ -90,15 +91,10 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
     w = int(max(stats[k, 0] + stats[k, 2] for k in ids)) - x
     h = int(max(stats[k, 1] + stats[k, 3] for k in ids)) - y
     ys0, ys1, xs0, xs1 = max(y - 1, 0), min(y + h + 1, small.shape[0]), max(x - 1, 0), min(x + w + 1, small.shape[1])
-    region = labels_s[ys0:ys1, xs0:xs1]
-    chosen = region == best if len(ids) == 1 else np.isin(region, ids)
-    sel = cv2.dilate(chosen.astype(np.uint8), np.ones((3, 3), np.uint8))
     y0, x0 = ys0 * 4, xs0 * 4
     y1, x1 = raw.shape[0] if ys1 == small.shape[0] else ys1 * 4, raw.shape[1] if xs1 == small.shape[1] else xs1 * 4
-    up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
-    up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
+    keep = select_components(raw, labels_s, np.array(ids, labels_s.dtype), ys0, ys1, xs0, xs1, y0, y1, x0, x1)
     mask = np.zeros(raw.shape, bool)
-    keep = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
     if strong is not None:
         # Hysteresis with a short reach: a pixel above the threshold but below the brightest finger's
         # score is rope only within 2 px of one above it (the rope's soft edge); the fingers' pixels

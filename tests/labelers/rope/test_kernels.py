@@ -128,3 +128,79 @@ def test_warm_up_leaves_every_kernel_cached():
 
     assert warm_up() < 60.0
     assert kernels_cached()
+
+
+def test_cross_sections_walk_agrees_with_sampling_every_step():
+    # the walk out from each point stops at the first sample off the mask; sampling the whole reach
+    # and searching it (the definition) must give the same edges, bit for bit
+    import cv2
+
+    rng = np.random.default_rng(3)
+    inside = np.zeros((80, 120), np.uint8)
+    cv2.polylines(inside, [np.round(_wave(60) * [0.3, 0.3] - [10, 40]).astype(np.int32)], False, 1, 9)
+    inside = cv2.GaussianBlur(inside.astype(np.float32), (3, 3), 0)  # soft edges, fractional crossings
+    on = np.argwhere(inside > 0.9)[:, ::-1]  # (u, v) of pixels well inside the band
+    uv = np.vstack([on[rng.integers(0, len(on), 300)] + rng.uniform(-0.5, 0.5, (300, 2)),
+                    np.column_stack([rng.uniform(0, 120, 100), rng.uniform(0, 80, 100)])])
+    ang = rng.uniform(0, 2 * np.pi, 400)
+    normal = np.column_stack([np.cos(ang), np.sin(ang)])
+    reach = 9
+    lo, hi = K.cross_sections(inside, uv, normal, reach)
+    want_lo, want_hi = np.full(400, np.nan), np.full(400, np.nan)
+    for k in range(400):
+        vals = K.bilinear(inside, uv[k] + np.arange(-reach, reach + 1)[:, None] * normal[k])
+        if vals[reach] < 0.5:
+            continue
+        j = reach
+        while j > 0 and vals[j - 1] >= 0.5:
+            j -= 1
+        if j > 0:
+            want_lo[k] = (j - 1 - reach) + (0.5 - vals[j - 1]) / max(vals[j] - vals[j - 1], 1e-6)
+        j = reach
+        while j < 2 * reach and vals[j + 1] >= 0.5:
+            j += 1
+        if j < 2 * reach:
+            want_hi[k] = (j - reach) + (vals[j] - 0.5) / max(vals[j] - vals[j + 1], 1e-6)
+    assert np.isfinite(lo).sum() > 50 and np.isnan(lo).sum() > 50  # both cases are exercised
+    np.testing.assert_array_equal(lo, want_lo)
+    np.testing.assert_array_equal(hi, want_hi)
+
+
+def test_select_components_matches_opencvs_dilate_resize_and_pad():
+    import cv2
+
+    rng = np.random.default_rng(5)
+    blocks = np.kron(rng.random((25, 33)) < 0.3, np.ones((4, 4), np.uint8))[:97, :130]  # many small pieces
+    raw = (blocks & (rng.random((97, 130)) < 0.9)).astype(np.uint8)  # with specks missing
+    small = cv2.resize(raw, (130 // 4, 97 // 4), interpolation=cv2.INTER_AREA)
+    n, labels, _, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    assert n > 3
+    for ids in ([1], [1, 3], list(range(1, n))):
+        ys0, ys1, xs0, xs1 = 2, small.shape[0], 1, small.shape[1] - 3
+        y0, x0 = ys0 * 4, xs0 * 4
+        y1, x1 = raw.shape[0], xs1 * 4  # the last small row carries on to the image's edge
+        sel = cv2.dilate(np.isin(labels[ys0:ys1, xs0:xs1], ids).astype(np.uint8), np.ones((3, 3), np.uint8))
+        up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
+        up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
+        want = (raw[y0:y1, x0:x1] > 0) & (up[:y1 - y0, :x1 - x0] > 0)
+        got = pixel_kernels.select_components(raw, labels, np.array(ids, labels.dtype), ys0, ys1, xs0, xs1,
+                                              y0, y1, x0, x1)
+        np.testing.assert_array_equal(got, want)
+
+
+def test_end_edge_offset_finds_a_blurred_ends_half_contrast():
+    import cv2
+
+    from gripflow.labelers.rope.centreline import _INSIDE_AT, _LAST_AT, _OUTSIDE_AT, _STEPS
+
+    img = np.full((40, 80, 3), 40, np.uint8)
+    img[:, :50] = (120, 170, 210)  # the rope up to column 49.5, the background after it
+    img = cv2.GaussianBlur(img, (5, 5), 1.0)
+    # from a guess 1.5 px inside the end, looking along +u: the edge is 1.5 px on
+    t = pixel_kernels.end_edge_offset(img, 255.0, 48.0, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT, _OUTSIDE_AT, _LAST_AT)
+    assert t == pytest.approx(1.0, abs=0.05)  # bounded to +1 px: the mask never ends that short of the rope
+    t = pixel_kernels.end_edge_offset(img, 255.0, 50.5, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT, _OUTSIDE_AT, _LAST_AT)
+    assert t == pytest.approx(-1.0, abs=0.1)
+    flat = np.full((40, 80, 3), 120, np.uint8)  # no contrast: no edge to move to
+    assert np.isnan(pixel_kernels.end_edge_offset(flat, 255.0, 48.0, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT,
+                                                  _OUTSIDE_AT, _LAST_AT))
