@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "draw_bridge", "graph_ends", "pair_ends",
+__all__ = ["MAX_GAP_WIDTHS", "CleanedMask", "clean_mask", "components", "draw_bridge", "graph_ends", "pair_ends",
            "skeleton_gap_bridges", "u8_view"]
 
 HOLE_AREA_WIDTHS2 = 0.35  # enclosed background up to this many squared rope widths is a hole
@@ -36,6 +36,13 @@ def u8_view(mask: np.ndarray) -> np.ndarray:
     """A bool mask as uint8 0/1 for OpenCV, without a copy where it can (a bool is one byte)."""
     mask = np.asarray(mask)
     return mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+
+
+def components(mask_u8: np.ndarray):
+    """``cv2.connectedComponentsWithStats(mask_u8, connectivity=8)``: the same labels, stats and centroids
+    (OpenCV numbers the components alike whatever the algorithm), by block-based decision trees
+    (Grana's BBDT), several times quicker with statistics than the default on the labeller's masks."""
+    return cv2.connectedComponentsWithStatsWithAlgorithm(mask_u8, 8, cv2.CV_32S, cv2.CCL_BBDT)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel"]
 
 
 @njit(cache=True, inline="always")
@@ -287,3 +287,48 @@ def centre_step(inside, uv, width):
         out[i, 0] = uv[i, 0] + offset[i] * normal[i, 0]
         out[i, 1] = uv[i, 1] + offset[i] * normal[i, 1]
     return out, np.median(secs), True
+
+
+@njit(cache=True)
+def respace_kernel(dense, sub, world, n_nodes):
+    """:func:`gripflow.labelers.rope.world.respace_in_world`'s arithmetic: ``n_nodes`` points (n_nodes, 2)
+    evenly spaced in world arc length along the dense path (K, 2), given the world points (S, 2) of its
+    points ``sub`` (S,: 0 first, K - 1 last), and that length (m); NaN length when no step is calibrated.
+
+    Each step between looked-up points has a scale (m per px); an uncalibrated step (NaN) takes the
+    nearest calibrated one's, the world arc length is carried onto the dense path by its own arc length.
+    """
+    dense_arc = arc_lengths(dense)
+    n_sub = len(sub)
+    step_px = np.empty(n_sub - 1)
+    scale = np.full(n_sub - 1, np.nan)
+    good_idx = np.empty(n_sub - 1)
+    good_val = np.empty(n_sub - 1)
+    n_good = 0
+    for k in range(n_sub - 1):
+        a, b = sub[k], sub[k + 1]
+        dx, dy = dense[b, 0] - dense[a, 0], dense[b, 1] - dense[a, 1]
+        step_px[k] = np.sqrt(dx * dx + dy * dy)
+        wx, wy = world[k + 1, 0] - world[k, 0], world[k + 1, 1] - world[k, 1]
+        step_m = np.sqrt(wx * wx + wy * wy)
+        if np.isfinite(step_m) and step_px[k] > 0:
+            good_idx[n_good] = k
+            good_val[n_good] = step_m / step_px[k]
+            n_good += 1
+    out = np.full((n_nodes, 2), np.nan)
+    if n_good == 0:
+        return out, np.nan
+    idx = np.arange(n_sub - 1).astype(np.float64)
+    scale = np.interp(idx, good_idx[:n_good], good_val[:n_good])  # nearest calibrated scale beyond the ends
+    arc_sub = np.empty(n_sub)
+    arc_sub[0] = 0.0
+    for k in range(n_sub - 1):
+        arc_sub[k + 1] = arc_sub[k] + step_px[k] * scale[k]
+    sub_arc = np.empty(n_sub)
+    for k in range(n_sub):
+        sub_arc[k] = dense_arc[sub[k]]
+    arc = np.interp(dense_arc, sub_arc, arc_sub)
+    targets = np.linspace(0.0, arc[-1], n_nodes)
+    out[:, 0] = np.interp(targets, arc, dense[:, 0].copy())
+    out[:, 1] = np.interp(targets, arc, dense[:, 1].copy())
+    return out, arc[-1]

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from gripflow.labelers.rope.cleanup import draw_bridge, skeleton_gap_bridges, u8_view
+from gripflow.labelers.rope.cleanup import components, draw_bridge, skeleton_gap_bridges, u8_view
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
 from gripflow.labelers.rope.params import RopeParams
@@ -133,7 +133,7 @@ def find_tip(image_bgr: np.ndarray, mask: np.ndarray, params: RopeParams, *,
         return None
     bx, by, bw, bh = cv2.boundingRect(pts)
     # the largest piece's centroid (OpenCV's: its pixels' integer coordinate sums over its area, exactly)
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(tape[by:by + bh, bx:bx + bw], connectivity=8)
+    n, _, stats, centroids = components(tape[by:by + bh, bx:bx + bw])
     if n < 2:
         return None
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))

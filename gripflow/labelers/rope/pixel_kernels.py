@@ -11,7 +11,7 @@ from numba import njit
 from gripflow.labelers.rope.kernels import _at
 
 __all__ = ["end_edge_offset", "end_profile", "red_pixels", "rope_and_core_pixels", "rope_pixels", "rope_pixels_sampled",
-           "rope_scores", "select_components"]
+           "rope_scores", "select_components", "shrink4"]
 
 
 @njit(cache=True, inline="always")
@@ -205,9 +205,12 @@ def select_components(raw, labels_small, ids, ys0, ys1, xs0, xs1, y0, y1, x0, x1
     out = np.zeros((y1 - y0, x1 - x0), np.bool_)
     for i in range(y1 - y0):
         si = min(i // 4, sh - 1)
-        for j in range(x1 - x0):
-            if raw[y0 + i, x0 + j] and sel[si, min(j // 4, sw - 1)]:
-                out[i, j] = True
+        for sj in range(sw):
+            if not sel[si, sj]:
+                continue  # (most of the box is not the rope)
+            j_end = x1 - x0 if sj == sw - 1 else 4 * sj + 4
+            for j in range(4 * sj, j_end):
+                out[i, j] = raw[y0 + i, x0 + j] != 0
     return out
 
 
@@ -233,3 +236,20 @@ def end_edge_offset(image_bgr, max_warm, u, v, du, dv, s, inside_at, outside_at,
     a, b = prof[k], prof[k + 1]
     t = s[k] + 0.1 * (a - half) / max(a - b, 1e-6)
     return min(max(t, -2.5), 1.0)
+
+
+@njit(cache=True)
+def shrink4(raw):
+    """A (H, W) uint8 0/1 mask, H and W multiples of 4, at a quarter size: 1 where more than half of a
+    4x4 block is set (``cv2.resize(raw, (W // 4, H // 4), interpolation=cv2.INTER_AREA)``, exactly)."""
+    h, w = raw.shape[0] // 4, raw.shape[1] // 4
+    out = np.zeros((h, w), np.uint8)
+    for i in range(h):
+        for r in range(4 * i, 4 * i + 4):
+            for j in range(w):
+                c = 4 * j
+                out[i, j] += raw[r, c] + raw[r, c + 1] + raw[r, c + 2] + raw[r, c + 3]
+    for i in range(h):
+        for j in range(w):
+            out[i, j] = out[i, j] >= 9
+    return out

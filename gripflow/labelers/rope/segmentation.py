@@ -9,9 +9,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask, u8_view
+from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask, components, u8_view
 from gripflow.labelers.rope.pixel_kernels import (rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores,
-                                                  select_components)
+                                                  select_components, shrink4)
 
 __all__ = ["rope_mask", "rope_mask_box"]
 
@@ -67,8 +67,11 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
     # Find the components on a 4x smaller copy (cheap: the 0/1 mask's block means round to 1 where
     # more than half of a block is rope); the largest one, grown by a small pixel (its half-covered
     # edge) and scaled back up, selects the rope's own full-size pixels.
-    small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
-    n, labels_s, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    if raw.shape[0] % 4 == 0 and raw.shape[1] % 4 == 0:
+        small = shrink4(raw)  # what INTER_AREA gives, without its general-scale machinery
+    else:
+        small = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
+    n, labels_s, stats, _ = components(small)
     areas = stats[1:, cv2.CC_STAT_AREA] * 16
     large = [int(a) for a in areas if a >= params.min_area_px]
     if not large:

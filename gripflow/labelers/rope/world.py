@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gripflow.labelers.rope.kernels import arc_lengths
+from gripflow.labelers.rope.kernels import respace_kernel
 
 __all__ = ["EXTRAPOLATE_CELLS", "lift_to_height", "respace_in_world", "to_world"]
 
@@ -50,21 +50,12 @@ def respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np
     nearest calibrated stretch is carried on; None when no part of the path is calibrated.
     """
     # the local scale changes slowly along the rope: look it up at every 4th point of the dense path
-    dense = path_px
-    dense_arc = arc_lengths(np.ascontiguousarray(dense, dtype=np.float64))
-    sub = np.unique(np.r_[np.arange(0, len(dense), 4), len(dense) - 1])
-    path_px = dense[sub]
-    world = np.asarray(to_world(calibration, path_px))
-    step_px = np.linalg.norm(np.diff(path_px, axis=0), axis=1)
-    step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
-    good = np.isfinite(step_m) & (step_px > 0)
-    if not good.any():
+    dense = np.ascontiguousarray(path_px, dtype=np.float64)
+    sub = np.arange(0, len(dense), 4)
+    if sub[-1] != len(dense) - 1:
+        sub = np.r_[sub, len(dense) - 1]
+    world = np.ascontiguousarray(to_world(calibration, dense[sub]), dtype=np.float64)
+    nodes, length_m = respace_kernel(dense, sub, world, n_nodes)
+    if not np.isfinite(length_m):
         return None
-    scale = np.full(len(step_px), np.nan)
-    scale[good] = step_m[good] / step_px[good]
-    idx = np.arange(len(scale))
-    scale = np.interp(idx, idx[good], scale[good])  # nearest calibrated scale beyond the ends
-    # world arc length at the looked-up points, carried onto the dense path by its own arc length
-    arc = np.interp(dense_arc, dense_arc[sub], np.concatenate([[0.0], np.cumsum(step_px * scale)]))
-    targets = np.linspace(0.0, arc[-1], n_nodes)
-    return np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)]), float(arc[-1])
+    return nodes, float(length_m)

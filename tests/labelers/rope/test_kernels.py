@@ -204,3 +204,28 @@ def test_end_edge_offset_finds_a_blurred_ends_half_contrast():
     flat = np.full((40, 80, 3), 120, np.uint8)  # no contrast: no edge to move to
     assert np.isnan(pixel_kernels.end_edge_offset(flat, 255.0, 48.0, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT,
                                                   _OUTSIDE_AT, _LAST_AT))
+
+
+def test_respace_kernel_matches_its_numpy_definition():
+    # a path whose first and last looked-up points lie outside the calibration (NaN): their steps take
+    # the nearest calibrated step's scale
+    dense = resample_polyline(_wave(), 203)
+    sub = np.r_[np.arange(0, 203, 4), 202]
+    rng = np.random.default_rng(2)
+    world = dense[sub] * 0.0005 * (1 + 0.05 * rng.random((len(sub), 1)))
+    world[:2] = np.nan
+    world[-1] = np.nan
+    nodes, length = K.respace_kernel(dense, sub, world, 16)
+    dense_arc = K.arc_lengths(dense)
+    step_px = np.linalg.norm(np.diff(dense[sub], axis=0), axis=1)
+    step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
+    good = np.isfinite(step_m) & (step_px > 0)
+    idx = np.arange(len(step_px))
+    scale = np.interp(idx, idx[good], step_m[good] / step_px[good])
+    arc = np.interp(dense_arc, dense_arc[sub], np.concatenate([[0.0], np.cumsum(step_px * scale)]))
+    targets = np.linspace(0.0, arc[-1], 16)
+    want = np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)])
+    np.testing.assert_array_equal(nodes, want)
+    assert length == arc[-1]
+    _, none = K.respace_kernel(dense, sub, np.full_like(world, np.nan), 16)
+    assert np.isnan(none)  # nothing calibrated: no length
