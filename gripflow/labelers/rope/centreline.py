@@ -12,7 +12,7 @@ import math
 import cv2
 import numpy as np
 
-from gripflow.labelers.rope.kernels import arc_lengths, centre_step, circle_span_middle, fit_cap, march_to_edge
+from gripflow.labelers.rope.kernels import arc_lengths, centre_step, circle_span_middle, end_extension, fit_cap
 from gripflow.labelers.rope.pixel_kernels import end_edge_offset
 
 # refine_ends' profile: 0.1 px steps across a rope end, the rope's stretch past the blurred edge, the
@@ -91,18 +91,11 @@ def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray
     """Carry the path's last point along its end direction to the mask's edge (ends skeletonise short).
 
     The direction is the path's over its last ``reach`` pixels; the edge is where the
-    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel.
+    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel (compiled:
+    :func:`gripflow.labelers.rope.kernels.end_extension`).
     """
-    arc = arc_lengths(path)
-    j = int(np.searchsorted(arc, arc[-1] - reach))
-    j = min(max(j, 0), len(path) - 2)
-    d = path[-1] - path[j]
-    n = math.hypot(*d)
-    if n == 0:
-        return path
-    d = d / n
-    end = march_to_edge(inside, path[-1, 0], path[-1, 1], d[0], d[1], 4.0 * reach, 0.25)
-    return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
+    moved, u, v = end_extension(np.ascontiguousarray(path, dtype=np.float64), inside, reach, False)
+    return np.vstack([path, [[u, v]]]) if moved else path
 
 
 def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: float,
@@ -115,10 +108,15 @@ def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: f
     rope has no edge or cap of its own there (the mask runs on into that stretch).
     """
     reach = max(3.0, 0.75 * width)
-    if ends[0]:
-        uv = extend_end(uv[::-1], inside, reach)[::-1]
+    uv = np.ascontiguousarray(uv, dtype=np.float64)
+    if ends[0]:  # (extend_end on the path read backwards, compiled)
+        moved, u, v = end_extension(uv, inside, reach, True)
+        if moved:
+            uv = np.vstack([[[u, v]], uv])
     if ends[1]:
-        uv = extend_end(uv, inside, reach)
+        moved, u, v = end_extension(uv, inside, reach, False)
+        if moved:
+            uv = np.vstack([uv, [[u, v]]])
     contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if contours:
         boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel", "end_extension"]
 
 
 @njit(cache=True, inline="always")
@@ -332,3 +332,31 @@ def respace_kernel(dense, sub, world, n_nodes):
     out[:, 0] = np.interp(targets, arc, dense[:, 0].copy())
     out[:, 1] = np.interp(targets, arc, dense[:, 1].copy())
     return out, arc[-1]
+
+
+@njit(cache=True)
+def end_extension(path, inside, reach, first):
+    """Where :func:`gripflow.labelers.rope.centreline.extend_end` carries a path's last point (``first``:
+    its first point, the path read backwards) along its end direction to the mask's edge: (whether it
+    moves, u, v). The direction is the path's over its last ``reach`` px; the edge is where the bilinear
+    0/1 mask ``inside`` crosses 0.5 (:func:`march_to_edge`, up to ``4 reach``, 0.25 px steps)."""
+    k_n = len(path)
+    arc = np.empty(k_n)
+    arc[0] = 0.0
+    for k in range(1, k_n):
+        a = k_n - k if first else k - 1
+        b = k_n - 1 - k if first else k
+        arc[k] = arc[k - 1] + np.hypot(path[b, 0] - path[a, 0], path[b, 1] - path[a, 1])
+    j = np.searchsorted(arc, arc[-1] - reach)
+    j = min(max(j, 0), k_n - 2)
+    last = 0 if first else k_n - 1
+    pj = k_n - 1 - j if first else j
+    du, dv = path[last, 0] - path[pj, 0], path[last, 1] - path[pj, 1]
+    n = np.hypot(du, dv)
+    if n == 0:
+        return False, 0.0, 0.0
+    du, dv = du / n, dv / n
+    end = march_to_edge(inside, path[last, 0], path[last, 1], du, dv, 4.0 * reach, 0.25)
+    if not end > 0.25:
+        return False, 0.0, 0.0
+    return True, path[last, 0] + du * end, path[last, 1] + dv * end

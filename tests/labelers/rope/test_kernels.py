@@ -229,3 +229,22 @@ def test_respace_kernel_matches_its_numpy_definition():
     assert length == arc[-1]
     _, none = K.respace_kernel(dense, sub, np.full_like(world, np.nan), 16)
     assert np.isnan(none)  # nothing calibrated: no length
+
+
+def test_end_extension_reads_the_path_backwards_as_its_reverse():
+    import cv2
+
+    from gripflow.labelers.rope.centreline import extend_end
+
+    inside = np.zeros((300, 440), np.uint8)
+    path = _wave()  # u 100..400, v 150..250
+    cv2.polylines(inside, [np.round(path).astype(np.int32)], False, 1, 11)
+    inside = inside.astype(np.float32)
+    short = np.ascontiguousarray(path[2:-2])  # both ends 15 px short of the mask's
+    moved, u, v = K.end_extension(short, inside, 8.0, True)
+    back = extend_end(np.ascontiguousarray(short[::-1]), inside, 8.0)
+    assert moved and len(back) == len(short) + 1
+    assert (u, v) == (back[-1, 0], back[-1, 1])  # the same arithmetic, bit for bit
+    ahead = extend_end(short, inside, 8.0)
+    assert np.linalg.norm(ahead[-1] - short[-1]) > 1.0  # carried on to the mask's edge
+    assert not K.end_extension(short, np.zeros_like(inside), 8.0, False)[0]  # no mask ahead: no move
