@@ -12,7 +12,8 @@ import math
 import cv2
 import numpy as np
 
-from gripflow.labelers.rope.kernels import arc_lengths, centre_step, circle_span_middle, end_extension, fit_cap
+from gripflow.labelers.rope.kernels import (arc_lengths, centre_step, circle_span_middle, end_tangent, fit_cap,
+                                           march_to_edge)
 from gripflow.labelers.rope.pixel_kernels import end_edge_offset
 
 # refine_ends' profile: 0.1 px steps across a rope end, the rope's stretch past the blurred edge, the
@@ -87,15 +88,26 @@ def cap_end(end: np.ndarray, direction: np.ndarray, boundary: np.ndarray, radius
     return np.array([cu, cv]) + (r + 0.5) * arc / m  # outline pixel centres lie half a pixel inside the mask's edge
 
 
+def _extension(path: np.ndarray, inside: np.ndarray, reach: float, first: bool) -> tuple[float, float] | None:
+    """Where :func:`extend_end` puts the new end point (``first``: of the path read backwards), or None."""
+    du, dv = end_tangent(path, reach, first)
+    n = math.hypot(du, dv)  # (Python's correctly rounded norm, as ever: the labels stay bit for bit)
+    if n == 0:
+        return None
+    du, dv = du / n, dv / n
+    u, v = (path[0, 0], path[0, 1]) if first else (path[-1, 0], path[-1, 1])
+    end = march_to_edge(inside, u, v, du, dv, 4.0 * reach, 0.25)
+    return (u + du * end, v + dv * end) if end > 0.25 else None
+
+
 def extend_end(path: np.ndarray, inside: np.ndarray, reach: float) -> np.ndarray:
     """Carry the path's last point along its end direction to the mask's edge (ends skeletonise short).
 
     The direction is the path's over its last ``reach`` pixels; the edge is where the
-    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel (compiled:
-    :func:`gripflow.labelers.rope.kernels.end_extension`).
+    bilinear 0/1 mask crosses 0.5, to a fraction of a pixel.
     """
-    moved, u, v = end_extension(np.ascontiguousarray(path, dtype=np.float64), inside, reach, False)
-    return np.vstack([path, [[u, v]]]) if moved else path
+    new = _extension(np.ascontiguousarray(path, dtype=np.float64), inside, reach, False)
+    return path if new is None else np.vstack([path, [new]])
 
 
 def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: float,
@@ -109,14 +121,14 @@ def close_ends(uv: np.ndarray, inside: np.ndarray, mask_u8: np.ndarray, width: f
     """
     reach = max(3.0, 0.75 * width)
     uv = np.ascontiguousarray(uv, dtype=np.float64)
-    if ends[0]:  # (extend_end on the path read backwards, compiled)
-        moved, u, v = end_extension(uv, inside, reach, True)
-        if moved:
-            uv = np.vstack([[[u, v]], uv])
+    if ends[0]:  # (extend_end on the path read backwards, without reversing it)
+        new = _extension(uv, inside, reach, True)
+        if new is not None:
+            uv = np.vstack([[new], uv])
     if ends[1]:
-        moved, u, v = end_extension(uv, inside, reach, False)
-        if moved:
-            uv = np.vstack([uv, [[u, v]]])
+        new = _extension(uv, inside, reach, False)
+        if new is not None:
+            uv = np.vstack([uv, [new]])
     contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if contours:
         boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel", "end_extension"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel", "end_tangent"]
 
 
 @njit(cache=True, inline="always")
@@ -68,7 +68,7 @@ def cross_sections(inside, uv, normal, reach):
     for k in range(k_n):
         # walk out from the point each way, sampling only up to the first sample off the mask
         u, v, nu, nv = uv[k, 0], uv[k, 1], normal[k, 0], normal[k, 1]
-        here = _at(inside, u, v)
+        here = _at(inside, u + 0 * nu, v + 0 * nv)  # (as the other samples: NaN for a NaN normal)
         if here < 0.5:
             continue
         s, b = 0, here
@@ -317,7 +317,7 @@ def respace_kernel(dense, sub, world, n_nodes):
             n_good += 1
     out = np.full((n_nodes, 2), np.nan)
     if n_good == 0:
-        return out, np.nan
+        return out, np.nan, False
     idx = np.arange(n_sub - 1).astype(np.float64)
     scale = np.interp(idx, good_idx[:n_good], good_val[:n_good])  # nearest calibrated scale beyond the ends
     arc_sub = np.empty(n_sub)
@@ -331,16 +331,18 @@ def respace_kernel(dense, sub, world, n_nodes):
     targets = np.linspace(0.0, arc[-1], n_nodes)
     out[:, 0] = np.interp(targets, arc, dense[:, 0].copy())
     out[:, 1] = np.interp(targets, arc, dense[:, 1].copy())
-    return out, arc[-1]
+    return out, arc[-1], True
 
 
 @njit(cache=True)
-def end_extension(path, inside, reach, first):
-    """Where :func:`gripflow.labelers.rope.centreline.extend_end` carries a path's last point (``first``:
-    its first point, the path read backwards) along its end direction to the mask's edge: (whether it
-    moves, u, v). The direction is the path's over its last ``reach`` px; the edge is where the bilinear
-    0/1 mask ``inside`` crosses 0.5 (:func:`march_to_edge`, up to ``4 reach``, 0.25 px steps)."""
+def end_tangent(path, reach, first):
+    """A path's end direction over its last ``reach`` px of arc, unnormalised: its last point less the point
+    where that stretch begins (``first``: the same for its first point, the path read backwards, with
+    the arc lengths summed from that end). (0, 0) for a path of fewer than 2 points.
+    (:func:`gripflow.labelers.rope.centreline.extend_end`'s direction, without reversing the path.)"""
     k_n = len(path)
+    if k_n < 2:
+        return 0.0, 0.0
     arc = np.empty(k_n)
     arc[0] = 0.0
     for k in range(1, k_n):
@@ -351,12 +353,4 @@ def end_extension(path, inside, reach, first):
     j = min(max(j, 0), k_n - 2)
     last = 0 if first else k_n - 1
     pj = k_n - 1 - j if first else j
-    du, dv = path[last, 0] - path[pj, 0], path[last, 1] - path[pj, 1]
-    n = np.hypot(du, dv)
-    if n == 0:
-        return False, 0.0, 0.0
-    du, dv = du / n, dv / n
-    end = march_to_edge(inside, path[last, 0], path[last, 1], du, dv, 4.0 * reach, 0.25)
-    if not end > 0.25:
-        return False, 0.0, 0.0
-    return True, path[last, 0] + du * end, path[last, 1] + dv * end
+    return path[last, 0] - path[pj, 0], path[last, 1] - path[pj, 1]

@@ -55,7 +55,7 @@ def respace_in_world(path_px: np.ndarray, n_nodes: int, calibration) -> tuple[np
     if sub[-1] != len(dense) - 1:
         sub = np.r_[sub, len(dense) - 1]
     world = np.ascontiguousarray(to_world(calibration, dense[sub]), dtype=np.float64)
-    nodes, length_m = respace_kernel(dense, sub, world, n_nodes)
-    if not np.isfinite(length_m):
+    nodes, length_m, calibrated = respace_kernel(dense, sub, world, n_nodes)
+    if not calibrated:
         return None
     return nodes, float(length_m)

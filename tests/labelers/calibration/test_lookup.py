@@ -36,6 +36,18 @@ def test_lookup_tables_match_the_true_camera(calib_run):
     assert np.sqrt(np.mean(hom_mm ** 2)) > 3 * np.sqrt(np.mean(err_mm ** 2))
 
 
+def test_the_accepted_points_are_the_grids_finite_cells_computed_once_and_read_only(calib_run):
+    _, _, calib = calib_run
+    px, world = calib.points
+    finite = np.isfinite(calib.grid_px.reshape(-1, 2)).all(axis=1)
+    gx, gy = np.meshgrid(calib.grid_x_m, calib.grid_y_m)
+    np.testing.assert_array_equal(px, calib.grid_px.reshape(-1, 2)[finite])
+    np.testing.assert_array_equal(world, np.column_stack([gx.ravel(), gy.ravel()])[finite])
+    assert calib.points[0] is px  # every lookup past the region reads them: not rebuilt each time
+    with pytest.raises(ValueError):  # shared: nobody may change them under the lookups
+        px[0, 0] = 0.0
+
+
 def test_bounded_extrapolation_is_close_counted_and_stops(calib_run):
     card, _, calib = calib_run
     cam = CameraModel.from_spec(card.camera)

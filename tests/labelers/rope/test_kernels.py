@@ -175,10 +175,12 @@ def test_select_components_matches_opencvs_dilate_resize_and_pad():
     small = cv2.resize(raw, (130 // 4, 97 // 4), interpolation=cv2.INTER_AREA)
     n, labels, _, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
     assert n > 3
-    for ids in ([1], [1, 3], list(range(1, n))):
-        ys0, ys1, xs0, xs1 = 2, small.shape[0], 1, small.shape[1] - 3
+    for ids, right_edge in (([1], False), ([1, 3], True), (list(range(1, n)), False), (list(range(1, n)), True)):
+        ys0, ys1, xs0 = 2, small.shape[0], 1
+        xs1 = small.shape[1] if right_edge else small.shape[1] - 3
         y0, x0 = ys0 * 4, xs0 * 4
-        y1, x1 = raw.shape[0], xs1 * 4  # the last small row carries on to the image's edge
+        # the last small row (and column, at the right edge) carries on to the image's edge (97 x 130 px)
+        y1, x1 = raw.shape[0], raw.shape[1] if right_edge else xs1 * 4
         sel = cv2.dilate(np.isin(labels[ys0:ys1, xs0:xs1], ids).astype(np.uint8), np.ones((3, 3), np.uint8))
         up = cv2.resize(sel, ((xs1 - xs0) * 4, (ys1 - ys0) * 4), interpolation=cv2.INTER_NEAREST)
         up = np.pad(up, ((0, max(y1 - y0 - up.shape[0], 0)), (0, max(x1 - x0 - up.shape[1], 0))), mode="edge")
@@ -201,6 +203,25 @@ def test_end_edge_offset_finds_a_blurred_ends_half_contrast():
     assert t == pytest.approx(1.0, abs=0.05)  # bounded to +1 px: the mask never ends that short of the rope
     t = pixel_kernels.end_edge_offset(img, 255.0, 50.5, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT, _OUTSIDE_AT, _LAST_AT)
     assert t == pytest.approx(-1.0, abs=0.1)
+    # bit for bit the NumPy definition (refine_ends as it was written), from many starts and directions
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        u, v = rng.uniform(44, 56), rng.uniform(15, 25)
+        ang = rng.uniform(-0.6, 0.6)
+        du, dv = np.cos(ang), np.sin(ang)
+        got = pixel_kernels.end_edge_offset(img, 120.0, u, v, du, dv, _STEPS, _INSIDE_AT, _OUTSIDE_AT, _LAST_AT)
+        s = np.arange(-4.0, 5.0 + 1e-9, 0.1)
+        prof = pixel_kernels.end_profile(img, 120.0, u, v, du, dv, s[0], 0.1, len(s))
+        inside = float(np.median(prof[(s >= -3.5) & (s <= -2.5)]))
+        outside = float(np.median(prof[s >= 3.5]))
+        want = np.nan
+        if inside - outside >= 0.25 * max(abs(inside), 1.0):
+            half = 0.5 * (inside + outside)
+            above = np.flatnonzero((prof >= half) & (s <= 1.0))
+            if len(above) and above.max() + 1 < len(s):
+                k = int(above.max())
+                want = min(max(s[k] + 0.1 * (prof[k] - half) / max(prof[k] - prof[k + 1], 1e-6), -2.5), 1.0)
+        assert got == want or (np.isnan(got) and np.isnan(want))
     flat = np.full((40, 80, 3), 120, np.uint8)  # no contrast: no edge to move to
     assert np.isnan(pixel_kernels.end_edge_offset(flat, 255.0, 48.0, 20.0, 1.0, 0.0, _STEPS, _INSIDE_AT,
                                                   _OUTSIDE_AT, _LAST_AT))
@@ -215,7 +236,7 @@ def test_respace_kernel_matches_its_numpy_definition():
     world = dense[sub] * 0.0005 * (1 + 0.05 * rng.random((len(sub), 1)))
     world[:2] = np.nan
     world[-1] = np.nan
-    nodes, length = K.respace_kernel(dense, sub, world, 16)
+    nodes, length, calibrated = K.respace_kernel(dense, sub, world, 16)
     dense_arc = K.arc_lengths(dense)
     step_px = np.linalg.norm(np.diff(dense[sub], axis=0), axis=1)
     step_m = np.linalg.norm(np.diff(world, axis=0), axis=1)
@@ -226,25 +247,90 @@ def test_respace_kernel_matches_its_numpy_definition():
     targets = np.linspace(0.0, arc[-1], 16)
     want = np.column_stack([np.interp(targets, arc, dense[:, d]) for d in range(2)])
     np.testing.assert_array_equal(nodes, want)
-    assert length == arc[-1]
-    _, none = K.respace_kernel(dense, sub, np.full_like(world, np.nan), 16)
-    assert np.isnan(none)  # nothing calibrated: no length
+    assert length == arc[-1] and calibrated
+    _, none, calibrated = K.respace_kernel(dense, sub, np.full_like(world, np.nan), 16)
+    assert np.isnan(none) and not calibrated  # nothing calibrated: no length
 
 
-def test_end_extension_reads_the_path_backwards_as_its_reverse():
+def _extend_end_definition(path, inside, reach):
+    """extend_end as it was written in NumPy (math.hypot's correctly rounded norm): the definition."""
+    import math
+
+    arc = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T))]
+    j = min(max(int(np.searchsorted(arc, arc[-1] - reach)), 0), len(path) - 2)
+    d = path[-1] - path[j]
+    n = math.hypot(*d)
+    if n == 0:
+        return path
+    d = d / n
+    end = K.march_to_edge(inside, path[-1, 0], path[-1, 1], d[0], d[1], 4.0 * reach, 0.25)
+    return np.vstack([path, path[-1] + d * end]) if end > 0.25 else path
+
+
+def test_extend_end_and_close_ends_match_the_numpy_definition():
     import cv2
 
-    from gripflow.labelers.rope.centreline import extend_end
+    from gripflow.labelers.rope.centreline import close_ends, extend_end
 
-    inside = np.zeros((300, 440), np.uint8)
+    inside8 = np.zeros((300, 440), np.uint8)
     path = _wave()  # u 100..400, v 150..250
-    cv2.polylines(inside, [np.round(path).astype(np.int32)], False, 1, 11)
-    inside = inside.astype(np.float32)
-    short = np.ascontiguousarray(path[2:-2])  # both ends 15 px short of the mask's
-    moved, u, v = K.end_extension(short, inside, 8.0, True)
-    back = extend_end(np.ascontiguousarray(short[::-1]), inside, 8.0)
-    assert moved and len(back) == len(short) + 1
-    assert (u, v) == (back[-1, 0], back[-1, 1])  # the same arithmetic, bit for bit
-    ahead = extend_end(short, inside, 8.0)
-    assert np.linalg.norm(ahead[-1] - short[-1]) > 1.0  # carried on to the mask's edge
-    assert not K.end_extension(short, np.zeros_like(inside), 8.0, False)[0]  # no mask ahead: no move
+    cv2.polylines(inside8, [np.round(path).astype(np.int32)], False, 1, 11)
+    inside = cv2.GaussianBlur(inside8.astype(np.float32), (3, 3), 0)
+    rng = np.random.default_rng(4)
+    moved = 0
+    for _ in range(300):  # both ends short of the mask's by random amounts, jittered off the centreline
+        a, b = rng.integers(1, 4), rng.integers(1, 4)
+        short = np.ascontiguousarray(resample_polyline(path[a:-b], 60) + rng.normal(0, 0.7, (60, 2)))
+        reach = float(rng.uniform(3.0, 12.0))
+        want = _extend_end_definition(short, inside, reach)
+        np.testing.assert_array_equal(extend_end(short, inside, reach), want)
+        moved += len(want) > len(short)
+        # close_ends at a 1 px width (reach 3 px, no cap fits): the first end as the reversed path's last,
+        # then the last end
+        first = _extend_end_definition(np.ascontiguousarray(short[::-1]), inside, 3.0)[::-1]
+        both = _extend_end_definition(np.ascontiguousarray(first), inside, 3.0)
+        np.testing.assert_array_equal(close_ends(short.copy(), inside, inside8, 1.0), both)
+    assert moved > 150  # the ends do move (the others reach no edge within 4 reaches)
+    # a direction whose norm numba's hypot (the C library's) and Python's correctly rounded one give 1 ulp
+    # apart: the new end must be the definition's, bit for bit
+    disc = np.zeros((64, 64), np.uint8)
+    cv2.circle(disc, (32, 32), 20, 1, -1)
+    disc = cv2.GaussianBlur(disc.astype(np.float32), (5, 5), 0)
+    p = np.array([[35.61929996847522, 32.367566915406925], [23.936474620020533, 28.212352308905462]])
+    np.testing.assert_array_equal(extend_end(p, disc, 3.0), _extend_end_definition(p, disc, 3.0))
+    assert extend_end(short, np.zeros_like(inside), 8.0) is short  # no mask ahead: the path itself
+    one = np.array([[120.0, 200.0]])
+    assert extend_end(one, inside, 8.0) is one  # a single point has no direction
+
+
+def test_shrink4_is_inter_area_on_a_0_1_mask():
+    import cv2
+
+    rng = np.random.default_rng(8)
+    # every 4x4 pattern of 0/1 once (2^16 blocks side by side), then masks of several densities
+    codes = np.arange(1 << 16)
+    blocks = ((codes[:, None] >> np.arange(16)) & 1).astype(np.uint8).reshape(-1, 4, 4)
+    every = blocks.reshape(256, 256, 4, 4).transpose(0, 2, 1, 3).reshape(1024, 1024)
+    for raw in [every] + [(rng.random((120, 160)) < p).astype(np.uint8) for p in (0.1, 0.5, 0.9)]:
+        want = cv2.resize(raw, (raw.shape[1] // 4, raw.shape[0] // 4), interpolation=cv2.INTER_AREA)
+        np.testing.assert_array_equal(pixel_kernels.shrink4(raw), want)
+
+
+def test_components_are_opencvs_default_and_centroids_the_pixels_means():
+    import cv2
+
+    from gripflow.labelers.rope.cleanup import components
+
+    rng = np.random.default_rng(9)
+    for trial in range(60):
+        h, w = rng.integers(1, 120, 2)
+        mask = (rng.random((h, w)) < rng.uniform(0.05, 0.7)).astype(np.uint8)
+        n, labels, stats, centroids = components(mask)
+        d_n, d_labels, d_stats, d_centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        assert n == d_n
+        np.testing.assert_array_equal(labels, d_labels)
+        np.testing.assert_array_equal(stats, d_stats)
+        np.testing.assert_array_equal(centroids[1:], d_centroids[1:])
+        for k in range(1, min(n, 6)):  # find_tip's tape centre: exactly the mean of the pixels' coordinates
+            rc = np.argwhere(labels == k)
+            assert (centroids[k, 0], centroids[k, 1]) == (rc[:, 1].mean(), rc[:, 0].mean())
