@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample", "respace_kernel", "end_tangent"]
+__all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances",
+           "end_tangent", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample",
+           "respace_kernel"]
 
 
 @njit(cache=True, inline="always")
@@ -293,7 +295,8 @@ def centre_step(inside, uv, width):
 def respace_kernel(dense, sub, world, n_nodes):
     """:func:`gripflow.labelers.rope.world.respace_in_world`'s arithmetic: ``n_nodes`` points (n_nodes, 2)
     evenly spaced in world arc length along the dense path (K, 2), given the world points (S, 2) of its
-    points ``sub`` (S,: 0 first, K - 1 last), and that length (m); NaN length when no step is calibrated.
+    points ``sub`` (S,: 0 first, K - 1 last), that length (m), and whether any step is calibrated (when
+    none is: NaN nodes and length, False).
 
     Each step between looked-up points has a scale (m per px); an uncalibrated step (NaN) takes the
     nearest calibrated one's, the world arc length is carried onto the dense path by its own arc length.
@@ -301,7 +304,6 @@ def respace_kernel(dense, sub, world, n_nodes):
     dense_arc = arc_lengths(dense)
     n_sub = len(sub)
     step_px = np.empty(n_sub - 1)
-    scale = np.full(n_sub - 1, np.nan)
     good_idx = np.empty(n_sub - 1)
     good_val = np.empty(n_sub - 1)
     n_good = 0
