@@ -10,8 +10,9 @@ from numba import njit
 
 from gripflow.labelers.rope.kernels import _at
 
-__all__ = ["end_edge_offset", "end_profile", "red_pixels", "rope_and_core_pixels", "rope_pixels", "rope_pixels_sampled",
-           "rope_scores", "select_components", "shrink4"]
+__all__ = ["end_edge_offset", "end_profile", "grid_pass_count", "grid_score_counts", "grid_score_percentiles", "red_pixels",
+           "rope_and_core_pixels", "rope_pixels", "rope_pixels_box", "rope_pixels_sampled", "rope_scores",
+           "select_components", "shrink4"]
 
 
 @njit(cache=True, inline="always")
@@ -125,6 +126,86 @@ def rope_and_core_pixels(image_bgr, max_warm, threshold, core):
             n_grid += 1
             n_pass += out[i * w + j]
     return out.reshape(h, w), strong.reshape(h, w), n_grid, n_pass
+
+
+@njit(cache=True)
+def rope_pixels_box(image_bgr, max_warm, threshold, y0, y1, x0, x1):
+    """:func:`rope_pixels` of the box ``y0:y1, x0:x1`` of a (H, W, 3) image only: a (y1 - y0, x1 - x0) uint8
+    0/1 mask, without the rest of the image."""
+    out = np.empty((y1 - y0, x1 - x0), np.uint8)
+    mw = np.int32(int(max_warm))
+    least = np.int32(np.ceil(threshold))
+    for i in range(y1 - y0):
+        for j in range(x1 - x0):
+            b = np.int32(image_bgr[y0 + i, x0 + j, 0])
+            g = np.int32(image_bgr[y0 + i, x0 + j, 1])
+            r = np.int32(image_bgr[y0 + i, x0 + j, 2])
+            out[i, j] = _ropeness(b, g, r, mw) >= least
+    return out
+
+
+@njit(cache=True)
+def grid_pass_count(image_bgr, max_warm, threshold, every):
+    """How many pixels the ``every``-px grid of a (H, W, 3) image holds (rows and columns 0, every, 2 every, ...)
+    and how many of them score at least ``threshold``: :func:`rope_pixels_sampled`'s count, without the mask."""
+    h, w = image_bgr.shape[:2]
+    mw = np.int32(int(max_warm))
+    least = np.int32(np.ceil(threshold))
+    n_grid = 0
+    n_pass = 0
+    for i in range(0, h, every):
+        for j in range(0, w, every):
+            b = np.int32(image_bgr[i, j, 0])
+            g = np.int32(image_bgr[i, j, 1])
+            r = np.int32(image_bgr[i, j, 2])
+            n_grid += 1
+            n_pass += _ropeness(b, g, r, mw) >= least
+    return n_grid, n_pass
+
+
+@njit(cache=True)
+def grid_score_counts(image_bgr, max_warm, every):
+    """The rope scores of the ``every``-px grid of a (H, W, 3) image as a histogram: ``counts[k]`` pixels
+    score ``lowest + k`` (the scores are integers); returns ``(counts, lowest)``."""
+    h, w = image_bgr.shape[:2]
+    mw = np.int32(int(max_warm))
+    lo = np.int32(2 ** 30)
+    hi = np.int32(-(2 ** 30))
+    for i in range(0, h, every):
+        for j in range(0, w, every):
+            s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)
+            lo = min(lo, s)
+            hi = max(hi, s)
+    counts = np.zeros(max(hi - lo + 1, 0), np.int64)
+    for i in range(0, h, every):
+        for j in range(0, w, every):
+            s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)
+            counts[s - lo] += 1
+    return counts, lo
+
+
+def grid_score_percentiles(image_bgr: np.ndarray, max_warm: float, every: int, percentiles) -> np.ndarray:
+    """``np.percentile(rope_scores(image_bgr[::every, ::every], max_warm), percentiles)``, exactly (its linear
+    method, value for value), from :func:`grid_score_counts`: no copy of the strided grid, no partition."""
+    counts, lowest = grid_score_counts(image_bgr, max_warm, every)
+    n = int(counts.sum())
+    if n == 0:
+        raise ValueError("no pixels to take percentiles of")
+    cum = np.cumsum(counts)
+    q = np.true_divide(np.asanyarray(percentiles), 100)  # as np.percentile
+    virtual = (n - 1) * q
+    prev = np.floor(virtual)
+    nxt = prev + 1
+    above, below = virtual >= n - 1, virtual < 0
+    prev[above], nxt[above] = n - 1, n - 1
+    prev[below], nxt[below] = 0, 0
+    prev_i, next_i = prev.astype(np.intp), nxt.astype(np.intp)
+    gamma = virtual - np.where(above, -1, prev_i)  # np.percentile's gamma (its index -1 past the end)
+    # the k-th smallest score: the first histogram bin whose running count passes k
+    a = (lowest + np.searchsorted(cum, prev_i, side="right")).astype(np.float64)
+    b = (lowest + np.searchsorted(cum, next_i, side="right")).astype(np.float64)
+    diff = b - a
+    return np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
 
 
 def _hsv_divisors(scale: int) -> np.ndarray:

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from gripflow.labelers.rope.cleanup import MAX_GAP_WIDTHS, clean_mask, components, u8_view
-from gripflow.labelers.rope.pixel_kernels import (rope_and_core_pixels, rope_pixels, rope_pixels_sampled, rope_scores,
+from gripflow.labelers.rope.pixel_kernels import (grid_pass_count, grid_score_percentiles, rope_pixels, rope_pixels_box,
                                                   select_components, shrink4)
 
 __all__ = ["rope_mask", "rope_mask_box"]
@@ -18,35 +18,32 @@ __all__ = ["rope_mask", "rope_mask_box"]
 _REACH = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
 
-def _rope_pixels(image_bgr: np.ndarray, params) -> tuple[np.ndarray, np.ndarray | None]:
+def _rope_pixels(image_bgr: np.ndarray, params) -> tuple[np.ndarray, float | None]:
     """``max(B, G, R) + 3 min(R - B, max_warm) >= threshold`` as an (H, W) uint8 0/1 mask (one compiled pass),
-    and the same at ``params.core_ropeness`` (None without one).
+    and the score above which a pixel is surely rope (``params.core_ropeness``; None when there is none,
+    or when the threshold already lies above it).
 
     The threshold is ``min_ropeness``; when a tenth of the image passes it (a warm,
     bright background), it moves halfway between the median (the background) and
     the top of the image's scores (the rope), both read on every 4th pixel.
+    That is decided on every 8th pixel before the image is scored, so the image is scored once.
 
     Clipping the warmth keeps the anti-aliased edge of the far redder tape from
     passing at a lower coverage than the rope's own edge.
     """
     image_bgr = np.ascontiguousarray(image_bgr)
     core = params.core_ropeness
-    if core is None:
-        raw, n_grid, n_pass = rope_pixels_sampled(image_bgr, params.max_warm, float(params.min_ropeness), 8)
-        strong = None
-    else:
-        raw, strong, n_grid, n_pass = rope_and_core_pixels(image_bgr, params.max_warm, float(params.min_ropeness),
-                                                           float(core))
-    if params.rope_ropeness is not None and n_pass >= 0.1 * n_grid:
-        # The background fills most of the view (the rope a few per cent): when a tenth of it already
-        # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
-        sample = rope_scores(np.ascontiguousarray(image_bgr[::4, ::4]), params.max_warm)
-        p50, p99 = np.percentile(sample, (50, 99.5))
-        threshold = float((p50 + max(params.rope_ropeness, p99)) / 2)
-        raw = rope_pixels(image_bgr, params.max_warm, threshold)
-        if strong is not None and threshold >= core:
-            strong = None  # the adapted threshold already lies above the fingers
-    return raw, strong
+    threshold = float(params.min_ropeness)
+    if params.rope_ropeness is not None:
+        n_grid, n_pass = grid_pass_count(image_bgr, params.max_warm, threshold, 8)
+        if n_pass >= 0.1 * n_grid:
+            # The background fills most of the view (the rope a few per cent): when a tenth of it already
+            # passes, it is warm and bright, and the threshold moves halfway between it and the rope.
+            p50, p99 = grid_score_percentiles(image_bgr, params.max_warm, 4, (50, 99.5))
+            threshold = float((p50 + max(params.rope_ropeness, p99)) / 2)
+            if core is not None and threshold >= core:
+                core = None  # the adapted threshold already lies above the fingers
+    return rope_pixels(image_bgr, params.max_warm, threshold), None if core is None else float(core)
 
 
 def rope_mask(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int]]:
@@ -60,7 +57,7 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
     only: the labeller's later steps crop by it instead of scanning the whole image again."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
-    raw, strong = _rope_pixels(image_bgr, params)
+    raw, core = _rope_pixels(image_bgr, params)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
         raw = cv2.morphologyEx(raw, cv2.MORPH_OPEN, k)
@@ -98,11 +95,13 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
     y1, x1 = raw.shape[0] if ys1 == small.shape[0] else ys1 * 4, raw.shape[1] if xs1 == small.shape[1] else xs1 * 4
     keep = select_components(raw, labels_s, np.array(ids, labels_s.dtype), ys0, ys1, xs0, xs1, y0, y1, x0, x1)
     mask = np.zeros(raw.shape, bool)
-    if strong is not None:
+    if core is not None:
         # Hysteresis with a short reach: a pixel above the threshold but below the brightest finger's
         # score is rope only within 2 px of one above it (the rope's soft edge); the fingers' pixels
-        # that pass the threshold on their own (a thin rope's threshold lies below them) go.
-        keep &= cv2.dilate(strong[y0:y1, x0:x1], _REACH) > 0
+        # that pass the threshold on their own (a thin rope's threshold lies below them) go. Only the
+        # box is scored: the dilation reaches nothing beyond it.
+        strong = rope_pixels_box(np.ascontiguousarray(image_bgr), params.max_warm, core, y0, y1, x0, x1)
+        keep &= cv2.dilate(strong, _REACH) > 0
     mask[y0:y1, x0:x1] = keep
     if params.refiner is not None:
         mask = np.asarray(params.refiner(image_bgr, mask), dtype=bool)

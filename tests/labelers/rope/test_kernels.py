@@ -85,6 +85,52 @@ def test_rope_scores_and_pixels_match_their_formula():
     assert (n_grid, n_pass) == (want[::8, ::8].size, int((want[::8, ::8] >= 150.2).sum()))
 
 
+def test_grid_kernels_match_numpys_percentile_and_count_on_the_strided_grid():
+    """The warm-background threshold reads percentiles of every 4th pixel's score: the histogram gives
+    ``np.percentile``'s value bit for bit (its linear method), on noise, on near-constant images (every
+    percentile a tie) and on sparse bright pixels; the 8-px count and the box mask are the full pass's."""
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        h, w = (int(x) for x in rng.integers(1, 50, 2))
+        img = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8), rng.integers(100, 103, (h, w, 3), dtype=np.uint8),
+               np.where(rng.random((h, w, 1)) < 0.05, np.uint8(250), np.uint8(70)).repeat(3, 2)][trial % 3]
+        max_warm, every = float(rng.choice([0.0, 40.0, 60.7, 255.0])), int(rng.integers(1, 6))
+        pcts = [(50, 99.5), (0, 100), (12.3, 87.6, 99.9)][trial % 3]
+        scores = pixel_kernels.rope_scores(np.ascontiguousarray(img[::every, ::every]), max_warm)
+        got = pixel_kernels.grid_score_percentiles(img, max_warm, every, pcts)
+        np.testing.assert_array_equal(got.view(np.int64), np.percentile(scores, pcts).view(np.int64))
+        thr = float(rng.uniform(50, 400))
+        assert pixel_kernels.grid_pass_count(img, max_warm, thr, every) == (scores.size, int((scores >= thr).sum()))
+        y0, x0 = int(rng.integers(0, h)), int(rng.integers(0, w))
+        y1, x1 = int(rng.integers(y0, h + 1)), int(rng.integers(x0, w + 1))
+        np.testing.assert_array_equal(pixel_kernels.rope_pixels_box(img, max_warm, thr, y0, y1, x0, x1),
+                                      pixel_kernels.rope_pixels(img, max_warm, thr)[y0:y1, x0:x1])
+
+
+def test_a_warm_backgrounds_threshold_is_numpys_on_every_4th_pixel():
+    """``segment``'s colour pass on a bright, warm background (a tenth of it passes the card's threshold)
+    takes the threshold halfway between the median and the 99.5th percentile of every 4th pixel's score,
+    as its NumPy definition does, and scores the image once with it."""
+    from gripflow.datasets import load_card
+    from gripflow.labelers.rope.nodes import RopeParams
+    from gripflow.labelers.rope.segmentation import _rope_pixels
+
+    params = RopeParams.from_card(load_card("rope-thin"))
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 40, (120, 160, 3), dtype=np.uint8) + np.array([60, 110, 150], np.uint8)  # warm, light
+    img[40:60, 20:140] = (120, 180, 235)  # the rope
+    scores = pixel_kernels.rope_scores(img, params.max_warm)
+    assert (scores[::8, ::8] >= params.min_ropeness).mean() >= 0.1  # the case this is about
+    p50, p99 = np.percentile(scores[::4, ::4], (50, 99.5))
+    want = float((p50 + max(params.rope_ropeness, p99)) / 2)
+    raw, core = _rope_pixels(img, params)
+    np.testing.assert_array_equal(raw, (scores >= want).astype(np.uint8))
+    assert core == (None if want >= params.core_ropeness else params.core_ropeness)
+    cool = np.full_like(img, 30)
+    raw, core = _rope_pixels(cool, params)  # a dark background keeps the card's threshold and its core
+    assert not raw.any() and core == params.core_ropeness
+
+
 def test_end_profile_averages_three_lines_of_the_score():
     img = np.zeros((40, 50, 3), np.uint8)
     img[..., 1] = np.arange(50, dtype=np.uint8)  # green rises along u: the score is its value
