@@ -10,9 +10,9 @@ from numba import njit
 
 from gripflow.labelers.rope.kernels import _at
 
-__all__ = ["end_edge_offset", "end_profile", "grid_pass_count", "grid_score_counts", "grid_score_percentiles", "red_pixels",
-           "rope_and_core_pixels", "rope_pixels", "rope_pixels_box", "rope_pixels_sampled", "rope_scores",
-           "select_components", "shrink4"]
+__all__ = ["end_edge_offset", "end_profile", "grid_pass_count", "grid_score_counts", "grid_score_percentiles",
+           "red_pixels", "rope_pixels", "rope_pixels_box", "rope_pixels_sampled", "rope_scores", "select_components",
+           "shrink4"]
 
 
 @njit(cache=True, inline="always")
@@ -99,33 +99,6 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
             n_grid += 1
             n_pass += out[i * w + j]
     return out.reshape(h, w), n_grid, n_pass
-
-
-@njit(cache=True)
-def rope_and_core_pixels(image_bgr, max_warm, threshold, core):
-    """:func:`rope_pixels` at ``threshold`` and at ``core`` (two (H, W) uint8 0/1 masks), in one pass,
-    and how many pixels of the every-8th-px grid there are and pass ``threshold``.
-
-    ``image_bgr`` must be C-contiguous.
-    """
-    h, w = image_bgr.shape[:2]
-    flat = image_bgr.reshape(h * w * 3)  # flat bytes: the loop vectorises
-    out = np.empty(h * w, np.uint8)
-    strong = np.empty(h * w, np.uint8)
-    mw = np.int32(int(max_warm))
-    least = np.int32(np.ceil(threshold))  # the scores are integers
-    most = np.int32(np.ceil(core))
-    for k in range(h * w):
-        score = _score(flat, k, mw)
-        out[k] = score >= least
-        strong[k] = score >= most
-    n_grid = 0
-    n_pass = 0
-    for i in range(0, h, 8):
-        for j in range(0, w, 8):
-            n_grid += 1
-            n_pass += out[i * w + j]
-    return out.reshape(h, w), strong.reshape(h, w), n_grid, n_pass
 
 
 @njit(cache=True)
