@@ -104,16 +104,15 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
 @njit(cache=True)
 def rope_pixels_box(image_bgr, max_warm, threshold, y0, y1, x0, x1):
     """:func:`rope_pixels` of the box ``y0:y1, x0:x1`` of a (H, W, 3) image only: a (y1 - y0, x1 - x0) uint8
-    0/1 mask, without the rest of the image."""
+    0/1 mask, without the rest of the image. ``image_bgr`` must be C-contiguous."""
+    w = image_bgr.shape[1]
     out = np.empty((y1 - y0, x1 - x0), np.uint8)
     mw = np.int32(int(max_warm))
     least = np.int32(np.ceil(threshold))
     for i in range(y1 - y0):
+        flat = image_bgr[y0 + i].reshape(w * 3)  # one row's flat bytes: the loop vectorises
         for j in range(x1 - x0):
-            b = np.int32(image_bgr[y0 + i, x0 + j, 0])
-            g = np.int32(image_bgr[y0 + i, x0 + j, 1])
-            r = np.int32(image_bgr[y0 + i, x0 + j, 2])
-            out[i, j] = _ropeness(b, g, r, mw) >= least
+            out[i, j] = _score(flat, x0 + j, mw) >= least
     return out
 
 
@@ -139,17 +138,13 @@ def grid_pass_count(image_bgr, max_warm, threshold, every):
 @njit(cache=True)
 def grid_score_counts(image_bgr, max_warm, every):
     """The rope scores of the ``every``-px grid of a (H, W, 3) image as a histogram: ``counts[k]`` pixels
-    score ``lowest + k`` (the scores are integers); returns ``(counts, lowest)``."""
+    score ``lowest + k`` (the scores are integers, between the lowest and highest any colour can have);
+    returns ``(counts, lowest)``."""
     h, w = image_bgr.shape[:2]
     mw = np.int32(int(max_warm))
-    lo = np.int32(2 ** 30)
-    hi = np.int32(-(2 ** 30))
-    for i in range(0, h, every):
-        for j in range(0, w, every):
-            s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)
-            lo = min(lo, s)
-            hi = max(hi, s)
-    counts = np.zeros(max(hi - lo + 1, 0), np.int64)
+    lo = 3 * min(np.int32(-255), mw)  # max(B, G, R) >= 0, R - B >= -255
+    hi = 255 + 3 * min(np.int32(255), mw)
+    counts = np.zeros(hi - lo + 1, np.int64)
     for i in range(0, h, every):
         for j in range(0, w, every):
             s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)
