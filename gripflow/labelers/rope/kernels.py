@@ -13,7 +13,7 @@ from numba import njit
 
 __all__ = ["arc_lengths", "bilinear", "centre_step", "circle_span_middle", "cross_sections", "end_distances",
            "end_tangent", "fit_cap", "gaussian_smooth", "gaussian_smooth2", "march_to_edge", "resample",
-           "respace_kernel"]
+           "respace_kernel", "select_pair"]
 
 
 @njit(cache=True, inline="always")
@@ -356,3 +356,42 @@ def end_tangent(path, reach, first):
     last = 0 if first else k_n - 1
     pj = k_n - 1 - j if first else j
     return path[last, 0] - path[pj, 0], path[last, 1] - path[pj, 1]
+
+
+@njit(cache=True)
+def select_pair(values, k):
+    """``np.sort(values)[k]`` and ``[k + 1]`` (the last value again where k is the last index) of a 1-D array,
+    by selection on a copy (three-way partitions: distances repeat a lot), in linear time."""
+    a = values.copy()
+    n = len(a)
+    lo, hi = 0, n - 1
+    while lo < hi:
+        pivot = a[(lo + hi) // 2]
+        lt, i, gt = lo, lo, hi
+        while i <= gt:  # a[lo:lt] < pivot, a[lt:i] == pivot, a[gt + 1:hi + 1] > pivot
+            x = a[i]
+            if x < pivot:
+                a[i], a[lt] = a[lt], x
+                lt += 1
+                i += 1
+            elif x > pivot:
+                a[i], a[gt] = a[gt], x
+                gt -= 1
+            else:
+                i += 1
+        if k < lt:
+            hi = lt - 1
+        elif k > gt:
+            lo = gt + 1
+        else:
+            lo = hi = k
+            a[k] = pivot
+            break
+    first = a[k]
+    if k + 1 >= n:
+        return first, first
+    second = a[k + 1]
+    for j in range(k + 1, n):  # everything past k is at least a[k]: the next order statistic is their least
+        if a[j] < second:
+            second = a[j]
+    return first, second

@@ -17,6 +17,7 @@ from scipy import ndimage
 from gripflow.labelers.rope.cleanup import components, draw_bridge, skeleton_gap_bridges, u8_view
 from gripflow.labelers.rope.centreline import centre_on_mask, close_ends, refine_ends
 from gripflow.labelers.rope.kernels import arc_lengths, end_distances, resample
+from gripflow.labelers.rope.order_stats import median_f32, percentile_f32
 from gripflow.labelers.rope.params import RopeParams
 from gripflow.labelers.rope.pixel_kernels import red_pixels
 from gripflow.labelers.rope.segmentation import rope_mask, rope_mask_box
@@ -203,7 +204,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     crop = mask[r0:r0 + h + 2 * pad, c0:c0 + w + 2 * pad]
     crop8 = crop.astype(np.uint8)
     dist = cv2.distanceTransform(crop8, cv2.DIST_L2, 5)
-    half = float(np.percentile(dist[crop], 90))  # about the half-width of the rope's wider stretches
+    half = float(percentile_f32(dist[crop], 90))  # about the half-width of the rope's wider stretches
     # The skeleton only gives the topology and a first path (the path is then centred on the
     # full-size mask), so a wide rope is thinned at half size: a quarter of the pixels and half
     # the passes. Thinning costs a pass per pixel of half-width, so a quarter of the width is
@@ -219,7 +220,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     if not skel.any():
         return bad("empty skeleton")
     rc_full = np.minimum(np.argwhere(skel) * f + (f - 1) // 2, np.array(crop.shape) - 1)
-    width = float(2 * np.median(dist[rc_full[:, 0], rc_full[:, 1]]))
+    width = float(2 * median_f32(dist[rc_full[:, 0], rc_full[:, 1]]))
     graph = prune_spurs(build_graph(skel), min_length_px=max(3.0, 1.2 * width / f))
     if _bridge:
         bridges = skeleton_gap_bridges(graph, width / f)

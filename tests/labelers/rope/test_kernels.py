@@ -379,3 +379,28 @@ def test_components_are_opencvs_default_and_centroids_the_pixels_means():
         for k in range(1, min(n, 6)):  # find_tip's tape centre: exactly the mean of the pixels' coordinates
             rc = np.argwhere(labels == k)
             assert (centroids[k, 0], centroids[k, 1]) == (rc[:, 1].mean(), rc[:, 0].mean())
+
+
+def test_float32_percentile_and_median_are_numpys_value_for_value():
+    """The half-width and width read from the distance transform: the compiled selection and float32
+    arithmetic give ``np.percentile`` and ``np.median``'s float32 bit for bit, on many repeated values (as a
+    distance transform has), on random ones, on one value and on the ends of the range."""
+    import cv2
+
+    from gripflow.labelers.rope.order_stats import median_f32, percentile_f32
+
+    rng = np.random.default_rng(7)
+    mask = np.zeros((120, 160), np.uint8)
+    cv2.polylines(mask, [np.array([[10, 10], [80, 110], [150, 20]], np.int32)], False, 1, 11)
+    dist = cv2.distanceTransform(mask, cv2.DIST_L2, 5)
+    cases = [dist[mask > 0], np.float32([3.5])]
+    cases += [rng.random(int(rng.integers(1, 300))).astype(np.float32) for _ in range(200)]
+    cases += [(rng.integers(0, 6, int(rng.integers(1, 300))) * np.float32(1.4)).astype(np.float32) for _ in range(200)]
+    for v in cases:
+        for q in (90, 50, 0, 100, 99.5, 33.3):
+            want = np.percentile(v, q)
+            got = percentile_f32(v, q)
+            assert type(got) is type(want) and got.tobytes() == want.tobytes(), (q, len(v))
+        want = np.median(v)
+        got = median_f32(v)
+        assert type(got) is type(want) and got.tobytes() == want.tobytes(), len(v)
