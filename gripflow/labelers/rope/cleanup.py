@@ -76,9 +76,8 @@ def _skeleton_ends(piece: np.ndarray, width_px: float) -> list[tuple[np.ndarray,
     The skeleton's spurs (shorter than 1.2 widths: a cut face's corners) are pruned first, as the
     labeller prunes them; the direction is :func:`graph_ends`'.
     """
-    from skimage.morphology import skeletonize
-
     from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
+    from gripflow.labelers.rope.thin_kernel import skeletonize
 
     y, x, h, w = _box(piece)
     box = np.pad(piece[y:y + h, x:x + w], 1)

@@ -22,6 +22,7 @@ from gripflow.labelers.rope.params import RopeParams
 from gripflow.labelers.rope.pixel_kernels import red_pixels
 from gripflow.labelers.rope.segmentation import rope_mask, rope_mask_box
 from gripflow.labelers.rope.skeleton import build_graph, prune_spurs
+from gripflow.labelers.rope.thin_kernel import skeletonize
 from gripflow.labelers.rope.trace import trace_path, trace_touching
 from gripflow.labelers.rope.touching import carry_touching_ends
 from gripflow.labelers.rope.track import track_path
@@ -188,8 +189,6 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
         an ambiguous crossing or end, more or fewer than two ends, or branches off the
         path; ``nodes_px`` is then NaN.
     """
-    from skimage.morphology import skeletonize
-
     if n_nodes < 2:
         raise ValueError(f"n_nodes must be at least 2, got {n_nodes}")
     mask = np.asarray(mask, dtype=bool)
@@ -216,7 +215,7 @@ def mask_to_nodes(mask: np.ndarray, n_nodes: int, *, tip_px: tuple[float, float]
     if f > 1 and peel >= 2:  # (on a thin rope the peel changes how crossings skeletonise)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * peel + 1, 2 * peel + 1))
         work = cv2.erode(work, k)
-    skel = skeletonize(work.astype(bool))
+    skel = skeletonize(work)
     if not skel.any():
         return bad("empty skeleton")
     rc_full = np.minimum(np.argwhere(skel) * f + (f - 1) // 2, np.array(crop.shape) - 1)

@@ -44,7 +44,7 @@ def warm_up() -> float:
 def kernels_cached() -> bool:
     """Whether numba's cache beside the kernel modules already holds every kernel (then no compiling)."""
     from gripflow.labelers.calibration import lookup_kernel
-    from gripflow.labelers.rope import graph_kernel, kernels, pixel_kernels
+    from gripflow.labelers.rope import graph_kernel, kernels, pixel_kernels, thin_kernel
     from gripflow.runtime import numba_cached
 
-    return numba_cached((kernels, pixel_kernels, graph_kernel, lookup_kernel))
+    return numba_cached((kernels, pixel_kernels, graph_kernel, thin_kernel, lookup_kernel))

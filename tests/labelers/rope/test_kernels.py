@@ -404,3 +404,34 @@ def test_float32_percentile_and_median_are_numpys_value_for_value():
         want = np.median(v)
         got = median_f32(v)
         assert type(got) is type(want) and got.tobytes() == want.tobytes(), len(v)
+
+
+def test_the_border_list_thinning_is_skimages_skeleton_pixel_for_pixel():
+    """The labeller's skeleton (:mod:`gripflow.labelers.rope.thin_kernel`) visits only the pixels that can
+    still go, with a table found by search: on random masks (other than the search's), on ragged rope-like
+    drawings with pin holes, on blobs and on solid blocks, it is skimage's skeleton exactly."""
+    import cv2
+    from skimage.morphology import skeletonize as skimage_skeletonize
+
+    from gripflow.labelers.rope.thin_kernel import skeletonize
+
+    rng = np.random.default_rng(2027)
+    for trial in range(400):
+        h, w = (int(x) for x in rng.integers(3, 70, 2))
+        kind = trial % 4
+        if kind == 0:
+            mask = rng.random((h, w)) < rng.uniform(0.2, 0.95)
+        elif kind == 1:
+            draw = np.zeros((h, w), np.uint8)
+            pts = rng.integers(0, [w, h], (int(rng.integers(2, 6)), 2)).astype(np.int32)
+            cv2.polylines(draw, [pts], False, 1, int(rng.integers(1, 14)))
+            mask = (draw > 0) & (rng.random((h, w)) > rng.uniform(0.0, 0.05))
+        elif kind == 2:
+            seeds = (rng.random((h, w)) < 0.05).astype(np.uint8)
+            mask = cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
+        else:
+            mask = np.ones((h, w), bool)
+        np.testing.assert_array_equal(skeletonize(mask), skimage_skeletonize(mask), err_msg=f"trial {trial}")
+    assert skeletonize(np.zeros((4, 5), np.uint8)).shape == (4, 5) and not skeletonize(np.zeros((4, 5))).any()
+    with pytest.raises(ValueError, match="must be"):
+        skeletonize(np.zeros((2, 2, 2)))
