@@ -138,13 +138,18 @@ def grid_pass_count(image_bgr, max_warm, threshold, every):
 @njit(cache=True)
 def grid_score_counts(image_bgr, max_warm, every):
     """The rope scores of the ``every``-px grid of a (H, W, 3) image as a histogram: ``counts[k]`` pixels
-    score ``lowest + k`` (the scores are integers, between the lowest and highest any colour can have);
+    score ``lowest + k`` (the scores are integers; the histogram spans the grid's own lowest to highest);
     returns ``(counts, lowest)``."""
     h, w = image_bgr.shape[:2]
     mw = np.int32(int(max_warm))
-    lo = 3 * min(np.int32(-255), mw)  # max(B, G, R) >= 0, R - B >= -255
-    hi = 255 + 3 * min(np.int32(255), mw)
-    counts = np.zeros(hi - lo + 1, np.int64)
+    lo = np.int64(2 ** 62)
+    hi = np.int64(-(2 ** 62))
+    for i in range(0, h, every):
+        for j in range(0, w, every):
+            s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)
+            lo = min(lo, np.int64(s))
+            hi = max(hi, np.int64(s))
+    counts = np.zeros(max(hi - lo + 1, 0), np.int64)
     for i in range(0, h, every):
         for j in range(0, w, every):
             s = _ropeness(np.int32(image_bgr[i, j, 0]), np.int32(image_bgr[i, j, 1]), np.int32(image_bgr[i, j, 2]), mw)

@@ -57,6 +57,10 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
     only: the labeller's later steps crop by it instead of scanning the whole image again."""
     if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
         raise ValueError(f"image_bgr must be (H, W, 3), got shape {image_bgr.shape}")
+    if image_bgr.dtype != np.uint8:
+        raise ValueError(f"image_bgr must be 8-bit (uint8) BGR, got {image_bgr.dtype}: the rope's colour thresholds "
+                         "are on 0-255 (scale and convert it, e.g. with cv2.convertScaleAbs)")
+    image_bgr = np.ascontiguousarray(image_bgr)  # (the compiled passes read its flat bytes)
     raw, core = _rope_pixels(image_bgr, params)
     if params.open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px, params.open_px))
@@ -100,7 +104,7 @@ def rope_mask_box(image_bgr: np.ndarray, params) -> tuple[np.ndarray, list[int],
         # score is rope only within 2 px of one above it (the rope's soft edge); the fingers' pixels
         # that pass the threshold on their own (a thin rope's threshold lies below them) go. Only the
         # box is scored: the dilation reaches nothing beyond it.
-        strong = rope_pixels_box(np.ascontiguousarray(image_bgr), params.max_warm, core, y0, y1, x0, x1)
+        strong = rope_pixels_box(image_bgr, params.max_warm, core, y0, y1, x0, x1)
         keep &= cv2.dilate(strong, _REACH) > 0
     mask[y0:y1, x0:x1] = keep
     if params.refiner is not None:

@@ -1,9 +1,10 @@
-"""Zhang and Suen's thinning, compiled (numba), visiting only the pixels that can still change.
+"""Zhang and Suen's thinning, compiled (numba), visiting only the set pixels that are not interior.
 
 ``skimage.morphology.skeletonize`` (its 2-D default) scans every pixel of the image on each of the
 two sub-passes of every iteration. A pixel with all eight neighbours set is never removed, and a
 pixel's verdict changes only when a neighbour goes, so :func:`skeletonize` looks at the border
-pixels only: those of the mask at the start, then the neighbours of each pixel removed. Each
+pixels only: those of the mask at the start, then the set neighbours of each pixel removed (a pixel
+that stays is looked at again on every sub-pass). Each
 sub-pass still decides every pixel on the image as it stood before the sub-pass (the method is
 parallel), and the table of which neighbourhoods go is skimage's (below), so the skeleton is
 skimage's, pixel for pixel.
@@ -25,10 +26,12 @@ __all__ = ["skeletonize"]
 # second does. skimage's table is not the paper's rule (2 to 6 neighbours set, one 0-to-1 transition round
 # them, and the sub-pass's two products of 4-neighbours zero): they differ in 25 entries. This table was
 # found by a search that started from the paper's rule and changed, one entry at a time, whichever entry
-# brought this thinning closest to skimage's skeletons of 400 random masks, until it matched them all. The
-# tests check it against skimage on other random masks and rope-like drawings.
+# brought this thinning closest to skimage's skeletons of 400 random masks, until it matched them all. At
+# one entry (index 5: N and E set) the search chose the first sub-pass only, where skimage's compiled
+# table (read in a review) removes the pixel in both; no mask tried tells the two apart, and it is now
+# skimage's value. The tests check the thinning against skimage on other random masks and drawings.
 _REMOVABLE = np.array([
-    0, 0, 0, 1, 0, 1, 1, 1, 0, 0, 0, 0, 2, 2, 3, 3, 0, 0, 0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 2, 0, 3, 2,
+    0, 0, 0, 1, 0, 3, 1, 1, 0, 0, 0, 0, 2, 2, 3, 3, 0, 0, 0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 2, 0, 3, 2,
     0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 2, 0, 2, 0, 3, 0, 0, 0, 3, 0, 3, 2,
     0, 3, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0,
     2, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 3, 0, 0, 0, 2, 0, 2, 0,

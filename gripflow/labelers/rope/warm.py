@@ -20,7 +20,7 @@ def warm_up() -> float:
     """Compile (or load from numba's cache) every labelling kernel; returns the seconds it took."""
     from gripflow.labelers.calibration.lookup_kernel import table_bilinear
     from gripflow.labelers.rope.kernels import circle_span_middle
-    from gripflow.labelers.rope.pixel_kernels import grid_score_percentiles, rope_pixels, rope_pixels_box
+    from gripflow.labelers.rope.pixel_kernels import grid_pass_count, grid_score_percentiles, rope_pixels, rope_pixels_box
     from gripflow.labelers.rope.nodes import RopeParams, label_frame
 
     t0 = time.perf_counter()
@@ -34,6 +34,7 @@ def warm_up() -> float:
     label_frame(np.roll(img, 1, axis=1), params, prev=first)  # following the previous centreline
     # what these frames do not reach: the calibration's look-up, a warm background's threshold, a wide cap
     table_bilinear(np.zeros((2, 2, 2)), 0.0, 0.0, 1.0, np.zeros((1, 2)))
+    grid_pass_count(img, 255.0, 200.0, 8)  # a card's frames: is the background warm?
     grid_score_percentiles(img, 255.0, 4, (50, 99.5))
     rope_pixels(img, 255.0, 200.0)
     rope_pixels_box(img, 255.0, 200.0, 0, 8, 0, 8)  # a thin rope's core, within the rope's box

@@ -435,3 +435,13 @@ def test_the_border_list_thinning_is_skimages_skeleton_pixel_for_pixel():
     assert skeletonize(np.zeros((4, 5), np.uint8)).shape == (4, 5) and not skeletonize(np.zeros((4, 5))).any()
     with pytest.raises(ValueError, match="must be"):
         skeletonize(np.zeros((2, 2, 2)))
+
+
+def test_a_rope_image_that_is_not_8_bit_is_refused_with_the_fix():
+    from gripflow.datasets import load_card
+    from gripflow.labelers.rope.nodes import RopeParams, label_frame
+
+    params = RopeParams.from_card(load_card("rope-standard"))
+    with pytest.raises(ValueError, match="uint8.*uint16.*convert"):
+        label_frame(np.zeros((48, 64, 3), np.uint16), params)
+    assert not label_frame(np.zeros((48, 64, 3), np.uint8), params).ok  # an empty 8-bit frame is only flagged
