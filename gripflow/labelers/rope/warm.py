@@ -20,7 +20,8 @@ def warm_up() -> float:
     """Compile (or load from numba's cache) every labelling kernel; returns the seconds it took."""
     from gripflow.labelers.calibration.lookup_kernel import table_bilinear
     from gripflow.labelers.rope.kernels import circle_span_middle
-    from gripflow.labelers.rope.pixel_kernels import grid_pass_count, grid_score_percentiles, rope_pixels, rope_pixels_box
+    from gripflow.labelers.rope.pixel_kernels import (grid_pass_count, grid_score_percentiles, rope_pixels,
+                                                      rope_pixels_box)
     from gripflow.labelers.rope.nodes import RopeParams, label_frame
 
     t0 = time.perf_counter()
