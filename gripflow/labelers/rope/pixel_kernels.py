@@ -11,8 +11,7 @@ from numba import njit
 from gripflow.labelers.rope.kernels import _at
 
 __all__ = ["end_edge_offset", "end_profile", "grid_pass_count", "grid_score_counts", "grid_score_percentiles",
-           "red_pixels", "rope_pixels", "rope_pixels_box", "rope_pixels_sampled", "rope_scores", "select_components",
-           "shrink4"]
+           "red_pixels", "rope_pixels", "rope_pixels_box", "rope_scores", "select_components", "shrink4"]
 
 
 @njit(cache=True, inline="always")
@@ -75,13 +74,7 @@ def rope_scores(image_bgr, max_warm):
 
 @njit(cache=True)
 def rope_pixels(image_bgr, max_warm, threshold):
-    """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass."""
-    return rope_pixels_sampled(image_bgr, max_warm, threshold, 8)[0]
-
-
-@njit(cache=True)
-def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
-    """:func:`rope_pixels`, and how many of the pixels on an ``every``-px grid there are and pass.
+    """``rope_scores(image_bgr, max_warm) >= threshold`` as a (H, W) uint8 0/1 mask, in one pass.
 
     ``image_bgr`` must be C-contiguous.
     """
@@ -92,13 +85,7 @@ def rope_pixels_sampled(image_bgr, max_warm, threshold, every):
     least = np.int32(np.ceil(threshold))  # the scores are integers
     for k in range(h * w):
         out[k] = _score(flat, k, mw) >= least
-    n_grid = 0
-    n_pass = 0
-    for i in range(0, h, every):
-        for j in range(0, w, every):
-            n_grid += 1
-            n_pass += out[i * w + j]
-    return out.reshape(h, w), n_grid, n_pass
+    return out.reshape(h, w)
 
 
 @njit(cache=True)
@@ -119,7 +106,7 @@ def rope_pixels_box(image_bgr, max_warm, threshold, y0, y1, x0, x1):
 @njit(cache=True)
 def grid_pass_count(image_bgr, max_warm, threshold, every):
     """How many pixels the ``every``-px grid of a (H, W, 3) image holds (rows and columns 0, every, 2 every, ...)
-    and how many of them score at least ``threshold``: :func:`rope_pixels_sampled`'s count, without the mask."""
+    and how many of them score at least ``threshold`` (without scoring the rest of the image)."""
     h, w = image_bgr.shape[:2]
     mw = np.int32(int(max_warm))
     least = np.int32(np.ceil(threshold))
@@ -169,9 +156,8 @@ def grid_score_percentiles(image_bgr: np.ndarray, max_warm: float, every: int, p
     virtual = (n - 1) * q
     prev = np.floor(virtual)
     nxt = prev + 1
-    above, below = virtual >= n - 1, virtual < 0
+    above = virtual >= n - 1  # (q lies in [0, 1]: never below the first)
     prev[above], nxt[above] = n - 1, n - 1
-    prev[below], nxt[below] = 0, 0
     prev_i, next_i = prev.astype(np.intp), nxt.astype(np.intp)
     gamma = virtual - np.where(above, -1, prev_i)  # np.percentile's gamma (its index -1 past the end)
     # the k-th smallest score: the first histogram bin whose running count passes k

@@ -79,8 +79,8 @@ def test_rope_scores_and_pixels_match_their_formula():
     want = np.maximum(np.maximum(b, g), r) + 3 * np.minimum(r - b, 60)
     np.testing.assert_array_equal(pixel_kernels.rope_scores(img, 60.7), want)
     np.testing.assert_array_equal(pixel_kernels.rope_pixels(img, 60.7, 200.5), (want >= 200.5).astype(np.uint8))
-    low, n_grid, n_pass = pixel_kernels.rope_pixels_sampled(img, 60.7, 150.2, 8)
-    np.testing.assert_array_equal(low, (want >= 150.2).astype(np.uint8))
+    np.testing.assert_array_equal(pixel_kernels.rope_pixels(img, 60.7, 150.2), (want >= 150.2).astype(np.uint8))
+    n_grid, n_pass = pixel_kernels.grid_pass_count(img, 60.7, 150.2, 8)
     assert (n_grid, n_pass) == (want[::8, ::8].size, int((want[::8, ::8] >= 150.2).sum()))
 
 
