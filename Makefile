@@ -23,8 +23,14 @@ $(STAMP): pyproject.toml
 
 $(LEROBOT_STAMP):
 	$(PYTHON312) -m venv $(LEROBOT_VENV)
-	$(LEROBOT_VENV)/bin/pip install -q --upgrade pip
-	$(LEROBOT_VENV)/bin/pip install -q 'lerobot[dataset]==0.6.1'
+	$(LEROBOT_VENV)/bin/pip install -q --upgrade pip || $(LEROBOT_VENV)/bin/pip install -q --upgrade pip
+	# lerobot pulls a CUDA build of torch, about 3 GB from PyPI. A dropped download is resumed, then the whole
+	# install retried: the wheels already fetched come back from pip's cache, so a retry costs only what was lost
+	for try in 1 2 3 4; do \
+	  $(LEROBOT_VENV)/bin/pip install -q --resume-retries 20 'lerobot[dataset]==0.6.1' && break; \
+	  if [ $$try -eq 4 ]; then echo "lerobot: the install failed 4 times (see above); rerun make test" >&2; exit 1; fi; \
+	  echo "lerobot: install try $$try failed; retrying in 30 s" >&2; sleep 30; \
+	done
 	touch $(LEROBOT_STAMP)
 
 venv: $(STAMP)
