@@ -39,6 +39,7 @@ from gripflow.datasets import CameraModel, load_card, read_episode  # noqa: E402
 from gripflow.labelers.calibration.calibrate import calibrate_directory  # noqa: E402
 from gripflow.runtime import frame_worker  # noqa: E402
 from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, segment  # noqa: E402
+from gripflow.labelers.rope.sequence import SequenceLabeller  # noqa: E402
 from gripflow.labelers.rope.world import lift_to_height  # noqa: E402
 from gripflow.labelers.rope.defects import DEFECT_KINDS, draw_defect  # noqa: E402
 
@@ -116,21 +117,28 @@ def evaluate(root: Path, episodes: int) -> dict:
         collect(card, root / name, episodes=episodes, seed=0)
         params = RopeParams.from_card(card)
         for path in sorted((root / name / "episodes").glob("*.mcap")):
-            prev = None
+            # as `gripflow label` reads an episode: in order, each streak of flagged frames read again backwards
+            seq = SequenceLabeller(params, calib)
+            labels, truth = {}, []
             for frame in read_episode(path):
                 img = frame.image.decode()
                 if not warm:  # a worker's one-off start (imports, loading the compiled kernels) is not a frame's
                     label_frame(img, params, calibration=calib)
                     warm = True
                 t0 = time.perf_counter()
-                lab = label_frame(img, params, prev=prev, calibration=calib)
+                updates = seq.push(img)
                 label_s += time.perf_counter() - t0
-                clean.setdefault(name, []).append(lab)
-                prev = lab
-                gt_px, gt_m = frame.sim["rope/nodes_px"], frame.sim["rope/nodes_m"][:, :2]
+                for k, lab, _ in updates:
+                    labels[k] = lab
+                gt_px = frame.sim["rope/nodes_px"]
                 mask = segment(img, params)
                 tip = find_tip(img, mask, params)
                 base = baseline_nodes(mask, len(gt_px), None if tip is None else np.array(tip))
+                truth.append((gt_px, frame.sim["rope/nodes_m"][:, :2], tip is not None,
+                              np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf))
+            for t, (gt_px, gt_m, tipped, base_err) in enumerate(truth):
+                lab = labels[t]
+                clean.setdefault(name, []).append(lab)
                 err = np.linalg.norm(lab.nodes_px - gt_px, axis=1).mean() if np.isfinite(lab.nodes_px).all() else np.inf
                 flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
                 world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None
@@ -140,9 +148,7 @@ def evaluate(root: Path, episodes: int) -> dict:
                 err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
                 rows.append({"card": name, "episode": path.stem, "frame": len(rows), "reason": lab.reason,
                              "ok": lab.ok, "err": err, "err_flip": flip, "err_mm": err_mm, "err_plate_mm": err_plate_mm,
-                             "flipped": flip < err,
-                             "tip": tip is not None, "crossing": self_crossing(gt_px),
-                             "base": np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf})
+                             "flipped": flip < err, "tip": tipped, "crossing": self_crossing(gt_px), "base": base_err})
     return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera),
             "clean": clean}
 

@@ -18,14 +18,15 @@ from gripflow.datasets.rope import schema as rope_schema
 from gripflow.errors import EpisodeError
 from gripflow.labelers.labeller import frames_with_images
 from gripflow.labelers.labels import EpisodeLabels, Normaliser
-from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of, label_frame
+from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of
+from gripflow.labelers.rope.sequence import SequenceLabeller
 from gripflow.labelers.rope.world import lift_to_height, to_world
 
 __all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "rope/4"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor,
-# mask repair; 4: the action's z
+LABELLER_VERSION = "rope/5"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor,
+# mask repair; 4: the action's z; 5: streaks of flagged frames read again backwards
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5
@@ -71,24 +72,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         norm = Normaliser.from_card(card)
         camera_m = ep.header.camera.position_m
         n = params.n_nodes
-        cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,
-                                rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.WAYPOINT, rope_schema.OK,
-                                rope_schema.LENGTH_PX, rope_schema.EXTRAPOLATED)}
-        sim_nodes, sim_px, reasons, heights = [], [], [], []
-        lift = lift_m(card)
-        prev: RopeLabel | None = None
-        held = -1
-        for frame, image, unreadable in frames_with_images(ep, images):
-            label = None
-            if image is not None:
-                try:
-                    label = label_frame(image, params, prev=prev, calibration=calibration)
-                except ValueError as exc:
-                    unreadable = f"unreadable image ({exc})"
-            if label is None:
-                anchor, age = anchor_of(prev)  # the last passing label still checks the frames after this one
-                label = RopeLabel(np.full((n, 2), np.nan), 0.0, False, unreadable, None, 0,
-                                  anchor_nodes_px=anchor, anchor_age=age)
+
+        def placed(label: RopeLabel, prev: RopeLabel | None):
+            """The label's nodes in the world (flagged where they leave the calibrated region)."""
             extrapolated = 0
             if np.isfinite(label.nodes_px).all():
                 # the rope can lie closer to a wall than the cube could go: reach two grid cells past the grid
@@ -104,13 +90,38 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
                 label = replace(label, ok=False, reason=f"{outside} nodes outside the calibrated region",
                                 path_px=None, width_px=0.0, anchor_nodes_px=anchor, anchor_age=age,
                                 touching=(False, False))
-            prev = label  # flagged here too: the next frame does not follow it
-            g = frame.gripper
+            return label, (world, extrapolated)
+
+        # every frame in order; a streak of flagged frames is read again from the frame that passes after it
+        seq = SequenceLabeller(params, calibration, check=placed)
+        labels, frames = {}, []
+        for frame, image, unreadable in frames_with_images(ep, images):
+            flagged = None
+            if image is not None:
+                try:
+                    updates = seq.push(image)
+                except ValueError as exc:
+                    image, unreadable = None, f"unreadable image ({exc})"
+            if image is None:
+                anchor, age = anchor_of(seq.prev)  # the last passing label still checks the frames after this one
+                flagged = RopeLabel(np.full((n, 2), np.nan), 0.0, False, unreadable, None, 0,
+                                    anchor_nodes_px=anchor, anchor_age=age)
+                updates = seq.push(None, flagged=flagged)
+            for k, label, extra in updates:
+                labels[k] = (label, extra)
+            frames.append((frame.gripper, frame.command, frame.sim.get("rope/nodes_m"), frame.sim.get("rope/nodes_px")))
+        cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,
+                                rope_schema.GRASP_NODE, rope_schema.ACTION, rope_schema.WAYPOINT, rope_schema.OK,
+                                rope_schema.LENGTH_PX, rope_schema.EXTRAPOLATED)}
+        sim_nodes, sim_px, reasons, heights = [], [], [], []
+        lift = lift_m(card)
+        held = -1
+        for t, (g, c, truth_m, truth_px) in enumerate(frames):
+            label, (world, extrapolated) = labels[t]
             held = _grasp_node(g, world, held)
             state = [np.nan] * 4 if g is None else [*norm.xy([g.x_m, g.y_m]), norm.theta(g.theta_rad), g.opening]
             # the platform's z_norm; without a state, the command's height stands in
-            heights.append(g.z_m / lift if g is not None else (frame.command.z_m / lift if frame.command else np.nan))
-            c = frame.command
+            heights.append(g.z_m / lift if g is not None else (c.z_m / lift if c else np.nan))
             waypoint = [np.nan] * 3 if c is None else [*norm.xy([c.x_m, c.y_m]), norm.theta(c.theta_rad)]
             cols[rope_schema.STATE].append(state)
             cols[rope_schema.NODES].append(norm.xy(world).ravel())
@@ -121,9 +132,9 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
             cols[rope_schema.LENGTH_PX].append([label.length_px])
             cols[rope_schema.EXTRAPOLATED].append([extrapolated])
             reasons.append(label.reason)
-            if "rope/nodes_m" in frame.sim:
-                sim_nodes.append(norm.xy(frame.sim["rope/nodes_m"][:, :2]).ravel())
-                sim_px.append(frame.sim["rope/nodes_px"].ravel())
+            if truth_m is not None:
+                sim_nodes.append(norm.xy(truth_m[:, :2]).ravel())
+                sim_px.append(truth_px.ravel())
         if not reasons:
             raise EpisodeError(path, "the episode has no frames (only metadata); nothing to label")
         cols[rope_schema.ACTION] = _next_poses(cols[rope_schema.STATE], cols[rope_schema.WAYPOINT], heights)
