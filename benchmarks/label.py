@@ -109,7 +109,7 @@ def evaluate(root: Path, episodes: int) -> dict:
     collect(cal_card, root / "calib", episodes=1, seed=11)
     calib = calibrate_directory(root / "calib")
     rows = []
-    clean = {}  # each card's labels, frame by frame, for the defect set
+    clean = {}  # each card's forward labels, frame by frame, for the defect set
     label_s = 0.0
     warm = False
     for name in ROPES:
@@ -128,6 +128,9 @@ def evaluate(root: Path, episodes: int) -> dict:
                 t0 = time.perf_counter()
                 updates = seq.push(img)
                 label_s += time.perf_counter() - t0
+                # the defect set follows each frame's forward label: a streak's frames read again backwards were
+                # read from the frame after them, which the defect set labels with a defect drawn over it
+                clean.setdefault(name, []).append(updates[0][1])
                 for k, lab, _ in updates:
                     labels[k] = lab
                 gt_px = frame.sim["rope/nodes_px"]
@@ -138,7 +141,6 @@ def evaluate(root: Path, episodes: int) -> dict:
                               np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf))
             for t, (gt_px, gt_m, tipped, base_err) in enumerate(truth):
                 lab = labels[t]
-                clean.setdefault(name, []).append(lab)
                 err = np.linalg.norm(lab.nodes_px - gt_px, axis=1).mean() if np.isfinite(lab.nodes_px).all() else np.inf
                 flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
                 world = np.asarray(calib.pixel_to_world(lab.nodes_px)) if np.isfinite(err) else None

@@ -96,18 +96,7 @@ def label_episode(path: str | Path, calibration, *, params: RopeParams | None = 
         seq = SequenceLabeller(params, calibration, check=placed)
         labels, frames = {}, []
         for frame, image, unreadable in frames_with_images(ep, images):
-            flagged = None
-            if image is not None:
-                try:
-                    updates = seq.push(image)
-                except ValueError as exc:
-                    image, unreadable = None, f"unreadable image ({exc})"
-            if image is None:
-                anchor, age = anchor_of(seq.prev)  # the last passing label still checks the frames after this one
-                flagged = RopeLabel(np.full((n, 2), np.nan), 0.0, False, unreadable, None, 0,
-                                    anchor_nodes_px=anchor, anchor_age=age)
-                updates = seq.push(None, flagged=flagged)
-            for k, label, extra in updates:
+            for k, label, extra in seq.push(image, unreadable):  # an image label_frame refuses is flagged unreadable
                 labels[k] = (label, extra)
             frames.append((frame.gripper, frame.command, frame.sim.get("rope/nodes_m"), frame.sim.get("rope/nodes_px")))
         cols = {k: [] for k in (rope_schema.STATE, rope_schema.NODES, rope_schema.NODES_PX,

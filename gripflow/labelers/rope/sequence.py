@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, label_frame
+from gripflow.labelers.rope.nodes import RopeLabel, RopeParams, anchor_of, label_frame
 
 __all__ = ["MAX_STREAK", "REREAD_REASONS", "SequenceLabeller"]
 
@@ -57,13 +57,24 @@ class SequenceLabeller:
         self.streak: list[tuple[int, np.ndarray | None, RopeLabel]] = []
         self.count = 0
 
-    def push(self, image: np.ndarray | None, flagged: RopeLabel | None = None) -> list[tuple[int, RopeLabel, object]]:
-        """Label the next frame's ``image`` (BGR uint8), or take ``flagged`` as its label (an unreadable frame)."""
-        label = flagged if flagged is not None else label_frame(image, self.params, prev=self.prev,
-                                                                calibration=self.calibration)
-        index, self.count = self.count, self.count + 1  # (an image label_frame refuses is no frame yet)
+    def push(self, image: np.ndarray | None, unreadable: str = "") -> list[tuple[int, RopeLabel, object]]:
+        """Label the next frame's ``image`` (BGR uint8); None, with ``unreadable`` (why), for a frame without one.
+
+        An image that :func:`~gripflow.labelers.rope.nodes.label_frame` refuses (a ValueError) is flagged
+        "unreadable image (...)" as a frame without one. A frame without an image is never read again, so
+        the walk back stops there. An error from ``check`` leaves the labeller as it was.
+        """
+        if image is not None:
+            try:
+                label = label_frame(image, self.params, prev=self.prev, calibration=self.calibration)
+            except ValueError as exc:
+                image, unreadable = None, f"unreadable image ({exc})"
+        if image is None:
+            anchor, age = anchor_of(self.prev)  # the last passing label still checks the frames after this one
+            label = RopeLabel(np.full((self.params.n_nodes, 2), np.nan), 0.0, False, unreadable or "no image", None,
+                              0, anchor_nodes_px=anchor, anchor_age=age)
         label, extra = self.check(label, self.prev)
-        self.prev = label
+        index, self.count, self.prev = self.count, self.count + 1, label
         out = [(index, label, extra)]
         if not label.ok:
             if image is not None and self.max_streak > 0:
@@ -71,8 +82,8 @@ class SequenceLabeller:
             else:
                 self.streak = []  # a frame that cannot be read again ends the walk back here
             return out
-        after = label
-        for k, img, old in reversed(self.streak):
+        streak, self.streak, after = self.streak, [], label
+        for k, img, old in reversed(streak):
             if k != out[-1][0] - 1 or not old.reason.startswith(REREAD_REASONS):
                 break
             again, extra = self.check(label_frame(img, self.params, prev=after, calibration=self.calibration), after)
@@ -80,5 +91,4 @@ class SequenceLabeller:
                 break
             out.append((k, again, extra))
             after = again
-        self.streak = []
         return out

@@ -63,7 +63,16 @@ def test_an_unreadable_frame_ends_the_walk_back(episode):
     k = next(k for k in rescued if k - 1 in rescued)  # a frame read again, and the one before it
     seq, out = SequenceLabeller(params, calib), {}
     for j, image in enumerate(images):  # frame k's image is lost: it comes flagged, with no image to read again
-        updates = seq.push(None, flagged=forward[k]) if j == k else seq.push(image)
+        updates = seq.push(None, "unreadable image (test)") if j == k else seq.push(image)
         out.update({i: label for i, label, _ in updates})
-    assert not out[k].ok and not out[k - 1].ok
+    assert out[k].reason == "unreadable image (test)" and not out[k - 1].ok
     assert [out[j].reason for j in range(k + 1, len(images))] == [final[j].reason for j in range(k + 1, len(images))]
+
+
+def test_an_image_label_frame_refuses_is_flagged_and_the_frames_go_on(episode):
+    params, calib, images, _, forward, _ = episode
+    seq = SequenceLabeller(params, calib)
+    seq.push(images[0])
+    (k, label, _), = seq.push(images[1].astype(np.float32))  # not uint8: label_frame refuses it
+    assert k == 1 and not label.ok and label.reason.startswith("unreadable image (")
+    assert seq.push(images[2])[0][0] == 2
