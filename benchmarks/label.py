@@ -42,6 +42,7 @@ from gripflow.labelers.rope.nodes import RopeParams, find_tip, label_frame, segm
 from gripflow.labelers.rope.sequence import SequenceLabeller  # noqa: E402
 from gripflow.labelers.rope.world import lift_to_height  # noqa: E402
 from gripflow.labelers.rope.defects import DEFECT_KINDS, draw_defect  # noqa: E402
+from gripflow.labelers.rope.contact import CONTACT_CLASSES, contact_class, contact_widths  # noqa: E402
 
 ROPES = ("rope-thin", "rope-standard", "rope-thick")
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,8 +139,9 @@ def evaluate(root: Path, episodes: int) -> dict:
                 tip = find_tip(img, mask, params)
                 base = baseline_nodes(mask, len(gt_px), None if tip is None else np.array(tip))
                 truth.append((gt_px, frame.sim["rope/nodes_m"][:, :2], tip is not None,
-                              np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf))
-            for t, (gt_px, gt_m, tipped, base_err) in enumerate(truth):
+                              np.linalg.norm(base - gt_px, axis=1).mean() if base is not None else np.inf,
+                              contact_widths(gt_px, params.width_px)))
+            for t, (gt_px, gt_m, tipped, base_err, contact) in enumerate(truth):
                 lab = labels[t]
                 err = np.linalg.norm(lab.nodes_px - gt_px, axis=1).mean() if np.isfinite(lab.nodes_px).all() else np.inf
                 flip = np.linalg.norm(lab.nodes_px[::-1] - gt_px, axis=1).mean() if np.isfinite(err) else np.inf
@@ -150,9 +152,32 @@ def evaluate(root: Path, episodes: int) -> dict:
                 err_mm = np.nanmean(np.linalg.norm(world - gt_m, axis=1)) * 1e3 if world is not None else np.inf
                 rows.append({"card": name, "episode": path.stem, "frame": len(rows), "reason": lab.reason,
                              "ok": lab.ok, "err": err, "err_flip": flip, "err_mm": err_mm, "err_plate_mm": err_plate_mm,
-                             "flipped": flip < err, "tip": tipped, "crossing": self_crossing(gt_px), "base": base_err})
+                             "flipped": flip < err, "tip": tipped, "crossing": self_crossing(gt_px), "base": base_err,
+                             "contact": contact})
     return {"rows": rows, "label_s": label_s, "calib": calib, "camera": CameraModel.from_spec(cal_card.camera),
             "clean": clean}
+
+
+def contact_summary(rows: list[dict], target: float = 0.90) -> dict:
+    """Each card's frames sorted by how much of the rope lies against itself in the truth
+    (:func:`~gripflow.labelers.rope.contact.contact_widths`): each class's share of the frames and its
+    unflagged share; the card's ceiling were every frame short of tangled to pass (the tangled ones as
+    measured); and the share of its tangled frames that would have to pass, with all the others, to
+    reach ``target``."""
+    out = {}
+    for card in ROPES:
+        rs = [r for r in rows if r["card"] == card]
+        by = {}
+        for name, _ in CONTACT_CLASSES:
+            cls = [r for r in rs if contact_class(r["contact"]) == name]
+            by[name] = {"frames": len(cls), "share": len(cls) / max(len(rs), 1),
+                        "unflagged_share": float(np.mean([r["ok"] for r in cls])) if cls else float("nan")}
+        tangled = by[CONTACT_CLASSES[-1][0]]
+        rest = 1.0 - tangled["share"]
+        passed = tangled["unflagged_share"] if tangled["frames"] else 0.0
+        out[card] = {"classes": by, "ceiling_untangled_all_pass": rest + tangled["share"] * passed,
+                     "tangled_pass_needed": max(0.0, (target - rest) / tangled["share"]) if tangled["frames"] else 0.0}
+    return out
 
 
 def defect_set(root: Path, calib, clean: dict, every: int) -> dict:
@@ -316,9 +341,15 @@ def main(argv=None) -> int:
         "unflagged_share_by_card": {c: float(np.mean([r["ok"] for r in rows if r["card"] == c])) for c in ROPES},
     }
     summary["unflagged_share_min"] = min(summary["unflagged_share_by_card"].values())
+    summary["unflagged_share_by_contact"] = contact_summary(rows)
     print(f"{len(rows)} frames, {len(ok)} unflagged ({summary['unflagged_share']:.0%}); lowest card "
           f"{summary['unflagged_share_min']:.0%} (target >= 90%): " +
           ", ".join(f"{c} {v:.0%}" for c, v in summary["unflagged_share_by_card"].items()))
+    for card, c in summary["unflagged_share_by_contact"].items():
+        print(f"  {card}: " + ", ".join(f"{name} {v['share']:.0%} of frames, {v['unflagged_share']:.0%} unflagged"
+                                        for name, v in c["classes"].items()) +
+              f"; every untangled frame passing gives {c['ceiling_untangled_all_pass']:.0%}, 90% needs "
+              f"{c['tangled_pass_needed']:.0%} of the tangled")
     print(f"node error px  mean {summary['node_error_px_mean']:.2f}  p95 {summary['node_error_px_p95']:.2f}  "
           f"max {summary['node_error_px_max']:.2f}   (target mean <= 1.0)")
     print(f"node error mm  mean {summary['node_error_mm_mean']:.2f}  p95 {summary['node_error_mm_p95']:.2f}  "
