@@ -25,8 +25,8 @@ from gripflow.labelers.rope.world import lift_to_height, to_world
 __all__ = ["LABELLER_VERSION", "label_episode"]
 
 #: Bump when the labels the same inputs give change: cached labels of another version are relabelled.
-LABELLER_VERSION = "rope/5"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor,
-# mask repair; 4: the action's z; 5: streaks of flagged frames read again backwards
+LABELLER_VERSION = "rope/6"  # 2: nodes lifted to the rope's axis (parallax); 3: fingers, crossings, anchor,
+# mask repair; 4: the action's z; 5: streaks of flagged frames read again backwards; 6: close crossings read apart
 
 GRASP_RADIUS_M = 0.008  # the closed gripper holds the node within this distance
 CLOSED_OPENING = 0.5

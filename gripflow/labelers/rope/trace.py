@@ -24,6 +24,10 @@ __all__ = ["trace_path", "trace_touching"]
 _PAIRINGS = (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2)))
 _MAX_COMBINATIONS = 729  # 3 ** 6 crossings
 _MERGE_WIDTHS = 3.0  # junctions closer than this many rope widths are one crossing
+# where junctions merged that far make one of five branches or more (no reading pairs it), crossings lying
+# close together are read apart again, merged only this close: a thick rope's loop puts its two crossings
+# within three widths of each other
+_MERGE_FALLBACK = (1.5, 1.0)
 _MAX_TURN = 1.0  # 1 + cos of the outgoing directions: a strand turning more than 90 degrees in a crossing
 _MAX_TURN_WIDE = 0.5  # ... or more than 60 degrees in a crossing merged from junctions spread wide:
 _WIDE_CROSSING = 0.8  # reaching this many rope widths from its centre (a thick rope's closed loop)
@@ -61,7 +65,9 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
                regraph=None) -> tuple[np.ndarray, str]:
     """The rope's centreline through the graph as ordered (row, col) pixels, and a reason when it fails.
 
-    Junctions closer than ``_MERGE_WIDTHS`` rope widths merge into one crossing. At every
+    Junctions closer than ``_MERGE_WIDTHS`` rope widths merge into one crossing; where that makes a
+    junction of five branches or more, which no pairing reads, they are merged again only as close as
+    each of ``_MERGE_FALLBACK`` widths (two crossings of a thick rope's loop lie that near). At every
     crossing the four branch ends are paired; of all pairings whose walk uses
     every branch once and runs end to end, the one that bends least is taken.
 
@@ -83,6 +89,15 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     crossing can be read); it is called only when the plain reading meets a junction of three.
     """
     path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc, waist_px=section_px)
+    if regraph is not None and reason.startswith("unresolvable crossing (a junction of") and \
+            not reason.startswith("unresolvable crossing (a junction of 3"):
+        for merge in _MERGE_FALLBACK:
+            apart = regraph(False)
+            again, why = _trace(apart, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc,
+                                waist_px=section_px, merge_widths=merge)
+            if not why:
+                g.loops_read_as_ends = apart.loops_read_as_ends  # the reading returned is this one
+                return again, ""
     if reason != "unresolvable crossing (a junction of 3 branches)" or section_px is None or regraph is None:
         return path, reason
     for keep_loops in (False, True):
@@ -97,9 +112,10 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
 
 
 def _trace(g: SkeletonGraph, width_px: float, start_rc, section_px, *, keep_loops: bool,
-           prior_rc: np.ndarray | None = None, length_band=None, waist_px=None) -> tuple[np.ndarray, str]:
+           prior_rc: np.ndarray | None = None, length_band=None, waist_px=None,
+           merge_widths: float = _MERGE_WIDTHS) -> tuple[np.ndarray, str]:
     """:func:`trace_path` on one reading of the graph: twice-walked stretches only with ``section_px``."""
-    merge_close_junctions(g, max_gap_px=_MERGE_WIDTHS * width_px)
+    merge_close_junctions(g, max_gap_px=merge_widths * width_px)
     merge_degree_two(g, keep_loops=keep_loops)
     deg = degrees(g)
     ends = [n for n in range(len(g.node_rc)) if deg[n] == 1]

@@ -279,3 +279,31 @@ def test_when_both_ends_lie_at_the_tape_the_last_passing_label_says_which_is_the
     # a last label about as near either way round (the rope folded in two) decides nothing
     folded = np.tile(nodes.nodes_px.mean(axis=0), (10, 1))
     assert _order_by_anchor(nodes, folded) is None
+
+
+def _two_crossings_close(gap: float) -> np.ndarray:
+    """A thick rope's centreline: along, round, back under itself, and up and down across its first stretch
+    twice, through a hairpin whose legs lie ``gap`` px apart (two crossings that far from each other)."""
+    turn = np.linspace(-np.pi / 2, np.pi / 2, 30)
+    top = np.linspace(0, np.pi, 20)
+    x1, x2 = 300, 300 + gap
+    return np.vstack([np.linspace((100, 240), (540, 240), 40)[:-1],
+                      np.column_stack([540 + 90 * np.cos(turn), 330 + 90 * np.sin(turn)])[:-1],
+                      np.linspace((540, 420), (x2, 420), 20)[:-1], np.linspace((x2, 420), (x2, 110), 25)[:-1],
+                      np.column_stack([(x1 + x2) / 2 + gap / 2 * np.cos(top), 110 - gap / 2 * np.sin(top)])[:-1],
+                      np.linspace((x1, 110), (x1, 360), 20)])
+
+
+@pytest.mark.parametrize("gap", [40, 55, 65])
+def test_two_crossings_within_three_widths_are_read_apart(gap, monkeypatch):
+    # merged as one crossing they make a junction of six branches, which no pairing of four reads
+    centre = _two_crossings_close(gap)
+    mask = drawn_mask(centre, 24)
+    res = mask_to_nodes(mask, 24, tip_px=(100, 240))
+    assert res.ok, res.reason
+    err = np.linalg.norm(res.nodes_px - resample_polyline(centre, 24), axis=1)
+    assert err.mean() < 2.0 and err.max() < 3.0, err.round(1)
+    from gripflow.labelers.rope import trace
+
+    monkeypatch.setattr(trace, "_MERGE_FALLBACK", ())
+    assert mask_to_nodes(mask, 24, tip_px=(100, 240)).reason == "unresolvable crossing (a junction of 6 branches)"
