@@ -171,10 +171,10 @@ def contact_summary(rows: list[dict], target: float = 0.90) -> dict:
         for name, _ in CONTACT_CLASSES:
             cls = [r for r in rs if contact_class(r["contact"]) == name]
             by[name] = {"frames": len(cls), "share": len(cls) / max(len(rs), 1),
-                        "unflagged_share": float(np.mean([r["ok"] for r in cls])) if cls else float("nan")}
+                        "unflagged_share": float(np.mean([r["ok"] for r in cls])) if cls else None}
         tangled = by[CONTACT_CLASSES[-1][0]]
         rest = 1.0 - tangled["share"]
-        passed = tangled["unflagged_share"] if tangled["frames"] else 0.0
+        passed = tangled["unflagged_share"] or 0.0
         out[card] = {"classes": by, "ceiling_untangled_all_pass": rest + tangled["share"] * passed,
                      "tangled_pass_needed": max(0.0, (target - rest) / tangled["share"]) if tangled["frames"] else 0.0}
     return out
@@ -346,8 +346,9 @@ def main(argv=None) -> int:
           f"{summary['unflagged_share_min']:.0%} (target >= 90%): " +
           ", ".join(f"{c} {v:.0%}" for c, v in summary["unflagged_share_by_card"].items()))
     for card, c in summary["unflagged_share_by_contact"].items():
-        print(f"  {card}: " + ", ".join(f"{name} {v['share']:.0%} of frames, {v['unflagged_share']:.0%} unflagged"
-                                        for name, v in c["classes"].items()) +
+        print(f"  {card}: " + ", ".join(f"{name} {v['share']:.0%} of frames, " +
+                                        ("none" if v["unflagged_share"] is None else f"{v['unflagged_share']:.0%}") +
+                                        " unflagged" for name, v in c["classes"].items()) +
               f"; every untangled frame passing gives {c['ceiling_untangled_all_pass']:.0%}, 90% needs "
               f"{c['tangled_pass_needed']:.0%} of the tangled")
     print(f"node error px  mean {summary['node_error_px_mean']:.2f}  p95 {summary['node_error_px_p95']:.2f}  "

@@ -62,7 +62,23 @@ def contact_widths(nodes_px: np.ndarray, width_px: float, *, reach: float = 1.05
 
 
 def contact_class(widths: float) -> str:
-    """The name of the class of :data:`CONTACT_CLASSES` that ``widths`` (from :func:`contact_widths`) falls in."""
+    """The class of :data:`CONTACT_CLASSES` an amount of contact falls in.
+
+    The names say what such an amount usually is: a crossing at an angle θ puts about
+    ``4.2 / sin θ`` widths in contact, so one at a shallow angle counts as more.
+
+    Parameters
+    ----------
+    widths : float
+        Rope widths in contact (:func:`contact_widths`), >= 0.
+
+    Returns
+    -------
+    str
+        "none", "one crossing", "two crossings" or "tangled".
+    """
+    if not widths >= 0:
+        raise ValueError(f"widths must be a number of rope widths >= 0, got {widths}")
     for name, upper in CONTACT_CLASSES:
         if widths < upper:
             return name

@@ -86,17 +86,19 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
     wide at its centre (``section_px``), strands touch rather than cross (:func:`touching_strands`). Without ``section_px`` such junctions are not
     resolved. ``regraph(keep_loops)`` gives the graph afresh (``g`` is changed by the plain reading),
     pruned with its loops kept or not (``prune_spurs(..., keep_loops=...)``: kept, a loop past a shallow
-    crossing can be read); it is called only when the plain reading meets a junction of three.
+    crossing can be read); it is called only when the plain reading meets a junction of three, or one of
+    five or more (the crossings read apart).
     """
     path, reason = _trace(g, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc, waist_px=section_px)
     if regraph is not None and reason.startswith("unresolvable crossing (a junction of") and \
-            not reason.startswith("unresolvable crossing (a junction of 3"):
+            max(degrees(g).values(), default=0) >= 5:
         for merge in _MERGE_FALLBACK:
             apart = regraph(False)
             again, why = _trace(apart, width_px, start_rc, None, keep_loops=False, prior_rc=prior_rc,
                                 waist_px=section_px, merge_widths=merge)
-            if not why:
-                g.loops_read_as_ends = apart.loops_read_as_ends  # the reading returned is this one
+            if not why and not apart.loops_read_as_ends:
+                # (a loop read as a P-shaped end is walked whichever way its pixels run; which way the rope
+                # does, the T reading would say on the graph merged as far as ever: such a reading is not taken)
                 return again, ""
     if reason != "unresolvable crossing (a junction of 3 branches)" or section_px is None or regraph is None:
         return path, reason

@@ -53,3 +53,16 @@ def test_a_rope_folded_back_on_itself_is_in_contact_along_the_fold():
 def test_bad_input_is_refused_with_the_reason(nodes, width, match):
     with pytest.raises(ValueError, match=match):
         contact_widths(nodes, width)
+
+
+@pytest.mark.parametrize("widths, name", [(0.0, "none"), (0.49, "none"), (0.5, "one crossing"), (5.99, "one crossing"),
+                                          (6.0, "two crossings"), (9.99, "two crossings"), (10.0, "tangled"),
+                                          (1e6, "tangled")])
+def test_contact_classes_split_at_their_bounds(widths, name):
+    assert contact_class(widths) == name
+
+
+@pytest.mark.parametrize("widths", [float("nan"), -1.0])
+def test_contact_class_refuses_what_is_no_amount_of_contact(widths):
+    with pytest.raises(ValueError, match="widths must be"):
+        contact_class(widths)

@@ -294,7 +294,7 @@ def _two_crossings_close(gap: float) -> np.ndarray:
                       np.linspace((x1, 110), (x1, 360), 20)])
 
 
-@pytest.mark.parametrize("gap", [40, 55, 65])
+@pytest.mark.parametrize("gap", [34, 40, 55, 65])
 def test_two_crossings_within_three_widths_are_read_apart(gap, monkeypatch):
     # merged as one crossing they make a junction of six branches, which no pairing of four reads
     centre = _two_crossings_close(gap)
@@ -307,3 +307,6 @@ def test_two_crossings_within_three_widths_are_read_apart(gap, monkeypatch):
 
     monkeypatch.setattr(trace, "_MERGE_FALLBACK", ())
     assert mask_to_nodes(mask, 24, tip_px=(100, 240)).reason == "unresolvable crossing (a junction of 6 branches)"
+    # crossings 1.4 widths apart merge even within 1.5 widths: only the last step reads them apart
+    monkeypatch.setattr(trace, "_MERGE_FALLBACK", (1.5,))
+    assert mask_to_nodes(mask, 24, tip_px=(100, 240)).ok == (gap > 36)
