@@ -99,6 +99,7 @@ def trace_path(g: SkeletonGraph, *, width_px: float, start_rc: np.ndarray | None
             if not why and not apart.loops_read_as_ends:
                 # (a loop read as a P-shaped end is walked whichever way its pixels run; which way the rope
                 # does, the T reading would say on the graph merged as far as ever: such a reading is not taken)
+                g.loops_read_as_ends = 0  # the reading returned is this one, which reads no loop as an end
                 return again, ""
     if reason != "unresolvable crossing (a junction of 3 branches)" or section_px is None or regraph is None:
         return path, reason
