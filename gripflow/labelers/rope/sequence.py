@@ -84,7 +84,7 @@ class SequenceLabeller:
             return out
         streak, self.streak, after = self.streak, [], label
         for k, img, old in reversed(streak):
-            if k != out[-1][0] - 1 or not old.reason.startswith(REREAD_REASONS):
+            if not old.reason.startswith(REREAD_REASONS):  # (the streak is contiguous: a gap empties it)
                 break
             again, extra = self.check(label_frame(img, self.params, prev=after, calibration=self.calibration), after)
             if not again.ok:
